@@ -1,0 +1,54 @@
+"""What a task hands to a controller at one tick: its error, task matrix and gains.
+
+Every task obeys the paper's error dynamics ``ė = −N q̇`` (DESIGN.md §4), so the closed-form law
+``q̇ = N⁺ K e`` gives ``ė = −K e`` and the QP term ``w ‖N q̇ − K e‖²`` asks for the same.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Sequence
+
+import numpy as np
+
+
+class TaskTerms(NamedTuple):
+    """One task's contribution at one tick.
+
+    name: task name (from the spec).
+    e: error vector (m,)  # unit of the primitive: [1] for (dual) quaternions, [m] translations, [m²] distance, [rad] posture
+    N: task matrix (m, n) with ė = −N q̇.
+    gain: K  # [1/s]
+    weight: QP weight w ≥ 0  # [1]
+    dof: intrinsic rank of N (6 for a pose, 3 orientation/translation, 1 distance, n posture);
+         the singular value of index dof (capped by n) is the task's σ_min (DESIGN.md §4).
+    """
+
+    name: str
+    e: np.ndarray
+    N: np.ndarray
+    gain: float
+    weight: float = 1.0
+    dof: int = 1
+
+
+class Stacked(NamedTuple):
+    """Several tasks stacked into one: ``N = [N_1; N_2; …]``, ``Ke = [K_1 e_1; K_2 e_2; …]``."""
+
+    N: np.ndarray
+    Ke: np.ndarray
+    dof: int
+
+
+def stack(terms: Sequence[TaskTerms], weighted: bool = False) -> Stacked:
+    """Stack tasks; with ``weighted`` each block is scaled by √w (the QP's least-squares form)."""
+    if not terms:
+        raise ValueError("stack() needs at least one task")
+    n = terms[0].N.shape[1]
+    if weighted:
+        s = [np.sqrt(t.weight) for t in terms]
+        N = np.vstack([si * t.N for si, t in zip(s, terms)])
+        Ke = np.concatenate([si * t.gain * t.e for si, t in zip(s, terms)])
+    else:
+        N = np.vstack([t.N for t in terms])
+        Ke = np.concatenate([t.gain * t.e for t in terms])
+    return Stacked(N, Ke, min(sum(t.dof for t in terms), n))

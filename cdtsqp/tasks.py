@@ -1,0 +1,148 @@
+"""Tasks: a primitive with a target, a gain, a weight and a priority level (DESIGN.md §4).
+
+Every task returns :class:`~cdtsqp.terms.TaskTerms` with ``ė = −N q̇``:
+
+- pose / orientation primitives: invariant error ``e = 1 − h* h_des`` (short way round:
+  ``h_des`` is negated when ``P(h* h_des)₀ < 0``), ``N = H⁻(h_des) C J``;
+- translations: ``e = p_des − p``, ``N = J_p``; squared distance: ``e = d²_des − d²``, ``N = J_d``;
+- joint posture: ``e = Θ_des − Θ``, ``N = I``;
+- joint-limit centring ``s = ½‖Θ − Θ̄‖²`` (target 0): ``e = −s``, ``N = (Θ − Θ̄)ᵀ``;
+- manipulability ``s = Π σ_i`` over the intrinsic singular values of a reference task matrix
+  (``√det(N Nᵀ)`` when ``N`` has full row rank), driven toward a target: ``e = s_des − s``,
+  ``N = ∇sᵀ`` by central differences of ``N`` (the only finite differences in cdtsqp).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from cdtsqp import dq
+from cdtsqp.cdts import Cdts
+from cdtsqp.primitives import Primitive
+from cdtsqp.terms import TaskTerms
+
+
+class Task:
+    """Base class: ``terms(c, theta)`` returns this tick's error and task matrix."""
+
+    name: str
+    gain: float  # K  [1/s]
+    weight: float  # QP weight  [1]
+    priority: int  # 1 = main task, 2 = secondary (null space / lower QP level)
+    tolerance: float  # convergence threshold on ‖e‖, in the unit of e
+    dof: int
+
+    def terms(self, c: Cdts, theta: np.ndarray) -> TaskTerms:
+        raise NotImplementedError
+
+
+class PrimitiveTask(Task):
+    """A CDTS primitive driven to a fixed target ``h_des``."""
+
+    def __init__(self, name: str, primitive: Primitive, target: np.ndarray, gain: float,
+                 weight: float = 1.0, priority: int = 1, tolerance: float = 1e-3):
+        self.name, self.primitive = name, primitive
+        self.target = np.asarray(target, dtype=float)
+        self.gain, self.weight, self.priority, self.tolerance = gain, weight, priority, tolerance
+        self.dof = primitive.dof
+        kind = primitive.kind
+        if kind == "pose":
+            self._conj, self._hminus, self._rows = dq.C8, dq.hminus8, 8
+        elif kind == "orientation":
+            self._conj, self._hminus, self._rows = dq.C4, dq.hminus4, 4
+        # N = H⁻(h_des) C J is constant in h_des up to the sign flip: precompute both signs.
+        if kind in ("pose", "orientation"):
+            self._NC = self._hminus(self.target) @ self._conj
+
+    def terms(self, c: Cdts, theta: np.ndarray) -> TaskTerms:
+        p = self.primitive
+        h, J = p.value(c), p.jacobian(c)
+        kind = p.kind
+        if kind == "pose" or kind == "orientation":
+            he = dq.mul(dq.conj(h), self.target) if kind == "pose" else dq.qmul(dq.qconj(h), self.target)
+            sign = 1.0 if he[0] >= 0.0 else -1.0  # short way round
+            e = -sign * he
+            e[0] += 1.0
+            N = sign * (self._NC @ J)
+        else:  # translation, distance: plain difference
+            e = self.target - h
+            N = J
+        return TaskTerms(self.name, e, N, self.gain, self.weight, self.dof)
+
+
+class PostureTask(Task):
+    """Joint posture ``e = Θ_des − Θ``, ``N = I`` (dof n)."""
+
+    def __init__(self, name: str, target: np.ndarray, gain: float, weight: float = 1.0,
+                 priority: int = 1, tolerance: float = 1e-3):
+        self.name, self.target = name, np.asarray(target, dtype=float)
+        self.gain, self.weight, self.priority, self.tolerance = gain, weight, priority, tolerance
+        self.dof = self.target.size
+        self._N = np.eye(self.target.size)
+
+    def terms(self, c: Cdts, theta: np.ndarray) -> TaskTerms:
+        return TaskTerms(self.name, self.target - theta, self._N, self.gain, self.weight, self.dof)
+
+
+class JointLimitCentering(Task):
+    """Joint-limit avoidance (paper §III-B): ``s = ½‖Θ − Θ̄‖²`` driven to 0, Θ̄ the range centres."""
+
+    def __init__(self, name: str, q_min: np.ndarray, q_max: np.ndarray, gain: float,
+                 weight: float = 1.0, priority: int = 2, tolerance: float = np.inf):
+        self.name, self.center = name, 0.5 * (np.asarray(q_min) + np.asarray(q_max))
+        self.gain, self.weight, self.priority, self.tolerance = gain, weight, priority, tolerance
+        self.dof = 1
+
+    def terms(self, c: Cdts, theta: np.ndarray) -> TaskTerms:
+        d = theta - self.center
+        return TaskTerms(self.name, np.array([-0.5 * (d @ d)]), d[None, :], self.gain, self.weight, 1)
+
+
+def intrinsic_volume(N: np.ndarray, dof: int) -> float:
+    """``Π_{i≤dof} σ_i(N)``: ``√det(N Nᵀ)`` without the structural zeros (DESIGN.md §4)."""
+    s = np.linalg.svd(N, compute_uv=False)
+    return float(np.prod(s[: min(dof, s.size)]))
+
+
+class Manipulability(Task):
+    """Manipulability ``s = Π σ_i(N_ref)`` of a reference task matrix, driven toward ``target``.
+
+    ``reference(theta)`` returns the stacked main-task matrix at Θ (it re-runs kinematics).
+    Its gradient uses central differences of ``N_ref``: 2n extra kinematics evaluations per tick
+    (``step`` [rad]); this is timed in ``cdtsqp bench`` and used only by this task.
+    """
+
+    def __init__(self, name: str, reference: Callable[[np.ndarray], tuple[np.ndarray, int]],
+                 target: float, gain: float, weight: float = 1.0, priority: int = 2,
+                 step: float = 1e-6, tolerance: float = np.inf):
+        self.name, self.reference, self.target, self.step = name, reference, float(target), step
+        self.gain, self.weight, self.priority, self.tolerance = gain, weight, priority, tolerance
+        self.dof = 1
+
+    def value(self, theta: np.ndarray) -> float:
+        N, dof = self.reference(theta)
+        return intrinsic_volume(N, dof)
+
+    def gradient(self, theta: np.ndarray) -> np.ndarray:
+        g = np.empty(theta.size)
+        for j in range(theta.size):
+            tp, tm = theta.copy(), theta.copy()
+            tp[j] += self.step
+            tm[j] -= self.step
+            g[j] = (self.value(tp) - self.value(tm)) / (2 * self.step)
+        return g
+
+    def terms(self, c: Cdts, theta: np.ndarray) -> TaskTerms:
+        s = self.value(theta)
+        return TaskTerms(self.name, np.array([self.target - s]), self.gradient(theta)[None, :],
+                         self.gain, self.weight, 1)
+
+
+def task_levels(tasks: Sequence[Task], c: Cdts, theta: np.ndarray) -> list[list[TaskTerms]]:
+    """Evaluate every task and group the terms by priority level (1 first)."""
+    levels: dict[int, list[TaskTerms]] = {}
+    for t in tasks:
+        levels.setdefault(t.priority, []).append(t.terms(c, theta))
+    return [levels[k] for k in sorted(levels)]

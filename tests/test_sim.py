@@ -252,3 +252,16 @@ def test_render_frames_and_the_missing_gl_message(nao, tmp_path):
             render_frames(sim.model, sim.frames, tmp_path / "none", 64, 48, backends=("osmesa",))
     with pytest.raises(RenderError, match="backends"):
         render_frames(sim.model, sim.frames, tmp_path / "none", backends=("glx",))
+
+
+def test_mujoco_world_matches_pinocchio_with_a_moved_base(nao):
+    import pinocchio as pin
+
+    moved = nao.with_base(pin.SE3(pin.rpy.rpyToMatrix(0.1, -0.2, 0.7), np.array([0.3, -0.1, 0.5])))
+    sim = make_simulator(moved, {"type": "mujoco"})
+    theta = np.random.default_rng(1).uniform(nao.q_min, nao.q_max)
+    sim.reset(theta)
+    for frame, placement in zip(moved.ee_frames, moved.ee_placements(theta)):
+        site = sim.model.site(frame).id
+        np.testing.assert_allclose(sim.data.site_xpos[site], placement.translation, atol=1e-12)
+        np.testing.assert_allclose(sim.data.site_xmat[site].reshape(3, 3), placement.rotation, atol=1e-12)

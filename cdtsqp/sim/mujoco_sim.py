@@ -211,12 +211,15 @@ class MujocoSim:
             delta = (self.q_cmd - q_old) / k
         else:
             d.ctrl[:] = qdot
-        for i in range(k):
-            if self.actuation.type == "position":
-                d.ctrl[:n] = q_old + (i + 1) * delta
-            if self._push_body is not None:
-                self._apply_push()
-            mujoco.mj_step(m, d)
+        if self.actuation.type == "velocity" and self._push_body is None:
+            mujoco.mj_step(m, d, k)  # nothing changes between substeps
+        else:
+            for i in range(k):
+                if self.actuation.type == "position":
+                    d.ctrl[:n] = q_old + (i + 1) * delta
+                if self._push_body is not None:
+                    self._apply_push()
+                mujoco.mj_step(m, d)
         q = d.qpos[self._qadr]
         if not np.all(np.isfinite(q)):
             raise NumericalError(self.tick, "MuJoCo state became non-finite (the simulation diverged)")

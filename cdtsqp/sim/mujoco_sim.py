@@ -64,7 +64,10 @@ class MujocoSim:
         self.q_min = np.asarray(robot.q_min, dtype=np.float64).copy()  # [rad]
         self.q_max = np.asarray(robot.q_max, dtype=np.float64).copy()  # [rad]
         self.actuation = resolve_actuation(robot, config.actuation, source)
-        spec = mujoco.MjSpec.from_file(str(robot.model_path))
+        try:
+            spec = mujoco.MjSpec.from_file(str(robot.model_path))
+        except ValueError as err:
+            raise RobotError(str(robot.model_path), "", "an MJCF file MuJoCo can load", str(err)) from None
         self.timestep = float(spec.option.timestep if config.timestep == "model" else config.timestep)
         self._setup_options(spec)
         self._setup_joints(spec)
@@ -77,7 +80,6 @@ class MujocoSim:
         self.data = mujoco.MjData(m)
         ids = [m.joint(j).id for j in robot.joint_names]
         self._qadr = m.jnt_qposadr[ids].copy()
-        self._dadr = m.jnt_dofadr[ids].copy()
         if self.actuation.type == "position":  # feed-forward gain = the servo's kv (as compiled)
             kv = -m.actuator_biasprm[: self.n, 2]
             m.actuator_gainprm[self.n : 2 * self.n, 0] = kv

@@ -1,0 +1,142 @@
+"""The paper's closed-form laws (§III-B/C): (7) main task, (8) one secondary task, (9–10) two.
+
+    (7)    q̇ = N⁺ K e
+    (8)    q̇ = N⁺ K e + P z,           z = (N_s P)⁺ (K_s e_s − N_s N⁺ K e)
+    (9)    q̇ = N⁺ K e + P (χ z₁ + (1 − χ) z₂),   z_i as in (8) for secondary task i   (10)
+
+``N⁺`` is pinv / tsvd / DLS / SRI (cdtsqp/inversions.py); a secondary task's ``K_s e_s`` plays the
+part of the paper's ``ṡ_null`` and its ``N_s`` of ``J_null``. The paper's (10) prints
+``ṡ_null − N⁺ K e``: a typo (a task-space vector minus a joint-space one); the least-squares
+derivation just above it gives ``ṡ_null − J_null N⁺ K e``, which is what is computed here.
+
+Choices (documented because the paper leaves them open):
+- ``P`` is the orthogonal projector ``V_null V_nullᵀ`` on the null space of the main task's
+  intrinsic part (``I − N⁺N`` of the undamped inverse; of the truncated one for tsvd). With the
+  damped ``I − N⁺N`` (not a projector), ``(N_s P)⁺`` amplifies its λ²/σ² leak back to O(1):
+  on the 10-joint tray task the secondary task is then met exactly and the main task is lost.
+  With the orthogonal P, ``N P z = 0``: the secondary task never disturbs the main one.
+- ``(N_s P)⁺`` is a plain Moore–Penrose inverse with a rank tolerance relative to ‖N_s‖, not the
+  main task's damped inverse: the secondary tasks are 1-row gradients (joint-limit centring,
+  manipulability) whose exact null-space projection is the law (8) the strict QP must reproduce.
+  Known limit: near an algorithmic singularity (‖N_s P‖ small but above tolerance) z grows as
+  1/‖N_s P‖, as in the paper; the QP path bounds it with the velocity box.
+- The closed form ignores the velocity box (it is the paper's law); the run loop reports violations.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cdtsqp.assembly import LevelStack
+from cdtsqp.controller import ClosedFormConfig, Command, ControlProblem
+from cdtsqp.errors import InputError
+from cdtsqp.inversions import Inversion, Method, invert
+
+# rank tolerance of (N_s P)⁺: singular values below SECONDARY_RCOND·‖N_s‖_F count as zero  [1]
+SECONDARY_RCOND = 1e-10
+
+
+def main_law(inv: Inversion, Ke: np.ndarray) -> np.ndarray:
+    """Law (7): ``q̇ = N⁺ K e``  [rad/s]."""
+    return inv.apply(Ke)
+
+
+def null_space_step(V_null: np.ndarray, N_s: np.ndarray, r_s: np.ndarray) -> np.ndarray:
+    """``P z`` with ``z = (N_s P)⁺ r_s`` and ``P = V_null V_nullᵀ``.
+
+    Because P is an orthogonal projector, ``(N_s P)⁺ = V_null (N_s V_null)⁺`` and
+    ``P z = V_null (N_s V_null)⁺ r_s``: a k-column problem instead of an n-column one.
+    """
+    n, k = V_null.shape
+    if k == 0:
+        return np.zeros(n)
+    B = N_s @ V_null  # (m_s, k)
+    tol = SECONDARY_RCOND * float(np.linalg.norm(N_s))
+    if B.shape[0] == 1:  # 1-row secondary task: (bᵀ)⁺ = b/‖b‖²
+        b = B[0]
+        nb2 = float(b @ b)
+        if nb2 <= tol * tol:
+            return np.zeros(n)
+        return V_null @ (b * (float(r_s[0]) / nb2))
+    U, s, Vt = np.linalg.svd(B, full_matrices=False)
+    keep = s > tol
+    return V_null @ (Vt[keep].T @ ((U[:, keep].T @ r_s) / s[keep]))
+
+
+def secondary_residual(N_s: np.ndarray, Ke_s: np.ndarray, qdot_main: np.ndarray) -> np.ndarray:
+    """``K_s e_s − N_s N⁺ K e``: what the secondary task still asks for after the main task."""
+    return Ke_s - N_s @ qdot_main
+
+
+def law8(inv: Inversion, Ke: np.ndarray, N_s: np.ndarray, Ke_s: np.ndarray) -> np.ndarray:
+    """Law (8) for one secondary task  [rad/s]."""
+    q1 = main_law(inv, Ke)
+    return q1 + null_space_step(inv.V_null, N_s, secondary_residual(N_s, Ke_s, q1))
+
+
+def law9(
+    inv: Inversion,
+    Ke: np.ndarray,
+    secondary: tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]],
+    chi: float,
+) -> np.ndarray:
+    """Laws (9–10): two secondary tasks ``(N_i, K_i e_i)`` blended by χ ∈ [0, 1]  [rad/s]."""
+    q1 = main_law(inv, Ke)
+    (N1, Ke1), (N2, Ke2) = secondary
+    Pz1 = null_space_step(inv.V_null, N1, secondary_residual(N1, Ke1, q1))
+    Pz2 = null_space_step(inv.V_null, N2, secondary_residual(N2, Ke2, q1))
+    return q1 + chi * Pz1 + (1.0 - chi) * Pz2
+
+
+def check_levels(problem: ControlProblem, max_secondary: int | None = 2) -> None:
+    """Raise InputError unless levels = [main (≥1 task), secondary (optional)] and χ ∈ [0, 1]."""
+    lv = problem.levels
+    if not lv or not lv[0]:
+        raise InputError("control problem", "levels[0]", "at least one main task", repr(lv))
+    if max_secondary is not None:
+        if len(lv) > 2:
+            raise InputError("control problem", "levels", "at most 2 levels (main, secondary)", str(len(lv)))
+        if len(lv) == 2 and len(lv[1]) > max_secondary:
+            raise InputError("control problem", "levels[1]", f"0 to {max_secondary} secondary tasks", str(len(lv[1])))
+    if not (0.0 <= problem.chi <= 1.0):
+        raise InputError("control problem", "chi", "0 ≤ χ ≤ 1", repr(problem.chi))
+
+
+def zero_command(n: int, why: str) -> Command:
+    """The safe command: stand still, flagged as a fallback."""
+    return Command(np.zeros(n), 0.0, 0.0, why, True)
+
+
+class ClosedFormController:
+    """Laws (7), (8) or (9–10) depending on how many secondary tasks level 1 holds (0, 1, 2)."""
+
+    def __init__(self, name: str, config: ClosedFormConfig):
+        self.name = name
+        self.config = config
+        self.method: Method = config.method()
+        self._main = LevelStack()
+
+    def reset(self) -> None:
+        self._main = LevelStack()
+
+    def compute(self, problem: ControlProblem) -> Command:
+        check_levels(problem)
+        N, Ke, dof = self._main.fill(problem.levels[0])
+        n = N.shape[1]
+        if not math.isfinite(float(N.sum()) + float(Ke.sum())):
+            return zero_command(n, "non-finite task terms")
+        inv = invert(N, dof, self.method)
+        sec = problem.levels[1] if len(problem.levels) > 1 else []
+        if not sec:
+            qdot = main_law(inv, Ke)
+        elif len(sec) == 1:
+            t = sec[0]
+            qdot = law8(inv, Ke, t.N, t.gain * t.e)
+        else:
+            a, b = sec
+            qdot = law9(inv, Ke, ((a.N, a.gain * a.e), (b.N, b.gain * b.e)), problem.chi)
+        if not math.isfinite(float(qdot.sum())):
+            return zero_command(n, "non-finite command")
+        return Command(qdot, inv.sigma_min, inv.damping, "ok", False)

@@ -1,0 +1,202 @@
+"""Inverses of a task matrix N, always through its SVD (paper §III-C, DESIGN.md §4–§5).
+
+Every method is a filter on the singular triplets of ``N = Σ σ_i u_i v_iᵀ``:
+
+    N⁺ b = Σ_i φ_i v_i (u_iᵀ b),   φ_i = σ_i / (σ_i² + λ_i²)
+
+never the written ``Nᵀ(NNᵀ + …)⁻¹``: with 13 rows of rank 10, ``NNᵀ`` has near-zero eigenvalues
+and that form loses about six digits (DESIGN.md §5).
+
+Only the first ``dof`` triplets are *intrinsic* (``dof`` = sum of the primitives' DOF, capped by
+min(m, n)); the ones past ``dof`` are structural zeros of unit (dual) quaternion constraints.
+They are dropped by every method (for pinv/tsvd dividing by them would explode; for DLS/SRI they
+would add noise of order σ_struct/λ² ≈ 1e-8) and never count as σ_min (DESIGN.md §4).
+
+The null-space projector returned with every inversion is the *orthogonal* projector
+``P = V_null V_nullᵀ`` onto the complement of the directions the inverse acts on
+(pinv: the numerical rank; tsvd: the kept triplets; DLS/SRI: the undamped pinv's rank), i.e.
+``P = I − N⁺N`` for pinv/tsvd exactly and for DLS/SRI with the limit λ → 0. The damped
+``I − N⁺N`` is not a projector: it leaks ``λ²/(σ²+λ²)`` of every task direction into the null
+space, and ``(N_s P)⁺`` in law (8) then amplifies that leak back by ``(σ²+λ²)/λ²``, so the
+secondary task overrides the main one (see closed_form.py).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple, Union
+
+import numpy as np
+from scipy.linalg import lapack
+
+from cdtsqp.errors import InputError, NumericalError
+
+# Relative rank tolerance of the Moore–Penrose inverse: σ_i ≤ RCOND·σ_1 counts as zero  # [1]
+RCOND = 1e-12
+
+
+def _check(cls: str, field: str, value: float, ok: bool, expected: str) -> None:
+    if not (isinstance(value, (int, float)) and math.isfinite(value) and ok):
+        raise InputError(f"{cls} parameters", field, expected, repr(value))
+
+
+@dataclass(frozen=True)
+class Pinv:
+    """Moore–Penrose pseudo-inverse: φ_i = 1/σ_i on the intrinsic triplets above rcond·σ_1."""
+
+    rcond: float = RCOND  # relative rank tolerance [1]
+
+    def __post_init__(self) -> None:
+        _check("pinv", "rcond", self.rcond, 0 <= self.rcond < 1, "0 ≤ rcond < 1")
+
+
+@dataclass(frozen=True)
+class Tsvd:
+    """Truncated SVD: triplets with σ_i < threshold are dropped, the others inverted."""
+
+    threshold: float  # [unit of N]
+
+    def __post_init__(self) -> None:
+        _check("tsvd", "threshold", self.threshold, self.threshold > 0, "threshold > 0")
+
+
+@dataclass(frozen=True)
+class Dls:
+    """Damped least squares: λ_i = λ on every intrinsic direction."""
+
+    lam: float  # λ_DLS  [unit of N]
+
+    def __post_init__(self) -> None:
+        _check("dls", "lambda", self.lam, self.lam > 0, "λ > 0")
+
+
+@dataclass(frozen=True)
+class Sri:
+    """Singularity-robust inverse, eq. (11): adaptive λ_SRI on the σ_min direction, β on all.
+
+    λ_SRI = 0 if σ_min ≥ μ, else (1 − (σ_min/μ)²) λ_Max; λ_i² = β² + λ_SRI² [i = min].
+    The paper prints ``N_taskᵀ(N_task N_taskᵀ + λ_SRI² u_min u_minᵀ + β²I)⁻¹ N_task``: the
+    trailing ``N_task`` is stray (it would make an n×n operator, not an inverse); the inverse is
+    the same expression without it, which is what the SVD filter above computes.
+    """
+
+    lambda_max: float  # λ_Max  [unit of N]
+    mu: float  # μ, width of the singular region  [unit of N]
+    beta: float = 0.0  # β, constant damping on all directions  [unit of N]
+
+    def __post_init__(self) -> None:
+        _check("sri", "lambda_max", self.lambda_max, self.lambda_max > 0, "λ_Max > 0")
+        _check("sri", "mu", self.mu, self.mu > 0, "μ > 0")
+        _check("sri", "beta", self.beta, self.beta >= 0, "β ≥ 0")
+
+
+Method = Union[Pinv, Tsvd, Dls, Sri]
+
+
+class Svd(NamedTuple):
+    """``N = U diag(s) Vt[:k]`` with k = min(m, n); Vt is always the full n×n basis."""
+
+    U: np.ndarray  # (m, k)
+    s: np.ndarray  # (k,) descending
+    Vt: np.ndarray  # (n, n)
+
+
+def svd(N: np.ndarray) -> Svd:
+    """SVD of N through LAPACK dgesvd (≈15 µs for 13×10; numpy's gufunc adds ≈2 µs)."""
+    m, n = N.shape
+    full = m < n  # the null-space basis needs all n right singular vectors
+    U, s, Vt, info = lapack.dgesvd(N, compute_uv=1, full_matrices=int(full))
+    if info != 0:  # not converged (or non-finite input): numpy's driver, then give up
+        try:
+            U, s, Vt = np.linalg.svd(N, full_matrices=full)
+        except np.linalg.LinAlgError as exc:
+            raise NumericalError(-1, f"SVD of a {m}×{n} task matrix failed: {exc}") from exc
+    return Svd(U[:, : min(m, n)], s, Vt)
+
+
+def sri_damping(sigma_min: float, params: Sri) -> float:
+    """λ_SRI of eq. (11)  [unit of N]."""
+    if sigma_min >= params.mu:
+        return 0.0
+    return (1.0 - (sigma_min / params.mu) ** 2) * params.lambda_max
+
+
+class Inversion(NamedTuple):
+    """One inversion of N: ``N⁺ = Vt[:r]ᵀ diag(gains) U[:, :r]ᵀ`` plus what the laws need."""
+
+    U: np.ndarray  # (m, r) left singular vectors acted on
+    gains: np.ndarray  # (r,) φ_i = σ_i/(σ_i² + λ_i²)  [1/unit of N]
+    Vt: np.ndarray  # (r, n) right singular vectors acted on
+    s: np.ndarray  # all singular values of N, descending  [unit of N]
+    sigma_min: float  # intrinsic σ_min = σ_dof  [unit of N]
+    damping: float  # λ on the v_min direction: λ_DLS, λ_SRI (without β), 0  [unit of N]
+    v_min: np.ndarray  # (n,) right singular vector of σ_min
+    u_min: np.ndarray  # (m,) left singular vector of σ_min
+    V_null: np.ndarray  # (n, n − r_P) orthonormal basis of the projector's range, P = V_null V_nullᵀ
+
+    def apply(self, b: np.ndarray) -> np.ndarray:
+        """``N⁺ b`` in O((m+n) r) without forming N⁺."""
+        return self.Vt.T @ (self.gains * (self.U.T @ b))
+
+    def matrix(self) -> np.ndarray:
+        """``N⁺`` (n, m), for tests and reports (the laws use ``apply``)."""
+        return (self.Vt.T * self.gains) @ self.U.T
+
+    def projector(self) -> np.ndarray:
+        """``P`` (n, n): orthogonal projector onto the null space the inverse leaves free."""
+        return self.V_null @ self.V_null.T
+
+
+def intrinsic_index(dof: int, m: int, n: int) -> int:
+    """Number of intrinsic singular values: dof capped by min(m, n) (1-based index of σ_min)."""
+    if int(dof) != dof or dof < 1:
+        raise InputError("task terms", "dof", "an integer ≥ 1", repr(dof))
+    return min(int(dof), m, n)
+
+
+def invert(N: np.ndarray, dof: int, method: Method, factors: Svd | None = None) -> Inversion:
+    """Invert the (m, n) task matrix N of intrinsic rank ``dof`` with ``method``.
+
+    ``factors`` reuses an SVD already computed for N (one SVD per level and tick).
+    """
+    m, n = N.shape
+    d = intrinsic_index(dof, m, n)
+    U, s, Vt = factors if factors is not None else svd(N)
+    sd = s[:d]
+    sigma_min = float(sd[-1])
+    # numerical rank of the undamped intrinsic part (pinv, and the projector of DLS/SRI)
+    rcond = method.rcond if isinstance(method, Pinv) else RCOND
+    r_p = int(np.count_nonzero(sd > rcond * s[0])) if s[0] > 0 else 0
+    damping = 0.0
+    if isinstance(method, Pinv):
+        r = r_p
+        gains = 1.0 / sd[:r]
+    elif isinstance(method, Tsvd):
+        r = r_p = int(np.count_nonzero(sd >= method.threshold))  # descending: a prefix
+        gains = 1.0 / sd[:r]
+    elif isinstance(method, Dls):
+        r = d
+        damping = method.lam
+        gains = sd / (sd * sd + damping * damping)
+    elif isinstance(method, Sri):
+        r = d
+        damping = sri_damping(sigma_min, method)
+        lam2 = np.full(d, method.beta * method.beta)
+        lam2[-1] += damping * damping
+        den = sd * sd + lam2
+        # σ = 0 with β = 0 outside the singular region cannot happen (σ_min < μ there); guard anyway
+        gains = np.divide(sd, den, out=np.zeros(d), where=den > 0)
+    else:  # pragma: no cover - typed union
+        raise TypeError(f"unknown inversion method {method!r}")
+    return Inversion(
+        U=U[:, :r],
+        gains=gains,
+        Vt=Vt[:r],
+        s=s,
+        sigma_min=sigma_min,
+        damping=float(damping),
+        v_min=Vt[d - 1],
+        u_min=U[:, d - 1],
+        V_null=Vt[r_p:].T,
+    )

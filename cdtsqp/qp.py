@@ -1,0 +1,233 @@
+"""The QP path: the paper's damped laws as a QP with hard joint limits, soft or strict priorities.
+
+One level's QP, on the weighted stack ``A = [√w_k N_k]``, ``b = [√w_k K_k e_k]``:
+
+    min ½‖A q̇ − b‖² + ½ q̇ᵀ D q̇   s.t.  lb ≤ q̇ ≤ ub,    i.e.  H = AᵀA + D,  g = −Aᵀb,
+
+with D = λ²I (dls), λ_SRI² v_min v_minᵀ + β²I (sri: v_min and σ_min from the SVD of the level's
+A, λ_SRI by eq. (11)), or 0 (none). Unconstrained, its optimum is the closed-form DLS / SRI law
+(push-through identity; tests/test_qp.py checks it).
+
+Priorities:
+- soft: every level in one QP; level-1 weights are multiplied by χ and 1 − χ when it holds two
+  tasks (the QP form of eq. (9)); D comes from level 0 (the main task's singularities).
+- strict: levels in sequence. Level ℓ > 0 moves only in the null space of the levels above,
+  ``q̇ = q̇_prev + Z y`` with Z an orthonormal basis (right singular vectors past each level's
+  intrinsic rank), so the task residuals above stay at their optimum exactly; the box becomes
+  ``lb − q̇_prev ≤ Z y ≤ ub − q̇_prev``, relaxed to contain y = 0 so a level is never infeasible.
+  The level's damping acts on y through the SVD of its projected matrix ``A_ℓ Z``.
+- Where H would be singular (damping none, or sri with β = 0, on a redundant level) a tiny
+  regulariser ``½ (q̇_prev + Z y)ᵀ Z R Zᵀ (q̇_prev + Z y)``, ``R = ε₁ I + ε₂ W Wᵀ``, makes the
+  redundant remainder minimum-norm, so strict + none reproduces law (8). ε₁ = EPS_REG·tr(AᵀA)/k
+  keeps H positive definite (bias ε₁/σ² on task directions); ε₂ = EPS_NULL·σ_1² acts only on
+  the level's own null directions W (no task there): without it the round-off of g along W,
+  ~1e-16‖g‖, would be amplified by 1/ε₁. With active bounds ε₂ is the (tiny) price of using W.
+  In soft mode with several levels W is unknown (no SVD of the merged stack) and only ε₁ acts.
+A failed, non-finite or out-of-box (> BOUND_TOL) solution is never returned: the configured
+fallback is (dls: closed-form DLS clipped to the box; zero), flagged with the solver status.
+Violations ≤ BOUND_TOL (iterative solvers' tolerance) are clipped into the box.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from cdtsqp.assembly import LevelStack
+from cdtsqp.closed_form import check_levels, zero_command
+from cdtsqp.controller import Command, ControlProblem, QpConfig
+from cdtsqp.inversions import Dls, Sri, intrinsic_index, invert, sri_damping, svd
+from cdtsqp.solvers import QpSolver, make_solver
+from cdtsqp.terms import TaskTerms
+
+EPS_REG = 1e-12  # isotropic regulariser where H is singular, relative to trace(AᵀA)/n  [1]
+EPS_NULL = 1e-6  # regulariser on the level's own null directions W, relative to σ_1²  [1]
+NO_REG = (0.0, 0.0, None)
+BOUND_TOL = 1e-6  # largest box violation clipped instead of rejected  [rad/s]
+
+
+class QpController:
+    """Soft or strict prioritised QP on a stateful solver (one per level, warm-started)."""
+
+    def __init__(self, name: str, config: QpConfig, solver_factory: Callable[[], QpSolver] | None = None):
+        self.name = name
+        self.config = config
+        self.method = config.method()  # None, Dls or Sri
+        self._factory = solver_factory or (lambda: make_solver(config.solver, config.tolerance))
+        self._fallback = Dls(config.lambda_)
+        self.reset()
+
+    def reset(self) -> None:
+        self._solvers: dict[int, QpSolver] = {}
+        self._stacks: dict[int, LevelStack] = {}
+        self._H: dict[int, np.ndarray] = {}
+
+    # -- pieces -------------------------------------------------------------------------------
+    def _solver(self, level: int) -> QpSolver:
+        if level not in self._solvers:
+            self._solvers[level] = self._factory()
+        return self._solvers[level]
+
+    def _stack(self, level: int, terms: list[TaskTerms], scale=None):
+        if level not in self._stacks:
+            self._stacks[level] = LevelStack()
+        return self._stacks[level].fill(terms, weighted=True, scale=scale)
+
+    def _damping(self, s: np.ndarray, Vt: np.ndarray | None, d: int, H: np.ndarray,
+                 null_reg: bool = True) -> tuple[float, float, tuple]:
+        """Add D (and the regulariser where H would be singular) to H in place.
+
+        Returns (σ_min, λ on v_min, reg) with reg = (ε₁, ε₂, W) of the regulariser
+        ``ε₁ I + ε₂ W Wᵀ`` added (ε₁ = 0 if none), W = the level's directions past its rank.
+        """
+        k = H.shape[0]
+        sigma_min = float(s[d - 1]) if d > 0 else 0.0
+        diag = H.reshape(-1)[:: k + 1]  # a view on H's diagonal
+        m = self.method
+        if isinstance(m, Dls):
+            diag += m.lam * m.lam
+            return sigma_min, m.lam, NO_REG
+        lam = 0.0
+        if isinstance(m, Sri):
+            lam = sri_damping(sigma_min, m)
+            if lam > 0:
+                v = Vt[d - 1]
+                H += (lam * lam) * np.outer(v, v)
+            if m.beta > 0:
+                diag += m.beta * m.beta
+                return sigma_min, lam, NO_REG
+        # none (or sri with β = 0): H is singular on a redundant level
+        eps1 = EPS_REG * max(float(diag.sum()) / k, 1e-300)
+        diag += eps1
+        if Vt is None or d >= k or not null_reg:
+            return sigma_min, lam, (eps1, 0.0, None)
+        W = Vt[d:].T
+        eps2 = EPS_NULL * float(s[0]) ** 2
+        H += eps2 * (W @ W.T)
+        return sigma_min, lam, (eps1, eps2, W)
+
+    def _buf(self, key: int, k: int) -> np.ndarray:
+        H = self._H.get(key)
+        if H is None or H.shape[0] != k:
+            H = self._H[key] = np.empty((k, k))
+        return H
+
+    @staticmethod
+    def _scales(level: int, terms: list[TaskTerms], chi: float) -> list[float] | None:
+        if level == 1 and len(terms) == 2:
+            return [chi, 1.0 - chi]
+        return None
+
+    # -- the tick -----------------------------------------------------------------------------
+    def compute(self, problem: ControlProblem) -> Command:
+        check_levels(problem, max_secondary=None)
+        lb, ub = problem.lb, problem.ub
+        levels = [lv for lv in problem.levels if lv]
+        n = levels[0][0].N.shape[1]
+        if not (lb.shape == ub.shape == (n,)) or not np.all(lb <= ub):
+            return self._finish_fallback(None, None, lb, ub, n, "invalid velocity box (need lb ≤ ub, shape (n,))")
+        if self.config.priority == "soft" or len(levels) == 1:
+            return self._soft(levels, problem, lb, ub, n)
+        return self._strict(levels, problem, lb, ub, n)
+
+    def _soft(self, levels, problem, lb, ub, n) -> Command:
+        terms, scale, m0 = [], [], 0
+        for ell, lv in enumerate(levels):
+            sc = self._scales(ell, lv, problem.chi)
+            terms.extend(lv)
+            scale.extend(sc if sc is not None else [1.0] * len(lv))
+            if ell == 0:
+                m0 = sum(t.N.shape[0] for t in lv)
+        A, b, _ = self._stack(0, terms, scale)
+        A0, b0 = A[:m0], b[:m0]
+        if not math.isfinite(float(A.sum()) + float(b.sum())):
+            return self._finish_fallback(None, None, lb, ub, n, "non-finite task terms")
+        d0 = intrinsic_index(sum(t.dof for t in levels[0]), m0, n)
+        needs_reg = self.method is None or (isinstance(self.method, Sri) and self.method.beta == 0)
+        if isinstance(self.method, Sri) or (needs_reg and len(levels) == 1):
+            _, s, Vt = svd(A0)
+        else:  # σ_min only (for the record): singular values alone are half the cost
+            s, Vt = np.linalg.svd(A0, compute_uv=False), None
+        H = self._buf(0, n)
+        np.matmul(A.T, A, out=H)
+        sigma_min, lam, _ = self._damping(s, Vt, d0, H, null_reg=len(levels) == 1)
+        g = -(A.T @ b)
+        res = self._solver(0).solve(H, g, lb, ub)
+        if not res.ok:
+            return self._finish_fallback(A0, b0, lb, ub, n, res.status, d0, res.solve_us)
+        return self._finish(res.x, A0, b0, lb, ub, sigma_min, lam, res.status, res.solve_us, res.iterations, d0)
+
+    def _strict(self, levels, problem, lb, ub, n) -> Command:
+        solve_us, iters = 0.0, 0
+        qdot = None
+        Z = None  # orthonormal basis of the null space of the levels above (n, k)
+        sigma0 = lam0 = 0.0
+        A0 = b0 = None
+        d0 = 1
+        status = "ok"
+        for ell, lv in enumerate(levels):
+            A, b, dof = self._stack(ell, lv, self._scales(ell, lv, problem.chi))
+            if not math.isfinite(float(A.sum()) + float(b.sum())):
+                return self._finish_fallback(A0, b0, lb, ub, n, f"non-finite task terms at level {ell}", d0, solve_us)
+            if ell == 0:
+                A0, b0 = A, b
+                M, r = A, b
+            else:
+                if Z.shape[1] == 0:
+                    break  # no freedom left for the lower levels
+                M = A @ Z  # (m, k): the level in the coordinates y of the remaining null space
+                r = b - A @ qdot
+            k = M.shape[1]
+            d = intrinsic_index(dof, M.shape[0], k)
+            U, s, Vt = svd(M)
+            H = self._buf(ell, k)
+            np.matmul(M.T, M, out=H)
+            sigma, lam, (eps1, eps2, W_reg) = self._damping(s, Vt, d, H)
+            g = -(M.T @ r)
+            if ell == 0:
+                sigma0, lam0, d0 = sigma, lam, d
+                res = self._solver(0).solve(H, g, lb, ub)
+            else:
+                if eps1 > 0:  # gradient of the regulariser at y = 0: minimum-norm q̇ overall
+                    zq = Z.T @ qdot
+                    g += eps1 * zq
+                    if W_reg is not None:
+                        g += eps2 * (W_reg @ (W_reg.T @ zq))
+                cl = np.minimum(lb - qdot, 0.0)
+                cu = np.maximum(ub - qdot, 0.0)
+                res = self._solver(ell).solve(H, g, None, None, Z, cl, cu)
+            solve_us += res.solve_us
+            iters += res.iterations
+            if not res.ok:
+                return self._finish_fallback(A0, b0, lb, ub, n, f"level {ell}: {res.status}", d0, solve_us)
+            status = res.status
+            qdot = res.x if ell == 0 else qdot + Z @ res.x
+            W = Vt[d:].T  # directions of this level's coordinates it leaves free
+            Z = W if ell == 0 else Z @ W
+        return self._finish(qdot, A0, b0, lb, ub, sigma0, lam0, status, solve_us, iters, d0)
+
+    # -- results ------------------------------------------------------------------------------
+    def _finish(self, x, A0, b0, lb, ub, sigma, lam, status, solve_us, iters, d0) -> Command:
+        if x is None or not np.isfinite(x).all():
+            return self._finish_fallback(A0, b0, lb, ub, x.shape[0], f"non-finite solution ({status})", d0, solve_us)
+        viol = float(max(np.max(lb - x), np.max(x - ub)))
+        if viol > BOUND_TOL:
+            return self._finish_fallback(A0, b0, lb, ub, x.shape[0], f"solution leaves the box by {viol:.2e} ({status})", d0, solve_us)
+        if viol > 0:
+            x = np.clip(x, lb, ub)
+        return Command(x, sigma, lam, status, False, solve_us, iters)
+
+    def _finish_fallback(self, A0, b0, lb, ub, n, why, d0=1, solve_us=0.0) -> Command:
+        if self.config.fallback == "zero" or A0 is None:
+            c = zero_command(n, f"fallback zero: {why}")
+            return c._replace(solve_us=solve_us)
+        try:
+            inv = invert(A0, d0, self._fallback)
+            q = np.clip(inv.apply(b0), lb, ub)
+        except Exception:  # any numerical failure of the fallback itself: stand still
+            q = None
+        if q is None or not np.isfinite(q).all():
+            return zero_command(n, f"fallback zero (dls failed): {why}")._replace(solve_us=solve_us)
+        return Command(q, inv.sigma_min, inv.damping, f"fallback dls: {why}", True, solve_us)

@@ -1,0 +1,376 @@
+"""QP solvers by name, each through its own stateful API, behind one small interface.
+
+Every solver answers ``min ½ xᵀHx + gᵀx  s.t.  lb ≤ x ≤ ub (box, optional),  cl ≤ C x ≤ cu
+(optional)`` with dense H. The native wrappers keep their workspace across ticks (set up once,
+then update + solve, warm-started from the previous tick where the solver can), because
+qpsolvers rebuilds the solver at every call (8–15 µs) and drops warm starts
+(shared/notes/stack-probe.md §4). A change of dimensions re-runs the setup. Any other solver
+qpsolvers knows goes through ``qpsolvers.solve_qp`` (``"qpsolvers:<name>"`` forces that path).
+
+Iterative solvers (proxqp, osqp, clarabel, piqp) run at ``tolerance`` (default 1e-9): at their
+defaults they are off by 1e-3 rad/s (DESIGN.md §5). daqp and quadprog are active-set and exact.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+import warnings
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+from cdtsqp.errors import InputError
+
+BIG = 1e20  # stand-in for ±inf where a solver needs finite bounds  [rad/s]
+BIG_IPM = 1e9  # the same for clarabel, whose interior point scaling dislikes 1e20  [rad/s]
+EXACT = ("daqp", "quadprog")  # active-set solvers: exact once the active set is right
+
+
+class QpResult(NamedTuple):
+    """One solve: x is only meaningful when ok."""
+
+    x: np.ndarray
+    ok: bool  # solved, and x finite
+    status: str  # the solver's own status string
+    solve_us: float  # wall time of update + solve (setup on the first call)  [µs]
+    iterations: int
+
+
+class QpSolver(Protocol):
+    name: str
+
+    def solve(
+        self,
+        H: np.ndarray,
+        g: np.ndarray,
+        lb: np.ndarray | None,
+        ub: np.ndarray | None,
+        C: np.ndarray | None = None,
+        cl: np.ndarray | None = None,
+        cu: np.ndarray | None = None,
+    ) -> QpResult: ...
+
+    def reset(self) -> None: ...
+
+
+def _finite(x: np.ndarray) -> bool:
+    return bool(np.isfinite(x).all())
+
+
+def _key(g, lb, C) -> tuple:
+    return (g.shape[0], lb is not None, 0 if C is None else C.shape[0])
+
+
+class _Stateful:
+    """Common part: remembers the problem structure and re-sets-up when it changes."""
+
+    name = "?"
+
+    def __init__(self, tolerance: float = 1e-9):
+        self.tolerance = tolerance
+        self._key: tuple | None = None
+
+    def reset(self) -> None:
+        self._key = None
+
+    def _done(self, x, ok: bool, status: str, t0: int, it: int) -> QpResult:
+        us = (time.perf_counter_ns() - t0) * 1e-3
+        ok = bool(ok) and x is not None and _finite(x)
+        if not ok:
+            self._key = None  # a failed workspace is not reused
+        return QpResult(np.array(x, dtype=float) if x is not None else np.zeros(0), ok, status, us, int(it))
+
+
+class DaqpSolver(_Stateful):
+    """daqp.Model: setup once, then update(H, f, A, bounds) + solve (keeps the active set)."""
+
+    name = "daqp"
+
+    def solve(self, H, g, lb, ub, C=None, cl=None, cu=None) -> QpResult:
+        import daqp
+
+        key = _key(g, lb, C)
+        n = g.shape[0]
+        A = C if C is not None else np.zeros((0, n))
+        parts_u = [p for p in (ub, cu) if p is not None]
+        parts_l = [p for p in (lb, cl) if p is not None]
+        bu = np.clip(np.concatenate(parts_u), -BIG, BIG)
+        bl = np.clip(np.concatenate(parts_l), -BIG, BIG)
+        t0 = time.perf_counter_ns()
+        if key != self._key:
+            self._model = daqp.Model()
+            self._model.settings = {"primal_tol": 1e-12, "eps_prox": 0.0}
+            ef, _ = self._model.setup(H, g, A, bu, bl, np.zeros(bu.shape[0], dtype=np.int32))
+            self._key = key
+        else:
+            ef = self._model.update(H=H, f=g, A=C, bupper=bu, blower=bl)
+        if ef < 0:
+            return self._done(None, False, f"daqp setup/update exitflag {ef}", t0, 0)
+        x, _, ef, info = self._model.solve()
+        return self._done(x, ef > 0, f"daqp exitflag {ef}", t0, info["iterations"])
+
+
+class ProxqpSolver(_Stateful):
+    """proxsuite.proxqp.dense.QP: init once, then update + solve, warm start from the last result."""
+
+    name = "proxqp"
+
+    def solve(self, H, g, lb, ub, C=None, cl=None, cu=None) -> QpResult:
+        from proxsuite import proxqp
+
+        key = _key(g, lb, C)
+        box = lb is not None
+        l_box = np.clip(lb, -BIG, BIG) if box else None
+        u_box = np.clip(ub, -BIG, BIG) if box else None
+        l = np.clip(cl, -BIG, BIG) if C is not None else None
+        u = np.clip(cu, -BIG, BIG) if C is not None else None
+        t0 = time.perf_counter_ns()
+        if key != self._key:
+            qp = proxqp.dense.QP(g.shape[0], 0, key[2], box)
+            s = qp.settings
+            s.eps_abs, s.eps_rel, s.verbose = self.tolerance, 0.0, False
+            s.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            if box:
+                qp.init(H, g, None, None, C, l, u, l_box, u_box)
+            else:
+                qp.init(H, g, None, None, C, l, u)
+            self._qp, self._key = qp, key
+        elif box:
+            self._qp.update(H=H, g=g, C=C, l=l, u=u, l_box=l_box, u_box=u_box)
+        else:
+            self._qp.update(H=H, g=g, C=C, l=l, u=u)
+        self._qp.solve()
+        info = self._qp.results.info
+        ok = info.status == proxqp.QPSolverOutput.PROXQP_SOLVED
+        return self._done(self._qp.results.x, ok, str(info.status).split(".")[-1], t0, info.iter)
+
+
+def _triu_pattern(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Dense upper triangle in CSC order: (rows, cols, indptr)."""
+    cols = np.concatenate([np.full(j + 1, j) for j in range(n)])
+    rows = np.concatenate([np.arange(j + 1) for j in range(n)])
+    indptr = np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])
+    return rows, cols, indptr
+
+
+def _stack_pattern(n: int, box: bool, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """CSC pattern of [I (if box); C (dense m×n)]: (rows, cols, indptr)."""
+    rows, cols = [], []
+    for j in range(n):
+        if box:
+            rows.append([j])
+            cols.append([j])
+        rows.append(np.arange(m) + (n if box else 0))
+        cols.append(np.full(m, j))
+    per = (1 if box else 0) + m
+    return np.concatenate(rows), np.concatenate(cols), np.arange(n + 1) * per
+
+
+class _Sparse(_Stateful):
+    """Shared data layout of the sparse-input solvers (osqp, clarabel): dense patterns in CSC."""
+
+    def _patterns(self, n: int, box: bool, m: int):
+        import scipy.sparse as spa
+
+        self._pr, self._pc, pp = _triu_pattern(n)
+        self._ar, self._ac, ap = _stack_pattern(n, box, m)
+        self._Afull = np.zeros(((n if box else 0) + m, n))
+        if box:
+            self._Afull[:n] = np.eye(n)
+        P = spa.csc_matrix((np.zeros(self._pr.size), self._pr, pp), shape=(n, n))
+        A = spa.csc_matrix((np.zeros(self._ar.size), self._ar, ap), shape=self._Afull.shape)
+        return P, A
+
+    def _data(self, H, C, box: bool):
+        n = H.shape[0]
+        if C is not None:
+            self._Afull[(n if box else 0):] = C
+        return H[self._pr, self._pc], self._Afull[self._ar, self._ac]
+
+
+class OsqpSolver(_Sparse):
+    """osqp.OSQP: setup once with dense CSC patterns, then update(q, l, u, Px, Ax) + solve."""
+
+    name = "osqp"
+
+    def solve(self, H, g, lb, ub, C=None, cl=None, cu=None) -> QpResult:
+        import osqp
+
+        key = _key(g, lb, C)
+        box = lb is not None
+        l = np.concatenate([p for p in (lb, cl) if p is not None])
+        u = np.concatenate([p for p in (ub, cu) if p is not None])
+        t0 = time.perf_counter_ns()
+        if key != self._key:
+            P, A = self._patterns(g.shape[0], box, key[2])
+            P.data[:], A.data[:] = self._data(H, C, box)
+            s = osqp.OSQP()
+            s.setup(P, g, A, l, u, eps_abs=self.tolerance, eps_rel=self.tolerance, warm_starting=True,
+                    polishing=True, verbose=False, max_iter=20000, adaptive_rho=True)
+            self._s, self._key = s, key
+        else:
+            Px, Ax = self._data(H, C, box)
+            self._s.update(q=g, l=l, u=u, Px=Px, Ax=Ax if C is not None else None)
+        res = self._s.solve(raise_error=False)
+        ok = res.info.status_val == osqp.SolverStatus.OSQP_SOLVED
+        return self._done(res.x, ok, str(res.info.status), t0, res.info.iter)
+
+
+class ClarabelSolver(_Sparse):
+    """clarabel.DefaultSolver: built once (presolve off so data may be updated), then update + solve.
+
+    Constraints as ``[I; −I; C; −C] x + s = [ub; −lb; cu; −cl]``, s ≥ 0.
+    """
+
+    name = "clarabel"
+
+    def solve(self, H, g, lb, ub, C=None, cl=None, cu=None) -> QpResult:
+        import clarabel
+
+        key = _key(g, lb, C)
+        box = lb is not None
+        Ct = None if C is None else np.vstack([C, -C])
+        b = np.clip(np.concatenate([p for p in (ub, None if lb is None else -lb, cu, None if cl is None else -cl)
+                                    if p is not None]), -BIG_IPM, BIG_IPM)
+        if box:  # [I; −I] as the "C" of a box-free pattern keeps one layout for both cases
+            Ct = np.vstack([np.eye(g.shape[0]), -np.eye(g.shape[0])] + ([] if Ct is None else [Ct]))
+        t0 = time.perf_counter_ns()
+        if key != self._key:
+            P, A = self._patterns(g.shape[0], False, Ct.shape[0])
+            P.data[:], A.data[:] = self._data(H, Ct, False)
+            st = clarabel.DefaultSettings()
+            st.verbose, st.presolve_enable, st.input_sparse_dropzeros = False, False, False
+            tol = self.tolerance
+            st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = tol
+            st.tol_ktratio = max(tol, 1e-10)
+            self._s = clarabel.DefaultSolver(P, g, A, b, [clarabel.NonnegativeConeT(b.shape[0])], st)
+            self._key = key
+        else:
+            Px, Ax = self._data(H, Ct, False)
+            self._s.update(P=Px, q=g, A=Ax, b=b)
+        sol = self._s.solve()
+        ok = sol.status == clarabel.SolverStatus.Solved
+        return self._done(np.asarray(sol.x), ok, str(sol.status), t0, sol.iterations)
+
+
+class QuadprogSolver(_Stateful):
+    """quadprog.solve_qp (Goldfarb–Idnani, stateless): ``[I −I Cᵀ −Cᵀ]ᵀ x ≥ [lb −ub cl −cu]``."""
+
+    name = "quadprog"
+
+    def solve(self, H, g, lb, ub, C=None, cl=None, cu=None) -> QpResult:
+        import quadprog
+
+        n = g.shape[0]
+        key = _key(g, lb, C)
+        if key != self._key:
+            blocks = ([np.eye(n), -np.eye(n)] if lb is not None else []) + ([] if C is None else [C, -C])
+            self._G = np.vstack(blocks).T.copy()  # (n, 2n + 2m)
+            self._key = key
+        elif C is not None:
+            off = 2 * n if lb is not None else 0
+            m = C.shape[0]
+            self._G[:, off:off + m] = C.T
+            self._G[:, off + m:] = -C.T
+        parts = ([lb, -ub] if lb is not None else []) + ([] if C is None else [cl, -cu])
+        b = np.clip(np.concatenate(parts), -BIG, BIG)
+        t0 = time.perf_counter_ns()
+        try:
+            x, _, _, it, _, _ = quadprog.solve_qp(H, -g, self._G, b, 0)
+        except ValueError as exc:  # infeasible, or H not positive definite
+            return self._done(None, False, f"quadprog: {exc}", t0, 0)
+        return self._done(x, True, "quadprog solved", t0, int(it[0]))
+
+
+class PiqpSolver(_Stateful):
+    """piqp.DenseSolver: setup once, then update + solve (takes ±inf bounds natively)."""
+
+    name = "piqp"
+
+    def solve(self, H, g, lb, ub, C=None, cl=None, cu=None) -> QpResult:
+        import piqp
+
+        key = _key(g, lb, C)
+        Hf = np.asfortranarray(H)
+        Cf = None if C is None else np.asfortranarray(C)
+        t0 = time.perf_counter_ns()
+        if key != self._key:
+            s = piqp.DenseSolver()
+            s.settings.eps_abs = s.settings.eps_rel = self.tolerance
+            s.settings.verbose = False
+            s.setup(Hf, g, None, None, Cf, cl, cu, lb, ub)
+            self._s, self._key = s, key
+        else:
+            self._s.update(P=Hf, c=g, G=Cf, h_l=cl, h_u=cu, x_l=lb, x_u=ub)
+        st = self._s.solve()
+        return self._done(self._s.result.x, st == piqp.PIQP_SOLVED, str(st), t0, self._s.result.info.iter)
+
+
+def _tolerance_kwargs(backend: str, tol: float) -> dict:
+    """qpsolvers keyword arguments that set an iterative backend's tolerances (none for others)."""
+    if backend in ("osqp", "piqp", "proxqp"):
+        return {"eps_abs": tol, "eps_rel": tol if backend != "proxqp" else 0.0}
+    if backend == "clarabel":
+        return {"tol_gap_abs": tol, "tol_gap_rel": tol, "tol_feas": tol}
+    return {}
+
+
+class QpsolversSolver(_Stateful):
+    """Any solver qpsolvers knows, through ``qpsolvers.solve_qp`` (stateless; x of the last tick
+    as initvals)."""
+
+    def __init__(self, backend: str, tolerance: float = 1e-9):
+        super().__init__(tolerance)
+        self.backend = backend
+        self.name = f"qpsolvers:{backend}"
+        self._x: np.ndarray | None = None
+
+    def reset(self) -> None:
+        self._x = None
+
+    def solve(self, H, g, lb, ub, C=None, cl=None, cu=None) -> QpResult:
+        import qpsolvers
+
+        G = h = None
+        if C is not None:
+            G, h = np.vstack([C, -C]), np.concatenate([cu, -cl])
+        init = self._x if self._x is not None and self._x.shape == g.shape else None
+        t0 = time.perf_counter_ns()
+        try:
+            with warnings.catch_warnings():  # dense-to-sparse conversion notices, once per call
+                warnings.simplefilter("ignore")
+                x = qpsolvers.solve_qp(H, g, G, h, lb=lb, ub=ub, solver=self.backend, initvals=init,
+                                       **_tolerance_kwargs(self.backend, self.tolerance))
+        except Exception as exc:  # qpsolvers raises several types (ProblemError, SolverError, ...)
+            return self._done(None, False, f"{self.backend}: {exc}", t0, 0)
+        res = self._done(x, x is not None, "solved" if x is not None else "no solution", t0, 0)
+        self._x = res.x if res.ok else None
+        return res
+
+
+NATIVE = {c.name: c for c in (DaqpSolver, ProxqpSolver, OsqpSolver, QuadprogSolver, ClarabelSolver, PiqpSolver)}
+
+
+@functools.cache
+def _qpsolvers_installed() -> tuple[str, ...]:
+    import qpsolvers
+
+    return tuple(sorted(qpsolvers.available_solvers))
+
+
+def available_solvers() -> list[str]:
+    """Every name ``make_solver`` accepts: native wrappers, other qpsolvers backends, and
+    ``qpsolvers:<name>`` for each installed backend."""
+    inst = _qpsolvers_installed()
+    return list(NATIVE) + [s for s in inst if s not in NATIVE] + [f"qpsolvers:{s}" for s in inst]
+
+
+def make_solver(name: str, tolerance: float = 1e-9) -> QpSolver:
+    """A fresh solver instance by name; an unknown name is an InputError listing the known ones."""
+    if name in NATIVE:
+        return NATIVE[name](tolerance)
+    backend = name.removeprefix("qpsolvers:")
+    if backend in _qpsolvers_installed():
+        return QpsolversSolver(backend, tolerance)
+    raise InputError("qp controller config", "solver", "one of " + ", ".join(available_solvers()), repr(name))

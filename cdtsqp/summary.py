@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 from rich.table import Table
+from rich.text import Text
 
 from cdtsqp.runlog import SUCCESS_STATUSES, RunLog
 
@@ -192,10 +193,10 @@ def summary_table(summaries: list[Summary], titles: list[str]) -> Table:
     table = Table(title="run summary", show_lines=False)
     table.add_column("metric", style="bold")
     for title in titles:
-        table.add_column(title, overflow="fold")
+        table.add_column(Text(title), overflow="fold")
 
-    def row(label: str, get) -> None:
-        table.add_row(label, *(get(s) for s in summaries))
+    def row(label: str, get) -> None:  # Text: labels like "[s]" are not Rich markup
+        table.add_row(Text(label), *(Text(get(s)) for s in summaries))
 
     row("spec", lambda s: s.spec_name)
     row("controller", lambda s: s.controller)

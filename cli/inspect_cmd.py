@@ -11,6 +11,7 @@ from typing import Annotated, Optional
 import typer
 from rich.console import Console
 from rich.table import Table
+from rich.text import Text
 
 from cdtsqp.errors import CdtsqpError
 from cdtsqp.recording import RecordingInfo, export_csv, read_recording, recording_info
@@ -40,7 +41,7 @@ def _info_table(infos: list[RecordingInfo]) -> Table:
         table.add_column(col, overflow="fold")
     for info in infos:
         tick, sim = info.timelines.get("tick"), info.timelines.get("sim_time")
-        table.add_row(info.path, f"{len(info.entities)}: {_groups(info.entities)}",
+        table.add_row(Text(info.path), Text(f"{len(info.entities)}: {_groups(info.entities)}"),
                       f"{tick[0]:.0f} … {tick[1]:.0f}" if tick else "—",
                       f"{sim[0]:.4g} … {sim[1]:.4g}" if sim else "—")
     return table
@@ -65,7 +66,7 @@ def inspect(
                 out = csv if len(recordings) == 1 else csv / p.stem
                 exported[str(p)] = [str(f) for f in export_csv(log, out)]
     except CdtsqpError as e:
-        err.print(f"[red]error:[/red] {e}", highlight=False, markup=True)
+        err.print(Text("error: ", style="red") + Text(str(e)), highlight=False)
         raise typer.Exit(2) from None
     if json:
         doc = {"recordings": [
@@ -81,4 +82,4 @@ def inspect(
     out.print(summary_table(summaries, titles))
     out.print(_info_table(infos))
     for p, files in exported.items():
-        out.print(f"CSV of {p}: {', '.join(files)}", highlight=False)
+        out.print(Text(f"CSV of {p}: {', '.join(files)}"), highlight=False)

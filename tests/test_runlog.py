@@ -127,8 +127,9 @@ def test_empty_log_and_summary_table_side_by_side():
     assert empty.tasks[0].final_error is None and empty.qdot_max is None
     full = summarize(make_log(T=50))
     table = summary_table([full, empty], ["A.rrd", "B.rrd"])
-    assert [c.header for c in table.columns] == ["metric", "A.rrd", "B.rrd"]
+    assert [str(c.header) for c in table.columns] == ["metric", "A.rrd", "B.rrd"]
     console = Console(width=200, record=True)
     console.print(table)
     text = console.export_text()
     assert "absolute pose: final ‖e‖ / tol" in text and "no ticks recorded" in text
+    assert "simulated time [s]" in text and "max |q̇| [rad/s]" in text  # not eaten as markup

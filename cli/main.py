@@ -4,5 +4,16 @@ from __future__ import annotations
 
 import typer
 
-app = typer.Typer(no_args_is_help=True, add_completion=False, help=__doc__)
-from cli.inspect_cmd import inspect; app.command("inspect")(inspect)  # noqa: E402,E702
+from cli.inspect_cmd import inspect
+from cli.robots_cmd import kinematics, robots
+from cli.run_cmd import run, schema, tick, validate
+
+app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+                  help="Two-arm control in the cooperative dual task-space: closed-form and QP.")
+app.command()(robots)
+app.command()(kinematics)
+app.command()(validate)
+app.command()(schema)
+app.command()(run)
+app.command()(tick)
+app.command()(inspect)

@@ -1,0 +1,144 @@
+"""The control loop: Θ → kinematics → CDTS → tasks → controller → q̇ → simulator, tick after tick.
+
+:class:`ControlStep` is one control tick (also used by ``cdtsqp tick`` and the service);
+:func:`run` drives a simulator with it, fills a :class:`~cdtsqp.runlog.RunLog` and returns it
+with its summary. The recorded tick time covers kinematics to q̇ and excludes logging and the
+simulator.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+
+from cdtsqp.cdts import Cdts, CdtsTracker
+from cdtsqp.controller import Command, ControlProblem, make_controller
+from cdtsqp.errors import NumericalError, SpecError
+from cdtsqp.kinematics import arm_poses
+from cdtsqp.limits import velocity_box
+from cdtsqp.runlog import RunLog, RunMeta
+from cdtsqp.scenario import Scenario
+from cdtsqp.sim import Simulator, make_simulator
+from cdtsqp.summary import Summary, summarize
+from cdtsqp.tasks import PrimitiveTask
+from cdtsqp.terms import TaskTerms
+
+
+class StepResult(NamedTuple):
+    """One control tick: the command and what it was computed from."""
+
+    command: Command
+    cdts: Cdts
+    levels: list[list[TaskTerms]]
+    chi: float  # [1]
+    err_norms: np.ndarray  # (k,) ‖e‖ per task, in the order of the spec
+
+
+class ControlStep:
+    """One controller bound to one scenario, with its own state (x_r branch, warm start)."""
+
+    def __init__(self, scenario: Scenario, controller: str):
+        if controller not in scenario.spec.controllers:
+            raise SpecError(scenario.path, "controllers",
+                            f"one of the spec's controllers: {', '.join(scenario.spec.controllers)}", repr(controller))
+        self.scenario, self.name = scenario, controller
+        self.config = scenario.spec.controllers[controller]
+        self.controller = make_controller(controller, self.config)
+        self.tracker = CdtsTracker()
+        r = scenario.robot
+        self._q_min, self._q_max, self._v_max = r.q_min, r.q_max, r.v_max
+        self._gamma = float(getattr(self.config, "limit_gain", 0.5))
+        self._order = {t.name: i for i, t in enumerate(scenario.tasks)}
+
+    def reset(self) -> None:
+        """Forget controller state (warm starts, x_r branch)."""
+        self.tracker.reset()
+        self.controller.reset()
+
+    def __call__(self, theta: np.ndarray) -> StepResult:
+        """Compute q̇ [rad/s] at measured Θ [rad]."""
+        s = self.scenario
+        c = self.tracker.update(arm_poses(s.robot, theta))
+        levels: dict[int, list[TaskTerms]] = {}
+        err = np.empty(len(s.tasks))
+        for i, task in enumerate(s.tasks):
+            terms = task.terms(c, theta)
+            levels.setdefault(task.priority, []).append(terms)
+            err[i] = np.sqrt(terms.e @ terms.e)
+        ordered = [levels[k] for k in sorted(levels)]
+        chi = s.chi(theta)
+        lb, ub = velocity_box(theta, self._q_min, self._q_max, self._v_max, s.dt, self._gamma)
+        cmd = self.controller.compute(ControlProblem(ordered, lb, ub, chi))
+        return StepResult(cmd, c, ordered, chi, err)
+
+
+class RunResult(NamedTuple):
+    log: RunLog
+    summary: Summary
+    stopped: str | None  # why the run stopped early (a NaN), or None
+
+
+def run_meta(scenario: Scenario, controller: str, simulator: str) -> RunMeta:
+    """The metadata of a run of ``scenario`` under ``controller``."""
+    r, spec = scenario.robot, scenario.spec
+    targets, prims = {}, {}
+    for t in scenario.tasks:
+        if isinstance(t, PrimitiveTask):
+            targets[t.name], prims[t.name] = list(t.target), [t.primitive.name]
+        elif hasattr(t, "target"):
+            targets[t.name] = list(np.atleast_1d(t.target))
+    return RunMeta(
+        spec_name=scenario.name, spec_path=str(scenario.path), controller=controller,
+        controller_config=spec.controllers[controller].model_dump(mode="json"),
+        robot=r.name, descriptor_path=str(r.descriptor_path), model_path=str(r.model_path),
+        joint_names=r.joint_names, task_names=tuple(t.name for t in scenario.tasks),
+        tolerances={t.name: float(t.tolerance) for t in scenario.tasks},
+        dt=spec.dt, duration=spec.duration, simulator=simulator,
+        q_min=r.q_min, q_max=r.q_max, v_max=r.v_max, targets=targets, task_primitives=prims)
+
+
+def run(scenario: Scenario, controller: str, simulator: Simulator | None = None,
+        on_tick: Callable[[int], None] | None = None) -> RunResult:
+    """Run ``scenario`` for its duration under ``controller``; a NaN stops it, keeping the log."""
+    step = ControlStep(scenario, controller)
+    sim = simulator if simulator is not None else make_simulator(scenario.robot, scenario.spec.simulator)
+    log = RunLog(run_meta(scenario, controller, sim.name), scenario.ticks)
+    theta = sim.reset(scenario.theta0)
+    dt, stopped, events_seen = scenario.dt, None, 0
+    names = scenario.robot.joint_names
+    for k in range(scenario.ticks):
+        t0 = time.perf_counter_ns()
+        try:
+            res = step(theta)
+        except (FloatingPointError, np.linalg.LinAlgError, ValueError) as exc:
+            stopped = f"tick {k}: the control step failed ({exc})"
+            log.event(k, "error", stopped)
+            break
+        tick_us = (time.perf_counter_ns() - t0) * 1e-3
+        cmd, c = res.command, res.cdts
+        if not np.all(np.isfinite(cmd.qdot)) or not np.all(np.isfinite(res.err_norms)):
+            what = "q̇" if not np.all(np.isfinite(cmd.qdot)) else "a task error"
+            stopped = f"tick {k} (t = {sim.time:.3f} s): {what} is not finite; run stopped, log kept"
+            log.event(k, "error", stopped)
+            break
+        if cmd.fallback:
+            log.event(k, "warn", f"solver status '{cmd.status}': fallback command used")
+        try:
+            theta_next = sim.step(cmd.qdot, dt)
+        except NumericalError as exc:
+            stopped = f"tick {k}: {exc}"
+            log.event(k, "error", stopped)
+            break
+        log.append(k * dt, theta, cmd.qdot, res.err_norms, cmd.sigma_min, cmd.damping, res.chi,
+                   tick_us, cmd.solve_us, cmd.status, cmd.fallback, sim.at_stop, c.x1, c.x2, c.x_a, c.x_r)
+        if sim.stop_events > events_seen:
+            hit = ", ".join(n for n, s in zip(names, sim.at_stop) if s)
+            log.event(k, "warn", f"mechanical stop: {hit}")
+            events_seen = sim.stop_events
+        theta = theta_next
+        if on_tick is not None:
+            on_tick(k)
+    return RunResult(log, summarize(log), stopped)

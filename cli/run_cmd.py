@@ -1,0 +1,152 @@
+"""`cdtsqp validate`, `schema`, `run` and `tick`: specs in, runs and their summaries out."""
+
+from __future__ import annotations
+
+import json as _json
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Annotated, Optional
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.table import Table
+
+from cdtsqp.errors import InputError
+from cdtsqp.recorder import spawn_viewer, write_recording
+from cdtsqp.runner import ControlStep, RunResult, run as run_scenario
+from cdtsqp.scenario import Scenario, load_scenario
+from cdtsqp.spec import schema as spec_schema
+from cdtsqp.summary import summary_table
+from cli.common import print_json, user_errors
+from cli.robots_cmd import parse_q
+
+Spec = Annotated[Path, typer.Argument(help="a task spec (YAML)")]
+Controllers = Annotated[Optional[list[str]], typer.Option(
+    "--controller", "-c", help="controller name from the spec (repeat for several; default: all)")]
+
+
+def validate(spec: Spec) -> None:
+    """Check a spec (schema, robot, joint names, targets) without running it."""
+    with user_errors():
+        s = load_scenario(spec)
+    typer.echo(f"{spec}: valid — robot {s.robot.name} ({s.robot.n} joints), {len(s.tasks)} tasks, "
+               f"{s.ticks} ticks of {s.dt} s, controllers: {', '.join(s.spec.controllers)}")
+
+
+def schema() -> None:
+    """Print the JSON Schema of task specs (for editor completion)."""
+    typer.echo(_json.dumps(spec_schema(), indent=2))
+
+
+def _with_simulator(s: Scenario, sim: str | None) -> Scenario:
+    if sim is None or sim == s.spec.simulator.type:
+        return s
+    from cdtsqp.sim import parse_sim_config
+
+    s.spec.simulator = parse_sim_config({"type": sim}, "--sim")
+    return s
+
+
+def _chosen(s: Scenario, controllers: list[str] | None) -> list[str]:
+    names = controllers or list(s.spec.controllers)
+    for n in names:
+        if n not in s.spec.controllers:
+            raise InputError("--controller", "", f"a controller of {s.path}: {', '.join(s.spec.controllers)}", repr(n))
+    return names
+
+
+def _recording_path(s: Scenario, controller: str, rrd: Path | None, several: bool, stamp: str) -> Path:
+    if rrd is not None:
+        return rrd.with_name(f"{rrd.stem}-{controller}{rrd.suffix or '.rrd'}") if several else rrd
+    return Path(s.spec.output) / f"{s.name}-{controller}-{stamp}.rrd"
+
+
+def run(
+    spec: Spec,
+    controller: Controllers = None,
+    sim: Annotated[Optional[str], typer.Option("--sim", help="override the spec's simulator: kinematic | mujoco")] = None,
+    json: Annotated[bool, typer.Option("--json", help="print the summaries as one JSON document")] = False,
+    rrd: Annotated[Optional[Path], typer.Option("--rrd", help="recording path (suffixed per controller when several)")] = None,
+    no_log: Annotated[bool, typer.Option("--no-log", help="write no recording")] = False,
+    spawn: Annotated[bool, typer.Option("--spawn", help="open the Rerun viewer on the recording")] = False,
+) -> None:
+    """Run a spec under its controllers; print a summary table and write a Rerun recording per run."""
+    console = Console(stderr=json)
+    with user_errors():
+        s = _with_simulator(load_scenario(spec), sim)
+        names = _chosen(s, controller)
+        stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+        results: list[tuple[str, RunResult, Path | None]] = []
+        with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                      TimeRemainingColumn(), console=console, transient=True) as progress:
+            for name in names:
+                bar = progress.add_task(f"{s.name} · {name}", total=s.ticks)
+                res = run_scenario(s, name, on_tick=lambda k, b=bar: progress.update(b, completed=k + 1)
+                                   if k % 50 == 49 else None)
+                path = None
+                if not no_log:
+                    path = _recording_path(s, name, rrd, len(names) > 1, stamp)
+                    path.parent.mkdir(parents=True, exist_ok=True)
+                    write_recording(res.log, path, model_path=s.robot.model_path)
+                results.append((name, res, path))
+    if json:
+        print_json({"spec": str(spec), "runs": [
+            {"controller": n, "summary": r.summary.to_dict(), "stopped": r.stopped,
+             "recording": str(p) if p else None} for n, r, p in results]})
+    else:
+        console.print(summary_table([r.summary for _, r, _ in results], [n for n, _, _ in results]))
+        for n, r, p in results:
+            console.print(f"[bold]{n}[/bold]: {r.summary.verdict}" + (f" — stopped early: {r.stopped}" if r.stopped else ""))
+            if p:
+                console.print(f"  recording: {p}")
+    if spawn:
+        for _, _, p in results:
+            if p:
+                Console(stderr=True).print(spawn_viewer(p))
+
+
+def tick(
+    spec: Spec,
+    q: Annotated[Optional[str], typer.Option("--q", help="Θ as 'v1,...,vn' [rad] (default: the spec's initial)")] = None,
+    controller: Annotated[Optional[str], typer.Option("--controller", "-c", help="controller name (default: the first)")] = None,
+    json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
+) -> None:
+    """One control step: task errors, singular values of the task matrices, damping, q̇."""
+    with user_errors():
+        s = load_scenario(spec)
+        name = _chosen(s, [controller] if controller else None)[0]
+        theta = parse_q(q, s.robot, "--q") if q else s.theta0
+        res = ControlStep(s, name)(theta)
+    cmd = res.command
+    levels = []
+    for k, level in enumerate(res.levels, start=1):
+        N = np.vstack([t.N for t in level])
+        levels.append({"priority": k, "tasks": [t.name for t in level],
+                       "singular_values": np.linalg.svd(N, compute_uv=False),
+                       "intrinsic_rank": min(sum(t.dof for t in level), s.robot.n)})
+    terms = {t.name: t for level in res.levels for t in level}
+    doc = {"spec": str(spec), "controller": name, "q": theta,
+           "tasks": [{"name": t.name, "error": terms[t.name].e, "error_norm": float(np.linalg.norm(terms[t.name].e)),
+                      "singular_values": np.linalg.svd(terms[t.name].N, compute_uv=False)} for t in s.tasks],
+           "levels": levels, "chi": res.chi, "sigma_min": cmd.sigma_min, "damping": cmd.damping,
+           "status": cmd.status, "fallback": cmd.fallback, "qdot": cmd.qdot,
+           "joint_names": list(s.robot.joint_names)}
+    if json:
+        print_json(doc)
+        return
+    console = Console()
+    t = Table(title=f"{s.name} · {name}: one tick")
+    for col in ("task", "‖e‖", "singular values of N"):
+        t.add_column(col, overflow="fold")
+    for d in doc["tasks"]:
+        t.add_row(d["name"], f"{d['error_norm']:.3e}", np.array2string(d["singular_values"], precision=4))
+    console.print(t)
+    console.print(f"σ_min {cmd.sigma_min:.3e} · damping {cmd.damping:.3e} · χ {res.chi:.3f} · status {cmd.status}"
+                  + (" (fallback)" if cmd.fallback else ""))
+    q_table = Table(title="q̇ [rad/s]")
+    for j in s.robot.joint_names:
+        q_table.add_column(j)
+    q_table.add_row(*[f"{v:+.4f}" for v in cmd.qdot])
+    console.print(q_table)

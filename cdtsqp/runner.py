@@ -24,7 +24,7 @@ from cdtsqp.scenario import Scenario
 from cdtsqp.sim import Simulator, make_simulator
 from cdtsqp.summary import Summary, summarize
 from cdtsqp.tasks import PrimitiveTask
-from cdtsqp.terms import TaskTerms
+from cdtsqp.terms import TaskTerms, stack
 
 
 class StepResult(NamedTuple):
@@ -53,6 +53,23 @@ class ControlStep:
         self._gamma = float(getattr(self.config, "limit_gain", 0.5))
         self._order = {t.name: i for i, t in enumerate(scenario.tasks)}
 
+    def _grouped(self, terms: list[TaskTerms]) -> list[TaskTerms]:
+        """Stack the tasks of each secondary group into one TaskTerms (√w-scaled, gains folded in)."""
+        groups = self.scenario.groups
+        if len({groups[t.name] for t in terms}) == len(terms):
+            return terms
+        out: dict[str, list[TaskTerms]] = {}
+        for t in terms:
+            out.setdefault(groups[t.name], []).append(t)
+        merged = []
+        for g, ts in out.items():
+            if len(ts) == 1:
+                merged.append(ts[0])
+                continue
+            st = stack(ts, weighted=True)
+            merged.append(TaskTerms(g, st.Ke, st.N, 1.0, 1.0, st.dof))
+        return merged
+
     def reset(self) -> None:
         """Forget controller state (warm starts, x_r branch)."""
         self.tracker.reset()
@@ -68,7 +85,7 @@ class ControlStep:
             terms = task.terms(c, theta)
             levels.setdefault(task.priority, []).append(terms)
             err[i] = np.sqrt(terms.e @ terms.e)
-        ordered = [levels[k] for k in sorted(levels)]
+        ordered = [levels[k] if k == 1 else self._grouped(levels[k]) for k in sorted(levels)]
         chi = s.chi(theta)
         lb, ub = velocity_box(theta, self._q_min, self._q_max, self._v_max, s.dt, self._gamma)
         cmd = self.controller.compute(ControlProblem(ordered, lb, ub, chi))

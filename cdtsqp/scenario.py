@@ -32,6 +32,7 @@ class Scenario:
     theta0: np.ndarray  # initial Θ [rad]
     tasks: list[Task]
     ticks: int
+    groups: dict[str, str]  # task name -> secondary group (priority-2 tasks of a group are stacked)
 
     @property
     def name(self) -> str:
@@ -133,9 +134,12 @@ def build_scenario(spec: Spec, path: Path) -> Scenario:
     theta0 = _initial(spec, robot, path)
     start = cdts(arm_poses(robot, theta0))
     tasks: list[Task] = []
-    scenario = Scenario(spec, path, robot, theta0, tasks, int(round(spec.duration / spec.dt)))
+    groups: dict[str, str] = {}
+    scenario = Scenario(spec, path, robot, theta0, tasks, int(round(spec.duration / spec.dt)), groups)
     for i, ts in enumerate(spec.tasks):
-        common = dict(gain=ts.gain, weight=ts.weight, priority=ts.priority, tolerance=ts.tolerance)
+        tol = ts.tolerance if ts.tolerance is not None else (1e-3 if ts.priority == 1 else float("inf"))
+        common = dict(gain=ts.gain, weight=ts.weight, priority=ts.priority, tolerance=tol)
+        groups[ts.name] = ts.group or ts.name
         if ts.primitive == "posture":
             j = ts.target.joints
             target = robot.q_home if j == "home" else theta0 if j == "start" else \
@@ -148,8 +152,9 @@ def build_scenario(spec: Spec, path: Path) -> Scenario:
         else:
             prim = PRIMITIVES[ts.primitive]()
             tasks.append(PrimitiveTask(ts.name, prim, _target(ts, prim.value(start), path, i), **common))
-    secondary = [t for t in tasks if t.priority == 2]
+    secondary = {groups[t.name] for t in tasks if t.priority == 2}
     if len(secondary) > 2 and any(c.type == "closed_form" for c in spec.controllers.values()):
         raise SpecError(path, "tasks", "at most two priority-2 tasks for closed-form controllers "
-                                       "(the paper's laws (8) and (9–10))", f"{len(secondary)}")
+                                       "(the paper's laws (8) and (9–10)); tasks sharing a 'group' count once",
+                        f"{len(secondary)} groups")
     return scenario

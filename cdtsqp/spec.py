@@ -70,7 +70,12 @@ class TaskSpec(_Strict):
     gain: Positive = Field(description="K [1/s]")
     weight: Annotated[float, Field(ge=0, allow_inf_nan=False)] = Field(1.0, description="QP weight [1]")
     priority: Literal[1, 2] = Field(1, description="1 = main task, 2 = secondary (null space / lower QP level)")
-    tolerance: Positive = Field(1e-3, description="converged when the error norm stays below this (unit of the error)")
+    tolerance: Positive | None = Field(None, description="converged when the error norm stays below this "
+                                                         "(unit of the error); default 1e-3 for priority-1 tasks, "
+                                                         "none (an objective, not in the verdict) for priority 2")
+    group: str | None = Field(None, description="priority-2 tasks of one group form ONE secondary task "
+                                                "(stacked) for the closed-form laws (8)–(10) and the χ blend; "
+                                                "default: the task's own name")
 
     @model_validator(mode="after")
     def _target_fits(self) -> TaskSpec:

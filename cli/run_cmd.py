@@ -126,7 +126,7 @@ def tick(
         levels.append({"priority": k, "tasks": [t.name for t in level],
                        "singular_values": np.linalg.svd(N, compute_uv=False),
                        "intrinsic_rank": min(sum(t.dof for t in level), s.robot.n)})
-    terms = {t.name: t for level in res.levels for t in level}
+    terms = {t.name: t.terms(res.cdts, theta) for t in s.tasks}
     doc = {"spec": str(spec), "controller": name, "q": theta,
            "tasks": [{"name": t.name, "error": terms[t.name].e, "error_norm": float(np.linalg.norm(terms[t.name].e)),
                       "singular_values": np.linalg.svd(terms[t.name].N, compute_uv=False)} for t in s.tasks],

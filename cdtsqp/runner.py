@@ -96,6 +96,7 @@ class RunResult(NamedTuple):
     log: RunLog
     summary: Summary
     stopped: str | None  # why the run stopped early (a NaN), or None
+    simulator: Simulator  # the simulator as it ended (e.g. for render_frames)
 
 
 def run_meta(scenario: Scenario, controller: str, simulator: str) -> RunMeta:
@@ -121,7 +122,8 @@ def run(scenario: Scenario, controller: str, simulator: Simulator | None = None,
         on_tick: Callable[[int], None] | None = None) -> RunResult:
     """Run ``scenario`` for its duration under ``controller``; a NaN stops it, keeping the log."""
     step = ControlStep(scenario, controller)
-    sim = simulator if simulator is not None else make_simulator(scenario.robot, scenario.spec.simulator)
+    sim = simulator if simulator is not None else make_simulator(scenario.robot, scenario.spec.simulator,
+                                                                 source=str(scenario.path))
     log = RunLog(run_meta(scenario, controller, sim.name), scenario.ticks)
     theta = sim.reset(scenario.theta0)
     dt, stopped, events_seen = scenario.dt, None, 0
@@ -158,4 +160,4 @@ def run(scenario: Scenario, controller: str, simulator: Simulator | None = None,
         theta = theta_next
         if on_tick is not None:
             on_tick(k)
-    return RunResult(log, summarize(log), stopped)
+    return RunResult(log, summarize(log), stopped, sim)

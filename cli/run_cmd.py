@@ -63,6 +63,22 @@ def _recording_path(s: Scenario, controller: str, rrd: Path | None, several: boo
     return Path(s.spec.output) / f"{s.name}-{controller}-{stamp}.rrd"
 
 
+def _render(s: Scenario, res: RunResult, path: Path | None, name: str, stamp: str, console: Console) -> str | None:
+    """PNG frames of a MuJoCo run whose spec asks for them; a missing GL library is a warning."""
+    render = getattr(s.spec.simulator, "render", None)
+    if render is None:
+        return None
+    from cdtsqp.sim.render import RenderError
+
+    out = (path.with_suffix("") if path else Path(s.spec.output) / f"{s.name}-{name}-{stamp}").with_name(
+        (path.stem if path else f"{s.name}-{name}-{stamp}") + "-frames")
+    try:
+        result = res.simulator.render_frames(out)
+    except RenderError as exc:
+        return f"[yellow]frames not rendered:[/yellow] {exc}"
+    return f"{len(result.paths)} frames ({result.backend}) in {out}"
+
+
 def run(
     spec: Spec,
     controller: Controllers = None,
@@ -91,6 +107,9 @@ def run(
                     path.parent.mkdir(parents=True, exist_ok=True)
                     write_recording(res.log, path, model_path=s.robot.model_path)
                 results.append((name, res, path))
+                frames = _render(s, res, path, name, stamp, console)
+                if frames:
+                    console.print(f"  {name}: {frames}")
     if json:
         print_json({"spec": str(spec), "runs": [
             {"controller": n, "summary": r.summary.to_dict(), "stopped": r.stopped,

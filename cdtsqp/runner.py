@@ -129,6 +129,11 @@ def run(scenario: Scenario, controller: str, simulator: Simulator | None = None,
     dt, stopped, events_seen = scenario.dt, None, 0
     names = scenario.robot.joint_names
     for k in range(scenario.ticks):
+        if not np.isfinite(theta.sum()):
+            bad = ", ".join(n for n, v in zip(names, theta) if not np.isfinite(v))
+            stopped = f"tick {k} (t = {sim.time:.3f} s): the measured joint positions are not finite ({bad}); run stopped, log kept"
+            log.event(k, "error", stopped)
+            break
         t0 = time.perf_counter_ns()
         try:
             res = step(theta)
@@ -138,8 +143,8 @@ def run(scenario: Scenario, controller: str, simulator: Simulator | None = None,
             break
         tick_us = (time.perf_counter_ns() - t0) * 1e-3
         cmd, c = res.command, res.cdts
-        if not np.all(np.isfinite(cmd.qdot)) or not np.all(np.isfinite(res.err_norms)):
-            what = "q̇" if not np.all(np.isfinite(cmd.qdot)) else "a task error"
+        if not np.isfinite(cmd.qdot.sum() + res.err_norms.sum()):
+            what = "q̇" if not np.isfinite(cmd.qdot.sum()) else "a task error"
             stopped = f"tick {k} (t = {sim.time:.3f} s): {what} is not finite; run stopped, log kept"
             log.event(k, "error", stopped)
             break

@@ -1,0 +1,66 @@
+"""The control loop: a NaN during a run stops it at that tick with a message, keeping the log."""
+
+from pathlib import Path
+
+import numpy as np
+import yaml
+from typer.testing import CliRunner
+
+from cdtsqp.recording import read_recording
+from cdtsqp.runner import ControlStep, run
+from cdtsqp.scenario import load_scenario
+from cdtsqp.sim.kinematic import KinematicSim
+from cli.main import app
+
+TASKS = Path(__file__).resolve().parents[1] / "tasks"
+
+
+class FlakySensor(KinematicSim):
+    """A kinematic robot whose encoders return NaN from tick ``bad_tick`` on."""
+
+    def __init__(self, robot, bad_tick):
+        super().__init__(robot)
+        self.bad_tick, self.k = bad_tick, 0
+
+    def step(self, qdot, dt):
+        q = super().step(qdot, dt)
+        self.k += 1
+        if self.k >= self.bad_tick:
+            q = q.copy()
+            q[3] = np.nan
+        return q
+
+
+def test_nan_measurement_stops_the_run_at_that_tick_and_keeps_the_log():
+    s = load_scenario(TASKS / "nao_tray.yaml")
+    res = run(s, "qp-sri", simulator=FlakySensor(s.robot, bad_tick=40))
+    assert res.log.ticks == 40 and res.stopped and "tick 40" in res.stopped
+    assert s.robot.joint_names[3] in res.stopped
+    assert np.all(np.isfinite(res.log.q)) and np.all(np.isfinite(res.log.qdot))
+    assert res.log.events[-1].level == "error" and "tick 40" in res.summary.verdict
+
+
+def test_a_run_stopped_by_nan_still_writes_its_recording(tmp_path, monkeypatch):
+    import cdtsqp.runner as runner_mod
+
+    real = runner_mod.make_simulator
+    monkeypatch.setattr(runner_mod, "make_simulator", lambda robot, cfg, source="": FlakySensor(robot, 25))
+    data = yaml.safe_load((TASKS / "nao_tray.yaml").read_text())
+    data["output"] = str(tmp_path)
+    spec = tmp_path / "s.yaml"
+    spec.write_text(yaml.safe_dump(data))
+    r = CliRunner().invoke(app, ["run", str(spec), "-c", "cf-sri"])
+    monkeypatch.setattr(runner_mod, "make_simulator", real)
+    assert r.exit_code == 0, r.output
+    assert "stopped early" in r.output and "tick 25" in r.output
+    rec = next(tmp_path.glob("*.rrd"))
+    assert read_recording(rec).ticks == 25
+
+
+def test_control_step_state_is_per_instance():
+    s = load_scenario(TASKS / "nao_tray.yaml")
+    a, b = ControlStep(s, "qp-sri"), ControlStep(s, "qp-sri")
+    qa = a(s.theta0).command.qdot
+    for _ in range(5):
+        b(s.theta0 + 0.01)
+    np.testing.assert_allclose(a(s.theta0).command.qdot, qa, atol=1e-10)

@@ -87,7 +87,7 @@ class QpConfig(BaseModel):
     priority: Literal["soft", "strict"] = "soft"
     fallback: Literal["dls", "zero"] = Field("dls", description="command used when the solver fails")
     limit_gain: float = Field(0.5, gt=0, le=1, description="γ of the position bounds in velocity_box [1]")
-    tolerance: float = Field(1e-9, gt=0, le=1e-3, description="tolerance of iterative solvers [1]")
+    tolerance: float = Field(1e-10, gt=0, le=1e-3, description="tolerance of iterative solvers (≤ 1e-9 advised) [1]")
 
     @field_validator("solver")
     @classmethod

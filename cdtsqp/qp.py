@@ -14,7 +14,10 @@ Priorities:
 - strict: levels in sequence. Level ℓ > 0 moves only in the null space of the levels above,
   ``q̇ = q̇_prev + Z y`` with Z an orthonormal basis (right singular vectors past each level's
   intrinsic rank), so the task residuals above stay at their optimum exactly; the box becomes
-  ``lb − q̇_prev ≤ Z y ≤ ub − q̇_prev``, relaxed to contain y = 0 so a level is never infeasible.
+  ``lb − q̇_prev ≤ Z y ≤ ub − q̇_prev``, relaxed to contain y = 0 so a level is never infeasible,
+  and widened by STRICT_SLACK: a joint pinned at a bound by the level above makes its row active
+  at y = 0, and with more pinned joints than free directions the active set is degenerate
+  (quadprog: "constraints are inconsistent", daqp: exitflag −1). The slack is clipped away.
   The level's damping acts on y through the SVD of its projected matrix ``A_ℓ Z``.
 - Where H would be singular (damping none, or sri with β = 0, on a redundant level) a tiny
   regulariser ``½ (q̇_prev + Z y)ᵀ Z R Zᵀ (q̇_prev + Z y)``, ``R = ε₁ I + ε₂ W Wᵀ``, makes the
@@ -39,12 +42,13 @@ from cdtsqp.assembly import LevelStack
 from cdtsqp.closed_form import check_levels, zero_command
 from cdtsqp.controller import Command, ControlProblem, QpConfig
 from cdtsqp.inversions import Dls, Sri, intrinsic_index, invert, sri_damping, svd
-from cdtsqp.solvers import QpSolver, make_solver
+from cdtsqp.solvers import QpResult, QpSolver, make_solver
 from cdtsqp.terms import TaskTerms
 
 EPS_REG = 1e-12  # isotropic regulariser where H is singular, relative to trace(AᵀA)/n  [1]
 EPS_NULL = 1e-6  # regulariser on the level's own null directions W, relative to σ_1²  [1]
 NO_REG = (0.0, 0.0, None)
+STRICT_SLACK = 1e-7  # widening of the rows lb − q̇ ≤ Z y ≤ ub − q̇ (clipped away at the end)  [rad/s]
 BOUND_TOL = 1e-6  # largest box violation clipped instead of rejected  [rad/s]
 
 
@@ -69,6 +73,17 @@ class QpController:
         if level not in self._solvers:
             self._solvers[level] = self._factory()
         return self._solvers[level]
+
+    def _run(self, level: int, H, g, lb, ub, C=None, cl=None, cu=None) -> QpResult:
+        """The level's solver; an exception (some raise on bad data, clarabel panics) is a failure."""
+        solver = self._solver(level)
+        try:
+            return solver.solve(H, g, lb, ub, C, cl, cu)
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except BaseException as exc:  # noqa: BLE001 - pyo3 panics derive from BaseException
+            solver.reset()
+            return QpResult(np.zeros(0), False, f"{solver.name} raised {type(exc).__name__}: {exc}", 0.0, 0)
 
     def _stack(self, level: int, terms: list[TaskTerms], scale=None):
         if level not in self._stacks:
@@ -154,7 +169,7 @@ class QpController:
         np.matmul(A.T, A, out=H)
         sigma_min, lam, _ = self._damping(s, Vt, d0, H, null_reg=len(levels) == 1)
         g = -(A.T @ b)
-        res = self._solver(0).solve(H, g, lb, ub)
+        res = self._run(0, H, g, lb, ub)
         if not res.ok:
             return self._finish_fallback(A0, b0, lb, ub, n, res.status, d0, res.solve_us)
         return self._finish(res.x, A0, b0, lb, ub, sigma_min, lam, res.status, res.solve_us, res.iterations, d0)
@@ -188,16 +203,16 @@ class QpController:
             g = -(M.T @ r)
             if ell == 0:
                 sigma0, lam0, d0 = sigma, lam, d
-                res = self._solver(0).solve(H, g, lb, ub)
+                res = self._run(0, H, g, lb, ub)
             else:
                 if eps1 > 0:  # gradient of the regulariser at y = 0: minimum-norm q̇ overall
                     zq = Z.T @ qdot
                     g += eps1 * zq
                     if W_reg is not None:
                         g += eps2 * (W_reg @ (W_reg.T @ zq))
-                cl = np.minimum(lb - qdot, 0.0)
-                cu = np.maximum(ub - qdot, 0.0)
-                res = self._solver(ell).solve(H, g, None, None, Z, cl, cu)
+                cl = np.minimum(lb - qdot, 0.0) - STRICT_SLACK
+                cu = np.maximum(ub - qdot, 0.0) + STRICT_SLACK
+                res = self._run(ell, H, g, None, None, Z, cl, cu)
             solve_us += res.solve_us
             iters += res.iterations
             if not res.ok:

@@ -7,8 +7,13 @@ qpsolvers rebuilds the solver at every call (8–15 µs) and drops warm starts
 (shared/notes/stack-probe.md §4). A change of dimensions re-runs the setup. Any other solver
 qpsolvers knows goes through ``qpsolvers.solve_qp`` (``"qpsolvers:<name>"`` forces that path).
 
-Iterative solvers (proxqp, osqp, clarabel, piqp) run at ``tolerance`` (default 1e-9): at their
-defaults they are off by 1e-3 rad/s (DESIGN.md §5). daqp and quadprog are active-set and exact.
+Iterative solvers (proxqp, osqp, clarabel, piqp) run at ``tolerance`` (QpConfig default 1e-10): at their
+defaults they are off by 1e-3 rad/s (DESIGN.md §5). Even at 1e-9 their error is about
+tolerance/λ_min(H), and a redundant level damped by λ = 1e-4 has λ_min(H) = 1e-8: measured on
+200 tray-like problems, osqp was off by up to 0.2 and proxqp by 2e-2 (relative). ``make_solver``
+therefore runs the native iterative solvers on the whitened QP (``Whitened``: H = I, the box as
+general rows), which brings all four within 7e-6 of the closed form. daqp and quadprog are
+active-set and exact; they get H as is.
 """
 
 from __future__ import annotations
@@ -83,9 +88,20 @@ class _Stateful:
 
 
 class DaqpSolver(_Stateful):
-    """daqp.Model: setup once, then update(H, f, A, bounds) + solve (keeps the active set)."""
+    """daqp.Model: setup once, then update(H, f, A, bounds) + solve (keeps the active set).
+
+    One step of iterative refinement follows each solve: the correction δ of
+    ``min ½δᵀHδ + (Hx + g)ᵀδ`` on the shifted bounds, warm-started on the same active set (one
+    iteration, ≈3 µs). daqp works on an explicit inverse Cholesky factor, so its error grows as
+    cond(H)·eps·O(10): 1.6e-7 relative on a redundant level with λ = 1e-4 (cond 1e8); refined,
+    it is back at the level of a backward-stable solve (1e-9).
+    """
 
     name = "daqp"
+
+    def __init__(self, tolerance: float = 1e-9, refine: bool = True):
+        super().__init__(tolerance)
+        self.refine = refine
 
     def solve(self, H, g, lb, ub, C=None, cl=None, cu=None) -> QpResult:
         import daqp
@@ -100,7 +116,7 @@ class DaqpSolver(_Stateful):
         t0 = time.perf_counter_ns()
         if key != self._key:
             self._model = daqp.Model()
-            self._model.settings = {"primal_tol": 1e-12, "eps_prox": 0.0}
+            self._model.settings = {"primal_tol": 1e-9, "eps_prox": 0.0}
             ef, _ = self._model.setup(H, g, A, bu, bl, np.zeros(bu.shape[0], dtype=np.int32))
             self._key = key
         else:
@@ -108,7 +124,15 @@ class DaqpSolver(_Stateful):
         if ef < 0:
             return self._done(None, False, f"daqp setup/update exitflag {ef}", t0, 0)
         x, _, ef, info = self._model.solve()
-        return self._done(x, ef > 0, f"daqp exitflag {ef}", t0, info["iterations"])
+        it = info["iterations"]
+        if self.refine and ef > 0 and _finite(x):
+            ax = x if C is None else (np.concatenate([x, C @ x]) if lb is not None else C @ x)
+            if self._model.update(f=H @ x + g, bupper=bu - ax, blower=bl - ax) >= 0:
+                dx, _, ef2, info2 = self._model.solve()
+                if ef2 > 0 and _finite(dx):
+                    x = x + dx
+                    it += info2["iterations"]
+        return self._done(x, ef > 0, f"daqp exitflag {ef}", t0, it)
 
 
 class ProxqpSolver(_Stateful):
@@ -255,7 +279,9 @@ class ClarabelSolver(_Sparse):
 
 
 class QuadprogSolver(_Stateful):
-    """quadprog.solve_qp (Goldfarb–Idnani, stateless): ``[I −I Cᵀ −Cᵀ]ᵀ x ≥ [lb −ub cl −cu]``."""
+    """quadprog.solve_qp (Goldfarb–Idnani, stateless): rows ``x ≥ lb, −x ≥ −ub, Cx ≥ cl, −Cx ≥ −cu``;
+    a pair with lo = hi (a joint pinned by velocity_box) is one equality row instead, since two
+    opposite active rows are linearly dependent and make quadprog fail."""
 
     name = "quadprog"
 
@@ -263,21 +289,21 @@ class QuadprogSolver(_Stateful):
         import quadprog
 
         n = g.shape[0]
-        key = _key(g, lb, C)
-        if key != self._key:
-            blocks = ([np.eye(n), -np.eye(n)] if lb is not None else []) + ([] if C is None else [C, -C])
-            self._G = np.vstack(blocks).T.copy()  # (n, 2n + 2m)
-            self._key = key
-        elif C is not None:
-            off = 2 * n if lb is not None else 0
-            m = C.shape[0]
-            self._G[:, off:off + m] = C.T
-            self._G[:, off + m:] = -C.T
-        parts = ([lb, -ub] if lb is not None else []) + ([] if C is None else [cl, -cu])
-        b = np.clip(np.concatenate(parts), -BIG, BIG)
+        M = [np.eye(n)] if lb is not None else []
+        lo = [lb] if lb is not None else []
+        hi = [ub] if lb is not None else []
+        if C is not None:
+            M.append(C)
+            lo.append(cl)
+            hi.append(cu)
+        M, lo, hi = np.vstack(M), np.concatenate(lo), np.concatenate(hi)
+        eq = lo == hi
+        ineq = ~eq
+        G = np.vstack([M[eq], M[ineq], -M[ineq]]).T
+        b = np.clip(np.concatenate([lo[eq], lo[ineq], -hi[ineq]]), -BIG, BIG)
         t0 = time.perf_counter_ns()
         try:
-            x, _, _, it, _, _ = quadprog.solve_qp(H, -g, self._G, b, 0)
+            x, _, _, it, _, _ = quadprog.solve_qp(H, -g, G, b, int(eq.sum()))
         except ValueError as exc:  # infeasible, or H not positive definite
             return self._done(None, False, f"quadprog: {exc}", t0, 0)
         return self._done(x, True, "quadprog solved", t0, int(it[0]))
@@ -369,8 +395,48 @@ def available_solvers() -> list[str]:
 def make_solver(name: str, tolerance: float = 1e-9) -> QpSolver:
     """A fresh solver instance by name; an unknown name is an InputError listing the known ones."""
     if name in NATIVE:
-        return NATIVE[name](tolerance)
+        solver = NATIVE[name](tolerance)
+        return solver if name in EXACT else Whitened(solver)
     backend = name.removeprefix("qpsolvers:")
     if backend in _qpsolvers_installed():
         return QpsolversSolver(backend, tolerance)
     raise InputError("qp controller config", "solver", "one of " + ", ".join(available_solvers()), repr(name))
+
+
+class Whitened:
+    """An iterative solver run on the whitened QP: with ``H = L Lᵀ`` and ``q̇ = L⁻ᵀ x`` the
+    objective becomes ``½‖x‖² + (L⁻¹g)ᵀx`` and the box ``lb ≤ L⁻ᵀ x ≤ ub`` general rows.
+
+    Iterative solvers stop on residuals, so their error in x is about tolerance/λ_min(H); on a
+    redundant level with λ = 1e-4 that is tolerance·1e8 (0.1 rad/s at 1e-9). Whitened, H is I
+    and the error in q̇ drops to about tolerance/√λ_min(H). Only box-constrained QPs are
+    whitened: with general rows (strict lower levels) the whitened rows ``C L⁻ᵀ`` are
+    ill-conditioned and the solvers failed more often (measured), so those pass through.
+    """
+
+    def __init__(self, inner: QpSolver):
+        self.inner = inner
+        self.name = inner.name
+
+    def reset(self) -> None:
+        self.inner.reset()
+
+    def solve(self, H, g, lb, ub, C=None, cl=None, cu=None) -> QpResult:
+        from scipy.linalg import solve_triangular
+
+        if C is not None:  # general rows (strict lower levels): measured worse whitened, pass through
+            return self.inner.solve(H, g, lb, ub, C, cl, cu)
+        n = g.shape[0]
+        t0 = time.perf_counter_ns()
+        try:
+            L = np.linalg.cholesky(H)
+        except np.linalg.LinAlgError:
+            return QpResult(np.zeros(0), False, f"{self.name}: H not positive definite", 0.0, 0)
+        T = solve_triangular(L, np.eye(n), lower=True).T  # L⁻ᵀ (upper triangular)
+        rows = ([T] if lb is not None else []) + ([C @ T] if C is not None else [])
+        lo = np.concatenate([p for p in (lb, cl) if p is not None])
+        hi = np.concatenate([p for p in (ub, cu) if p is not None])
+        prep = (time.perf_counter_ns() - t0) * 1e-3
+        res = self.inner.solve(np.eye(n), T.T @ g, None, None, np.vstack(rows), lo, hi)
+        x = T @ res.x if res.ok else res.x
+        return res._replace(x=x, solve_us=res.solve_us + prep)

@@ -128,6 +128,15 @@ def _target(ts: TaskSpec, start: np.ndarray, path: Path, i: int) -> np.ndarray:
     return np.array([d * d])  # the primitive is the squared distance [m²]
 
 
+def task_target(ts: TaskSpec, start: np.ndarray) -> np.ndarray:
+    """The target coefficients of CDTS-primitive task ``ts`` (a validated TaskSpec).
+
+    ``start`` is the primitive's value that a relative target refers to. Public for targets
+    sent at runtime (cdtsqp/retarget.py), so they are converted exactly as a spec's are.
+    """
+    return _target(ts, start, Path(ts.name), 0)
+
+
 def build_scenario(spec: Spec, path: Path) -> Scenario:
     """Runtime objects for ``spec`` (loaded from ``path``)."""
     robot = _resolve_robot(spec, path)

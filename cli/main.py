@@ -7,6 +7,7 @@ import typer
 from cli.inspect_cmd import inspect
 from cli.robots_cmd import kinematics, robots
 from cli.run_cmd import run, schema, tick, validate
+from cli.serve_cmd import serve
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                   help="Two-arm control in the cooperative dual task-space: closed-form and QP.")
@@ -17,3 +18,4 @@ app.command()(schema)
 app.command()(run)
 app.command()(tick)
 app.command()(inspect)
+app.command()(serve)

@@ -13,6 +13,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
+from cdtsqp.bridge import run_via
 from cdtsqp.errors import InputError
 from cdtsqp.recorder import spawn_viewer, write_recording
 from cdtsqp.runner import ControlStep, RunResult, run as run_scenario
@@ -87,6 +88,8 @@ def run(
     rrd: Annotated[Optional[Path], typer.Option("--rrd", help="recording path (suffixed per controller when several)")] = None,
     no_log: Annotated[bool, typer.Option("--no-log", help="write no recording")] = False,
     spawn: Annotated[bool, typer.Option("--spawn", help="open the Rerun viewer on the recording")] = False,
+    via: Annotated[Optional[str], typer.Option("--via", help="compute the commands in a `cdtsqp serve` at this "
+                                               "endpoint (tcp://...); the simulator is the robot")] = None,
 ) -> None:
     """Run a spec under its controllers; print a summary table and write a Rerun recording per run."""
     console = Console(stderr=json)
@@ -99,8 +102,8 @@ def run(
                       TimeRemainingColumn(), console=console, transient=True) as progress:
             for name in names:
                 bar = progress.add_task(f"{s.name} · {name}", total=s.ticks)
-                res = run_scenario(s, name, on_tick=lambda k, b=bar: progress.update(b, completed=k + 1)
-                                   if k % 50 == 49 else None)
+                on_tick = (lambda k, b=bar: progress.update(b, completed=k + 1) if k % 50 == 49 else None)
+                res = run_via(s, name, via, on_tick=on_tick) if via else run_scenario(s, name, on_tick=on_tick)
                 path = None
                 if not no_log:
                     path = _recording_path(s, name, rrd, len(names) > 1, stamp)

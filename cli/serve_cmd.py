@@ -1,0 +1,57 @@
+"""`cdtsqp serve`: run a spec's controllers as a service that robots talk to over ZeroMQ."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+from rich.console import Console
+
+from cdtsqp.protocol import MAX_FRAME, PROTOCOL_VERSION
+from cdtsqp.scenario import load_scenario
+from cdtsqp.service import DEFAULT_BIND, Service, ServiceConfig, is_loopback
+from cli.common import user_errors
+
+
+def serve(
+    spec: Annotated[Path, typer.Argument(help="a task spec (YAML)")],
+    bind: Annotated[str, typer.Option("--bind", help="ZeroMQ endpoint to listen on (tcp://HOST:PORT; "
+                                                     "PORT * picks a free one)")] = DEFAULT_BIND,
+    allow_remote: Annotated[bool, typer.Option("--allow-remote", help="allow a --bind address other than "
+                                                                      "loopback (anyone who reaches it can command)")] = False,
+    controller: Annotated[Optional[str], typer.Option("--controller", "-c", help="default controller of a "
+                                                      "session (default: the spec's first)")] = None,
+    timeout: Annotated[float, typer.Option("--timeout", help="close a session idle for this long [s]")] = 10.0,
+    max_sessions: Annotated[int, typer.Option("--max-sessions", min=1, help="most sessions open at once")] = 32,
+    max_frame: Annotated[int, typer.Option("--max-frame", min=256, help="largest request frame [bytes]")] = MAX_FRAME,
+    output: Annotated[Optional[Path], typer.Option("--output", help="recording directory (default: the spec's "
+                                                                    "output)")] = None,
+    no_log: Annotated[bool, typer.Option("--no-log", help="write no recordings")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no per-session lines on stderr")] = False,
+) -> None:
+    """Serve a spec's controllers over ZeroMQ + MessagePack (protocol: docs/protocol.md).
+
+    Prints one line `listening on ENDPOINT` on stdout when ready; SIGINT/SIGTERM stop it after
+    every open session's recording is written (exit 0).
+    """
+    err = Console(stderr=True, highlight=False)
+    with user_errors():
+        s = load_scenario(spec)
+        cfg = ServiceConfig(bind=bind, allow_remote=allow_remote, controller=controller, timeout=timeout,
+                            max_sessions=max_sessions, max_frame=max_frame, record=not no_log, output=output)
+        service = Service(s, cfg, log=None if quiet else (lambda m: err.print(m, markup=False, soft_wrap=True)))
+    where = "" if is_loopback(service.endpoint) else "  [not loopback: reachable from the network]"
+    typer.echo(f"listening on {service.endpoint} (protocol v{PROTOCOL_VERSION}, spec {spec}, "
+               f"default controller {service.default_controller}){where}")
+    sys.stdout.flush()
+    report = service.serve()
+    closed = ", ".join(f"{n} {why}" for why, n in report.closed.items()) or "none"
+    err.print(f"stopped: {report.sessions} sessions (closed: {closed}), {report.ticks} ticks, "
+              f"{sum(report.errors.values())} error replies, {len(report.recordings)} recordings written",
+              markup=False, soft_wrap=True)
+    for f in report.failed_recordings:
+        err.print(f"recording not written: {f}", markup=False, soft_wrap=True)
+    if report.failed_recordings:
+        raise typer.Exit(1)

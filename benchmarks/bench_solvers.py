@@ -76,7 +76,17 @@ def main() -> None:
     refs = [ref.compute(p).qdot for p in problems]
     active = np.mean([np.sum(np.isclose(q, p.lb) | np.isclose(q, p.ub)) for q, p in zip(refs, problems)])
 
-    rows = []
+    from scipy.linalg import lapack
+
+    A = problems[0].levels[0][0].N
+    A13 = np.vstack([t.N for t in problems[0].levels[0]])
+    svd_us = np.empty(2000)
+    for i in range(svd_us.size):
+        t0 = time.perf_counter_ns()
+        lapack.dgesvd(A13, compute_uv=1, full_matrices=0)
+        svd_us[i] = (time.perf_counter_ns() - t0) * 1e-3
+    rows = [("calibration: one 13×10 SVD", svd_us, np.zeros_like(svd_us), 0, float("nan"))]
+    del A
     cf = make_controller("cf", {"type": "closed_form", "inversion": "sri"})
     tot, _, _ = measure(cf, problems)
     tot = tot[args.warmup:]
@@ -96,7 +106,7 @@ def main() -> None:
         table.add_row(name, f"{np.median(tot):.1f}", f"{np.percentile(tot, 99):.1f}", f"{np.median(sol):.1f}",
                       f"{np.percentile(sol, 99):.1f}", f"{np.median(asm):.1f}", str(fb),
                       "" if np.isnan(err) else f"{err:.1e}")
-    Console().print(table)
+    Console(width=170).print(table)
 
 
 if __name__ == "__main__":

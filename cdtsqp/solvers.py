@@ -109,10 +109,11 @@ class DaqpSolver(_Stateful):
         key = _key(g, lb, C)
         n = g.shape[0]
         A = C if C is not None else np.zeros((0, n))
-        parts_u = [p for p in (ub, cu) if p is not None]
-        parts_l = [p for p in (lb, cl) if p is not None]
-        bu = np.clip(np.concatenate(parts_u), -BIG, BIG)
-        bl = np.clip(np.concatenate(parts_l), -BIG, BIG)
+        if C is None:  # box only: no concatenation (the hot path)
+            bu, bl = np.minimum(ub, BIG), np.maximum(lb, -BIG)
+        else:
+            bu = np.minimum(np.concatenate([p for p in (ub, cu) if p is not None]), BIG)
+            bl = np.maximum(np.concatenate([p for p in (lb, cl) if p is not None]), -BIG)
         t0 = time.perf_counter_ns()
         if key != self._key:
             self._model = daqp.Model()

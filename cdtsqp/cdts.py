@@ -4,11 +4,15 @@
 ``s = P(x_r)^½`` (half the angle, half the translation). ``J_r`` is eq. (5). ``J_a`` is **exact**:
 the paper's eq. (6) (and DQ Robotics) uses ``ṡ = ½ ṙ s*``, true only when ``ṙ`` commutes with
 ``s``; here ``s s = r`` gives ``(H⁺₄(s) + H⁻₄(s)) ṡ = ṙ``, solved in closed form.
+
+Speed: the (dual) quaternions are multiplied as Python floats and each operator that maps a
+Jacobian (``H⁺₈(x2*)``, ``H⁻₈(x1) C8``, …) comes out of one fancy index with a table built once
+from its definition here (:func:`cdtsqp.dq.linear_table`); a tick is a handful of 8×8 products.
 """
 
 from __future__ import annotations
 
-from functools import cached_property
+from math import sqrt
 
 import numpy as np
 
@@ -16,21 +20,66 @@ from cdtsqp import dq
 from cdtsqp.kinematics import ArmPoses
 
 
-def _half_rotation_inverse(s: np.ndarray) -> np.ndarray:
-    """``(H⁺₄(s) + H⁻₄(s))⁻¹`` for a unit quaternion ``s`` with ``s₀ > 0``.
+class _cached:
+    """``functools.cached_property`` without its lock (which costs ≈0.5 µs at each first access)."""
 
-    ``H⁺₄(s) + H⁻₄(s) = 2 [[s₀, −vᵀ], [v, s₀ I]]`` whose inverse, for ``s₀² + |v|² = 1``, is
-    ``½ [[s₀, vᵀ], [−v, (I − v vᵀ)/s₀]]``.
+    def __init__(self, fn):
+        self.fn, self.name, self.__doc__ = fn, fn.__name__, fn.__doc__
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        value = obj.__dict__[self.name] = self.fn(obj)
+        return value
+
+
+# ---------------------------------------------------------------- operator tables
+def _relative_operators(z: np.ndarray) -> np.ndarray:
+    """``[H⁺₈(x2*), H⁻₈(x1) C8]`` of ``z = [x1; x2]``: ``J_r = H⁺₈(x2*) J1 + H⁻₈(x1) C8 J2`` (eq. 5)."""
+    x1, x2 = z[:8], z[8:16]
+    return np.stack([dq.hplus8(dq.conj(x2)), dq.hminus8(x1) @ dq.C8])
+
+
+def _absolute_operators(u: np.ndarray) -> np.ndarray:
+    """``[B, A, H⁺₈(x2), H⁻₈(x_r/2)]`` from ``u`` (39,), laid out as in :meth:`Cdts._absolute`.
+
+    ``[J_s; J_pr] = B J_r`` with ``B = [[K, 0], T(x_r)]``, ``K = (H⁺₄(s) + H⁻₄(s))⁻¹`` and ``T``
+    Lemma 2's map; ``J_{x_r/2} = A [J_s; J_pr]`` with ``A = [[I, 0], [¼ H⁺₄(p_r), ¼ H⁻₄(s)]]``
+    (the derivative of ``¼ p_r s``); then ``J_a = H⁺₈(x2) J_{x_r/2} + H⁻₈(x_r/2) J2``.
+    ``u = [s (4), the upper triangle of (I − v vᵀ)/s₀ (6), x_r (8), p_r (4), 1, x2 (8), x_r/2 (8)]``.
     """
-    s0, v = s[0], s[1:]
-    M = np.empty((4, 4))
-    M[0, 0] = s0
-    M[0, 1:] = v
-    M[1:, 0] = -v
-    M[1:, 1:] = (np.eye(3) - np.outer(v, v)) / s0
-    return 0.5 * M
+    s, m, x_r, p_r, one, x2, x_h = u[:4], u[4:10], u[10:18], u[18:22], u[22], u[23:31], u[31:39]
+    K = 0.5 * np.array([[s[0], s[1], s[2], s[3]],
+                        [-s[1], m[0], m[1], m[2]],
+                        [-s[2], m[1], m[3], m[4]],
+                        [-s[3], m[2], m[4], m[5]]])  # ½ [[s₀, vᵀ], [−v, (I − v vᵀ)/s₀]]
+    Z, eye = np.zeros((4, 4)), one * np.eye(4)
+    B = np.vstack([np.hstack([K, Z]), _translation_operator(x_r)])
+    A = np.block([[eye, Z], [0.25 * dq.hplus4(p_r), 0.25 * dq.hminus4(s)]])
+    return np.stack([B, A, dq.hplus8(x2), dq.hminus8(x_h)])
 
 
+def _translation_operator(x: np.ndarray) -> np.ndarray:
+    """``T(x) = [2 H⁺₄(D) C4, 2 H⁻₄(P*)]`` (4×8): ``J_p = T(x) J`` for ``p = 2 D P*`` (Lemmas 2, 5)."""
+    return np.hstack([2.0 * dq.hplus4(x[4:]) @ dq.C4, 2.0 * dq.hminus4(dq.qconj(x[:4]))])
+
+
+_REL = dq.linear_table(_relative_operators, 16)
+_REL_FLIPPED = -_REL.coef  # the same operators for −x_r (the other branch)
+_TRA = dq.linear_table(_translation_operator, 8)
+_ABS = dq.linear_table(_absolute_operators, 39)
+
+
+def _translation(x: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``p = 2 D P*`` (4,) [m] and its Jacobian ``T(x) J`` (4×n), given the pose Jacobian ``J`` (8×n).
+
+    ``p = T(x)[:, :4] vec(P)``, since ``2 H⁺₄(D) C4 vec(P) = 2 vec(D P*)``: one table lookup for both.
+    """
+    T = dq.padded(x, 8)[_TRA.idx] * _TRA.coef
+    return T[:, :4].dot(x[:4]), T.dot(J)
+
+
+# ---------------------------------------------------------------- the CDTS at one tick
 class Cdts:
     """The CDTS at one configuration. Quantities are computed on first use and cached.
 
@@ -47,63 +96,90 @@ class Cdts:
         return self.J1.shape[1]
 
     # --- x_r/2 and x_a -------------------------------------------------------------
-    @cached_property
-    def _half(self) -> tuple[np.ndarray, np.ndarray]:
-        r = self.x_r[:4]
-        s = dq.sqrt_rotation(r)
-        p_r, J_p = self.relative_translation, self.relative_translation_jacobian
-        J_s = _half_rotation_inverse(s) @ self.J_r[:4]
-        x_h = np.concatenate([s, 0.25 * dq.qmul(p_r, s)])
-        J_h = np.empty((8, self.n))
-        J_h[:4] = J_s
-        J_h[4:] = 0.25 * (dq.hminus4(s) @ J_p + dq.hplus4(p_r) @ J_s)
-        return x_h, J_h
+    def _absolute(self) -> None:
+        """Set ``x_r/2``, its exact Jacobian, ``x_a`` and ``J_a`` at once (and Lemma 2's ``J_pr``).
 
-    @property
+        ``s = (1 + r)/‖1 + r‖`` is ``r^½`` (``r = P(x_r)``, ``s₀ > 0`` on the tracked branch), and
+        ``x_r/2 = s + ε ¼ p_r s``. Its Jacobian: ``J_s = K J_P`` (from ``s ṡ + ṡ s = ṙ``) and
+        ``¼ (H⁺₄(p_r) J_s + H⁻₄(s) J_pr)``; ``J_pr`` comes out on the way and is kept.
+        """
+        x_r = self.x_r.tolist()
+        r0, r1, r2, r3 = x_r[:4]
+        s0 = r0 + 1.0
+        norm = sqrt(s0 * s0 + r1 * r1 + r2 * r2 + r3 * r3)
+        if norm < 1e-12:
+            raise ValueError("square root of the quaternion -1 is not unique")
+        w, a, b, c = s = [s0 / norm, r1 / norm, r2 / norm, r3 / norm]
+        p_r = dq.translation_list(x_r)
+        d = dq.qmul_list(p_r, s)
+        # u as laid out in _absolute_operators: [s, (I − v vᵀ)/s₀, x_r, p_r, 1, x2, x_r/2, 0]
+        u = [w, a, b, c, (1.0 - a * a) / w, -(a * b) / w, -(a * c) / w, (1.0 - b * b) / w,
+             -(b * c) / w, (1.0 - c * c) / w]
+        u += x_r
+        u += p_r
+        u.append(1.0)
+        u += self.x2.tolist()
+        u += (w, a, b, c, 0.25 * d[0], 0.25 * d[1], 0.25 * d[2], 0.25 * d[3], 0.0)
+        u = np.array(u)
+        O = u[_ABS.idx] * _ABS.coef  # B, A, H⁺₈(x2), H⁻₈(x_r/2)
+        J_s_pr = O[0].dot(self.J_r)  # [J_s; J_pr]
+        self.J_r_half = J_h = O[1].dot(J_s_pr)
+        self.x_r_half = x_h = u[31:39]
+        self.x_a = O[2].dot(x_h)  # x2 x_r/2
+        self.J_a = J_a = O[2].dot(J_h)
+        J_a += O[3].dot(self.J2)
+        if "relative_translation_jacobian" not in self.__dict__:
+            self.relative_translation, self.relative_translation_jacobian = u[18:22], J_s_pr[4:]
+
+    @_cached
     def x_r_half(self) -> np.ndarray:
         """``x_r/2`` (8,): half the relative rotation and half the relative translation."""
-        return self._half[0]
+        self._absolute()
+        return self.x_r_half
 
-    @property
+    @_cached
     def J_r_half(self) -> np.ndarray:
         """Exact Jacobian of ``x_r/2`` (8×n)."""
-        return self._half[1]
+        self._absolute()
+        return self.J_r_half
 
-    @cached_property
+    @_cached
     def x_a(self) -> np.ndarray:
         """Absolute pose ``x_a = x2 x_r/2`` (8,)."""
-        return dq.mul(self.x2, self.x_r_half)
+        self._absolute()
+        return self.x_a
 
-    @cached_property
+    @_cached
     def J_a(self) -> np.ndarray:
         """Exact absolute-pose Jacobian ``H⁺₈(x2) J_{x_r/2} + H⁻₈(x_r/2) J2`` (8×n)."""
-        return dq.hplus8(self.x2) @ self.J_r_half + dq.hminus8(self.x_r_half) @ self.J2
+        self._absolute()
+        return self.J_a
 
     # --- primitives' raw quantities (Lemmas 1–5) ----------------------------------
-    @cached_property
+    # (each pair is computed together, whichever of the two is asked for first)
+    @_cached
     def relative_translation(self) -> np.ndarray:
         """``p_r = 2 D(x_r) P(x_r)*`` as a pure quaternion (4,) [m], in hand-2's frame."""
-        return dq.translation_quat(self.x_r)
+        self.relative_translation, self.relative_translation_jacobian = _translation(self.x_r, self.J_r)
+        return self.relative_translation
 
-    @cached_property
+    @_cached
     def relative_translation_jacobian(self) -> np.ndarray:
         """Lemma 2: ``J_pr = 2 H⁻₄(P(x_r)*) J_D + 2 H⁺₄(D(x_r)) C4 J_P`` (4×n)."""
-        return _translation_jacobian(self.x_r, self.J_r)
+        self.relative_translation, self.relative_translation_jacobian = _translation(self.x_r, self.J_r)
+        return self.relative_translation_jacobian
 
-    @cached_property
+    @_cached
     def absolute_translation(self) -> np.ndarray:
         """``p_a = 2 D(x_a) P(x_a)*`` (4,) [m], in the world frame."""
-        return dq.translation_quat(self.x_a)
+        self.absolute_translation, self.absolute_translation_jacobian = _translation(self.x_a, self.J_a)
+        return self.absolute_translation
 
-    @cached_property
+    @_cached
     def absolute_translation_jacobian(self) -> np.ndarray:
         """Lemma 5 (4×n), on the exact ``J_a``."""
-        return _translation_jacobian(self.x_a, self.J_a)
-
-
-def _translation_jacobian(x: np.ndarray, J: np.ndarray) -> np.ndarray:
-    """Jacobian of ``p = 2 D P*`` given the pose Jacobian ``J`` (8×n)."""
-    return 2.0 * (dq.hminus4(dq.qconj(x[:4])) @ J[4:] + dq.hplus4(x[4:]) @ (dq.C4 @ J[:4]))
+        self.absolute_translation, self.absolute_translation_jacobian = _translation(self.x_a, self.J_a)
+        return self.absolute_translation_jacobian
 
 
 class CdtsTracker:
@@ -115,22 +191,26 @@ class CdtsTracker:
     """
 
     def __init__(self) -> None:
-        self._prev: np.ndarray | None = None
+        self._prev: list[float] | None = None
 
     def reset(self, x_r_prev: np.ndarray | None = None) -> None:
         """Forget the branch (or seed it with a known ``x_r``)."""
-        self._prev = None if x_r_prev is None else np.asarray(x_r_prev, dtype=float).copy()
+        self._prev = None if x_r_prev is None else np.asarray(x_r_prev, dtype=float).tolist()
 
     def update(self, arms: ArmPoses) -> Cdts:
         """The CDTS of ``arms``, with ``x_r`` on the tracked branch."""
-        x_r = dq.mul(dq.conj(arms.x2), arms.x1)
-        J_r = dq.hplus8(dq.conj(arms.x2)) @ arms.J1 + dq.hminus8(arms.x1) @ (dq.C8 @ arms.J2)
+        x1, x2 = arms.x1.tolist(), arms.x2.tolist()
+        x_r = dq.mul_list(dq.conj_list(x2), x1)
         ref = self._prev
-        flip = (x_r[0] < 0.0) if ref is None else (float(x_r @ ref) < 0.0)
+        flip = (x_r[0] if ref is None else dq.dot_list(x_r, ref)) < 0.0
         if flip:
-            x_r, J_r = -x_r, -J_r
+            x_r = [-v for v in x_r]
+        z = np.array(x1 + x2 + [0.0] + x_r)  # the table reads z[:17]; x_r rides along
+        H = z[_REL.idx] * (_REL_FLIPPED if flip else _REL.coef)
+        J_r = H[0].dot(arms.J1)
+        J_r += H[1].dot(arms.J2)
         self._prev = x_r
-        return Cdts(arms, x_r, J_r)
+        return Cdts(arms, z[17:], J_r)
 
 
 def cdts(arms: ArmPoses, x_r_ref: np.ndarray | None = None) -> Cdts:

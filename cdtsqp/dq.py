@@ -7,9 +7,19 @@ Hamilton operators satisfy ``vec(a b) = H⁺(a) vec(b) = H⁻(b) vec(a)``.
 ``log``/``exp``/``pow`` use DQ Robotics' decoupled definitions:
 ``log x = ½ φ n + ε ½ p`` (pure primary and dual parts), so ``x^a`` has angle ``aφ`` and
 translation ``a p``.
+
+Speed (the per-tick path calls these thousands of times): a small numpy call costs 0.3–1 µs
+whatever its size, so products of single (dual) quaternions run on Python floats
+(:func:`qmul_list`, :func:`mul_list`), and every Hamilton-type operator, whose entries are each
+± one coefficient of its argument, is one fancy index into that argument with a precomputed
+table (:func:`linear_table`, built once from the readable definitions below).
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from math import sqrt
+from typing import NamedTuple
 
 import numpy as np
 
@@ -19,19 +29,94 @@ IDENTITY = np.array([1.0, 0, 0, 0, 0, 0, 0, 0])
 _CONJ4 = np.array([1.0, -1.0, -1.0, -1.0])
 _CONJ8 = np.array([1.0, -1.0, -1.0, -1.0, 1.0, -1.0, -1.0, -1.0])
 
+
+# ---------------------------------------------------------------- operator tables
+
+
+class LinearTable(NamedTuple):
+    """A matrix map ``f`` linear in a k-vector ``v``, each entry ± (scaled) one coefficient of ``v``.
+
+    ``f(v) == z[idx] * coef`` with ``z = [v, 0]`` (index ``k`` reads the padding 0).
+    """
+
+    idx: np.ndarray  # int, shape of f(v)
+    coef: np.ndarray  # float, shape of f(v); 0 where f(v) is structurally zero
+
+
+def linear_table(f: Callable[[np.ndarray], np.ndarray], k: int) -> LinearTable:
+    """Tabulate ``f`` by probing it on the unit vectors of R^k (raises if an entry mixes coefficients)."""
+    cols = np.stack([np.asarray(f(e), dtype=float) for e in np.eye(k)])  # (k, *shape)
+    used = cols != 0.0
+    if (used.sum(axis=0) > 1).any():
+        raise ValueError("linear_table: an entry of f depends on more than one coefficient")
+    idx = np.where(used.any(axis=0), used.argmax(axis=0), k)
+    return LinearTable(idx, cols.sum(axis=0))
+
+
+def padded(x: np.ndarray, k: int) -> np.ndarray:
+    """``[x, 0]`` (k + 1,): the argument a :class:`LinearTable` indexes."""
+    z = np.empty(k + 1)
+    z[:k] = x
+    z[k] = 0.0
+    return z
+
+
+# ---------------------------------------------------------------- float kernels
+# Plain-float versions of the products, for the per-tick path (no numpy call at all).
+
+
+def qmul_list(a: Sequence[float], b: Sequence[float]) -> list[float]:
+    """Hamilton product ``a b`` of two quaternions given as 4 floats."""
+    a0, a1, a2, a3 = a
+    b0, b1, b2, b3 = b
+    return [
+        a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+        a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+        a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
+        a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
+    ]
+
+
+def mul_list(a: Sequence[float], b: Sequence[float]) -> list[float]:
+    """Dual-quaternion product ``a b = P_a P_b + ε (P_a D_b + D_a P_b)`` on 8 floats each."""
+    a0, a1, a2, a3, a4, a5, a6, a7 = a  # P_a = a0..a3, D_a = a4..a7
+    b0, b1, b2, b3, b4, b5, b6, b7 = b
+    return [
+        a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+        a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+        a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
+        a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
+        (a0 * b4 - a1 * b5 - a2 * b6 - a3 * b7) + (a4 * b0 - a5 * b1 - a6 * b2 - a7 * b3),
+        (a0 * b5 + a1 * b4 + a2 * b7 - a3 * b6) + (a4 * b1 + a5 * b0 + a6 * b3 - a7 * b2),
+        (a0 * b6 - a1 * b7 + a2 * b4 + a3 * b5) + (a4 * b2 - a5 * b3 + a6 * b0 + a7 * b1),
+        (a0 * b7 + a1 * b6 - a2 * b5 + a3 * b4) + (a4 * b3 + a5 * b2 - a6 * b1 + a7 * b0),
+    ]
+
+
+def conj_list(x: Sequence[float]) -> list[float]:
+    """``x*`` of a (dual) quaternion given as 4 or 8 floats."""
+    if len(x) == 4:
+        return [x[0], -x[1], -x[2], -x[3]]
+    return [x[0], -x[1], -x[2], -x[3], x[4], -x[5], -x[6], -x[7]]
+
+
+def dot_list(a: Sequence[float], b: Sequence[float]) -> float:
+    """``vec(a) · vec(b)`` of two dual quaternions given as 8 floats."""
+    a0, a1, a2, a3, a4, a5, a6, a7 = a
+    b0, b1, b2, b3, b4, b5, b6, b7 = b
+    return a0 * b0 + a1 * b1 + a2 * b2 + a3 * b3 + a4 * b4 + a5 * b5 + a6 * b6 + a7 * b7
+
+
+def _floats(a) -> list[float]:
+    return np.asarray(a, dtype=float).tolist()
+
+
 # ---------------------------------------------------------------- quaternions
 
 
 def qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of two quaternions."""
-    a0, a1, a2, a3 = a
-    b0, b1, b2, b3 = b
-    return np.array([
-        a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
-        a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
-        a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
-        a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
-    ])
+    return np.array(qmul_list(_floats(a), _floats(b)))
 
 
 def qconj(q: np.ndarray) -> np.ndarray:
@@ -39,16 +124,28 @@ def qconj(q: np.ndarray) -> np.ndarray:
     return q * _CONJ4
 
 
-def hplus4(q: np.ndarray) -> np.ndarray:
-    """``H⁺₄(q)``: ``vec4(q b) = H⁺₄(q) vec4(b)``."""
+def _hplus4_def(q: np.ndarray) -> np.ndarray:
     w, x, y, z = q
     return np.array([[w, -x, -y, -z], [x, w, -z, y], [y, z, w, -x], [z, -y, x, w]])
 
 
-def hminus4(q: np.ndarray) -> np.ndarray:
-    """``H⁻₄(q)``: ``vec4(a q) = H⁻₄(q) vec4(a)``."""
+def _hminus4_def(q: np.ndarray) -> np.ndarray:
     w, x, y, z = q
     return np.array([[w, -x, -y, -z], [x, w, z, -y], [y, -z, w, x], [z, y, -x, w]])
+
+
+_HP4 = linear_table(_hplus4_def, 4)
+_HM4 = linear_table(_hminus4_def, 4)
+
+
+def hplus4(q: np.ndarray) -> np.ndarray:
+    """``H⁺₄(q) = [[w, −x, −y, −z], [x, w, −z, y], [y, z, w, −x], [z, −y, x, w]]``: ``vec4(q b) = H⁺₄(q) vec4(b)``."""
+    return np.asarray(q, dtype=float)[_HP4.idx] * _HP4.coef  # no zero entry: no padding
+
+
+def hminus4(q: np.ndarray) -> np.ndarray:
+    """``H⁻₄(q) = [[w, −x, −y, −z], [x, w, z, −y], [y, −z, w, x], [z, y, −x, w]]``: ``vec4(a q) = H⁻₄(q) vec4(a)``."""
+    return np.asarray(q, dtype=float)[_HM4.idx] * _HM4.coef
 
 
 def quat_from_matrix(R: np.ndarray) -> np.ndarray:
@@ -116,8 +213,7 @@ def D(x: np.ndarray) -> np.ndarray:
 
 def mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Dual-quaternion product ``a b``."""
-    pa, da, pb, db = a[:4], a[4:], b[:4], b[4:]
-    return np.concatenate([qmul(pa, pb), qmul(pa, db) + qmul(da, pb)])
+    return np.array(mul_list(_floats(a), _floats(b)))
 
 
 def conj(x: np.ndarray) -> np.ndarray:
@@ -151,30 +247,39 @@ def normalize(x: np.ndarray) -> np.ndarray:
     return np.concatenate([pn, d / n - pn * float(pn @ d) / n])
 
 
+def _hplus8_def(x: np.ndarray) -> np.ndarray:
+    hp, hd = _hplus4_def(x[:4]), _hplus4_def(x[4:])
+    return np.block([[hp, np.zeros((4, 4))], [hd, hp]])
+
+
+def _hminus8_def(x: np.ndarray) -> np.ndarray:
+    hm, hd = _hminus4_def(x[:4]), _hminus4_def(x[4:])
+    return np.block([[hm, np.zeros((4, 4))], [hd, hm]])
+
+
+_HP8 = linear_table(_hplus8_def, 8)
+_HM8 = linear_table(_hminus8_def, 8)
+
+
 def hplus8(x: np.ndarray) -> np.ndarray:
     """``H⁺₈(x) = [[H⁺₄(P), 0], [H⁺₄(D), H⁺₄(P)]]``: ``vec8(x y) = H⁺₈(x) vec8(y)``."""
-    out = np.zeros((8, 8))
-    hp = hplus4(x[:4])
-    out[:4, :4] = hp
-    out[4:, 4:] = hp
-    out[4:, :4] = hplus4(x[4:])
-    return out
+    return padded(x, 8)[_HP8.idx] * _HP8.coef
 
 
 def hminus8(x: np.ndarray) -> np.ndarray:
     """``H⁻₈(x) = [[H⁻₄(P), 0], [H⁻₄(D), H⁻₄(P)]]``: ``vec8(y x) = H⁻₈(x) vec8(y)``."""
-    out = np.zeros((8, 8))
-    hm = hminus4(x[:4])
-    out[:4, :4] = hm
-    out[4:, 4:] = hm
-    out[4:, :4] = hminus4(x[4:])
-    return out
+    return padded(x, 8)[_HM8.idx] * _HM8.coef
+
+
+def from_rt_list(r: Sequence[float], p: Sequence[float]) -> list[float]:
+    """Pose ``x = r + ε ½ p r`` as 8 floats, from 4 floats ``r`` and 3 floats ``p`` [m]."""
+    d = qmul_list((0.0, p[0], p[1], p[2]), r)
+    return [r[0], r[1], r[2], r[3], 0.5 * d[0], 0.5 * d[1], 0.5 * d[2], 0.5 * d[3]]
 
 
 def from_rt(r: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Pose ``x = r + ε ½ p r`` from a unit quaternion ``r`` and a translation ``p`` [m] (3,)."""
-    r = np.asarray(r, dtype=float)
-    return np.concatenate([r, 0.5 * qmul(np.concatenate([[0.0], p]), r)])
+    return np.array(from_rt_list(_floats(r), _floats(p)))
 
 
 def rotation(x: np.ndarray) -> np.ndarray:
@@ -182,9 +287,16 @@ def rotation(x: np.ndarray) -> np.ndarray:
     return x[:4].copy()
 
 
+def translation_list(x: Sequence[float]) -> list[float]:
+    """Translation ``p = 2 D P*`` as a pure quaternion, 4 floats, of a pose given as 8 floats."""
+    w, a, b, c, d0, d1, d2, d3 = x
+    t = qmul_list((d0, d1, d2, d3), (w, -a, -b, -c))
+    return [2.0 * t[0], 2.0 * t[1], 2.0 * t[2], 2.0 * t[3]]
+
+
 def translation_quat(x: np.ndarray) -> np.ndarray:
     """Translation as a pure quaternion ``p = 2 D P*`` (4,)."""
-    return 2.0 * qmul(x[4:], qconj(x[:4]))
+    return np.array(translation_list(_floats(x)))
 
 
 def translation(x: np.ndarray) -> np.ndarray:

@@ -3,6 +3,16 @@
 Pinocchio gives the frame Jacobians in ``LOCAL_WORLD_ALIGNED`` (``J = [Jv; Jω]``, 6×n); the
 dual-quaternion Jacobian follows in closed form (DESIGN.md §2), no finite differences:
 ``J_P = ½ H⁻₄(r) [0; Jω]`` and ``J_D = ½ (H⁻₄(r) [0; Jv] + H⁺₄(p) J_P)`` for ``d = ½ p r``.
+
+That is ``J = M(x) J6`` with the 8×6 map
+``M(x) = [[0, ½ A], [½ A, ¼ H⁺₄(p) A]]``, ``A = H⁻₄(r)[:, 1:]`` (the columns of pure ω and v).
+Both ``M`` and the pose ``x = [r; ½ p r]`` are linear in ``r`` plus bilinear in ``(p, r)``, so
+``[vec M(x); x] = L f`` with the features ``f = [r; p ⊗ r]`` (16,) and a constant 56×16 ``L``
+tabulated once from :func:`pose_jacobian_map` and :func:`cdtsqp.dq.from_rt`. A robot placed at
+``x_b`` (``x = x_b x_model``, ``J = H⁺₈(x_b) J_model``) folds ``H⁺₈(x_b)`` into ``L``. The
+per-robot constants (index maps as slices, frame references, ``L``) live in a
+:class:`KinematicsPlan` built on first use, so a tick is the Pinocchio calls, one 2×16·16×56
+product for both arms and two 8×6·6×n products (``benchmarks/bench_kinematics.py``).
 """
 
 from __future__ import annotations
@@ -29,42 +39,115 @@ class ArmPoses(NamedTuple):
     J2: np.ndarray  # (8, n)
 
 
+def pose_jacobian_map(r: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """``M(x)`` (8×6) with ``vec8(ẋ) = M(x) [v; ω]`` for the pose ``x = r + ε ½ p r``, ``p`` (3,) [m]."""
+    A = dq.hminus4(r)[:, 1:]  # vec4(ω̂ r) = A ω for a pure ω̂ = [0; ω]
+    M = np.zeros((8, 6))
+    M[:4, 3:] = 0.5 * A  # ṙ = ½ ω r
+    M[4:, :3] = 0.5 * A  # ḋ = ½ v r + ½ p ṙ
+    M[4:, 3:] = 0.25 * dq.hplus4(np.concatenate([[0.0], p])) @ A
+    return M
+
+
 def pose_jacobian(x: np.ndarray, J6: np.ndarray) -> np.ndarray:
     """8×n dual-quaternion Jacobian of pose ``x`` from its 6×n ``[Jv; Jω]`` world-aligned Jacobian."""
-    r = x[:4]
-    p = dq.translation_quat(x)
-    n = J6.shape[1]
-    Jw = np.zeros((4, n))
-    Jw[1:] = J6[3:]
-    Jv = np.zeros((4, n))
-    Jv[1:] = J6[:3]
-    hm = dq.hminus4(r)
-    J = np.empty((8, n))
-    J[:4] = 0.5 * (hm @ Jw)
-    J[4:] = 0.5 * (hm @ Jv + dq.hplus4(p) @ J[:4])
-    return J
+    return pose_jacobian_map(x[:4], dq.translation(x)) @ J6
 
 
-def _frame_pose(data: pin.Data, fid: int) -> np.ndarray:
-    xyzquat = pin.SE3ToXYZQUAT(data.oMf[fid])  # [x, y, z, qx, qy, qz, qw]
-    r = np.array([xyzquat[6], xyzquat[3], xyzquat[4], xyzquat[5]])
-    return dq.from_rt(r, xyzquat[:3])
+def _feature_map() -> np.ndarray:
+    """``L`` (56×16) with ``[vec M(x); x] = L [r; p ⊗ r]`` (row-major ``vec``; ``p ⊗ r`` as p_i r_j)."""
+
+    def value(r, p):
+        return np.concatenate([pose_jacobian_map(r, p).ravel(), dq.from_rt(r, p)])
+
+    L = np.zeros((56, 16))
+    e4, e3 = np.eye(4), np.eye(3)
+    for j in range(4):  # both maps are linear in r for a fixed p, and affine in p
+        base = value(e4[j], np.zeros(3))
+        L[:, j] = base
+        for i in range(3):
+            L[:, 4 + 4 * i + j] = value(e4[j], e3[i]) - base
+    return L
+
+
+_L = _feature_map()
+
+
+def _index_map(idx: np.ndarray, size: int) -> slice | np.ndarray | None:
+    """``None`` if ``idx`` is ``0..size-1``, a slice if it is contiguous, else the index array."""
+    idx = np.asarray(idx, dtype=int)
+    if idx.size and np.array_equal(idx, np.arange(idx[0], idx[0] + idx.size)):
+        return None if (idx[0] == 0 and idx.size == size) else slice(int(idx[0]), int(idx[0]) + idx.size)
+    return idx.copy()
+
+
+def _no_plan() -> None:
+    return None
+
+
+class KinematicsPlan:
+    """What :func:`arm_poses` needs of one robot, resolved once (see :func:`plan`)."""
+
+    __slots__ = ("model", "data", "frames", "fids", "q_neutral", "q_map", "v_map", "LT")
+
+    def __init__(self, robot: Robot):
+        self.model, self.data = robot.model, robot.data
+        self.fids = tuple(robot.ee_frame_ids)
+        # data.oMf[f] is a reference into data, updated in place by updateFramePlacements.
+        self.frames = tuple(robot.data.oMf[f] for f in self.fids)
+        self.q_neutral = robot.q_neutral
+        self.q_map = _index_map(robot.q_idx, robot.model.nq)
+        self.v_map = _index_map(robot.v_idx, robot.model.nv)
+        L = _L
+        xb = robot.base_dq
+        if xb is not None:  # x = x_b x_model, J = H⁺₈(x_b) M(x_model) J6: fold H⁺₈(x_b) into L
+            hb = dq.hplus8(xb)
+            L = np.vstack([np.einsum("ab,bcf->acf", hb, L[:48].reshape(8, 6, 16)).reshape(48, 16),
+                           hb @ L[48:]])
+        self.LT = np.ascontiguousarray(L.T)  # (16, 56): [vec M(x), x] of both arms = F LT
+
+    def full_q(self, theta: np.ndarray) -> np.ndarray:
+        """Θ (n,) → the full Pinocchio configuration (nq,) (Θ itself when they coincide)."""
+        if self.q_map is None:
+            return np.asarray(theta, dtype=np.float64)
+        q = self.q_neutral.copy()
+        q[self.q_map] = theta
+        return q
+
+    def __reduce__(self):  # holds references into one pin.Data: never copied or pickled
+        return _no_plan, ()
+
+
+def plan(robot: Robot) -> KinematicsPlan:
+    """The robot's :class:`KinematicsPlan`, cached on the (frozen) robot object."""
+    k = robot.__dict__.get("_kinematics_plan")
+    if k is None or k.data is not robot.data:
+        k = KinematicsPlan(robot)
+        object.__setattr__(robot, "_kinematics_plan", k)  # a cache, not a field (eq/repr ignore it)
+    return k
+
+
+def _features(oMf: pin.SE3) -> list[float]:
+    """``f = [r; p ⊗ r]`` (16 floats) of a placement with rotation ``r`` and translation ``p`` [m]."""
+    px, py, pz, qx, qy, qz, qw = pin.SE3ToXYZQUAT(oMf).tolist()
+    return [qw, qx, qy, qz,
+            px * qw, px * qx, px * qy, px * qz,
+            py * qw, py * qx, py * qy, py * qz,
+            pz * qw, pz * qx, pz * qy, pz * qz]
 
 
 def arm_poses(robot: Robot, theta: np.ndarray) -> ArmPoses:
     """Poses and Jacobians of both end-effectors at joint vector ``theta`` (Θ order) [rad]."""
-    model, data = robot.model, robot.data
-    q = robot.full_q(theta)
-    pin.computeJointJacobians(model, data, q)  # also runs forward kinematics
+    k = plan(robot)
+    model, data = k.model, k.data
+    pin.computeJointJacobians(model, data, k.full_q(theta))  # also runs forward kinematics
     pin.updateFramePlacements(model, data)
-    out = []
-    for fid in robot.ee_frame_ids:
-        x = _frame_pose(data, fid)
-        J6 = pin.getFrameJacobian(model, data, fid, _LWA)[:, robot.v_idx]
-        out.append((x, pose_jacobian(x, J6)))
-    (x1, J1), (x2, J2) = out
-    xb = robot.base_dq
-    if xb is not None:  # the model root placed in the world: x = x_b x_model
-        hb = dq.hplus8(xb)
-        x1, x2, J1, J2 = dq.mul(xb, x1), dq.mul(xb, x2), hb @ J1, hb @ J2
-    return ArmPoses(x1, x2, J1, J2)
+    f1, f2 = k.fids
+    J6_1 = pin.getFrameJacobian(model, data, f1, _LWA)
+    J6_2 = pin.getFrameJacobian(model, data, f2, _LWA)
+    if k.v_map is not None:
+        J6_1, J6_2 = J6_1[:, k.v_map], J6_2[:, k.v_map]
+    Mx = np.array(_features(k.frames[0]) + _features(k.frames[1])).reshape(2, 16).dot(k.LT)
+    J1 = Mx[0, :48].reshape(8, 6).dot(J6_1)  # M(x1) J6_1
+    J2 = Mx[1, :48].reshape(8, 6).dot(J6_2)
+    return ArmPoses(Mx[0, 48:], Mx[1, 48:], J1, J2)

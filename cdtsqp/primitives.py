@@ -87,10 +87,10 @@ class RelativeDistance(Primitive):
 
     def value(self, c: Cdts) -> np.ndarray:
         p = c.relative_translation
-        return np.array([p @ p])
+        return p[None, :].dot(p)  # (1,)
 
     def jacobian(self, c: Cdts) -> np.ndarray:
-        return 2.0 * c.relative_translation[None, :] @ c.relative_translation_jacobian
+        return (2.0 * c.relative_translation)[None, :].dot(c.relative_translation_jacobian)
 
 
 class AbsoluteOrientation(Primitive):

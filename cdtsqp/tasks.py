@@ -47,28 +47,28 @@ class PrimitiveTask(Task):
         self.target = np.asarray(target, dtype=float)
         self.gain, self.weight, self.priority, self.tolerance = gain, weight, priority, tolerance
         self.dof = primitive.dof
-        kind = primitive.kind
-        if kind == "pose":
-            self._conj, self._hminus, self._rows = dq.C8, dq.hminus8, 8
-        elif kind == "orientation":
-            self._conj, self._hminus, self._rows = dq.C4, dq.hminus4, 4
-        # N = H⁻(h_des) C J is constant in h_des up to the sign flip: precompute both signs.
-        if kind in ("pose", "orientation"):
-            self._NC = self._hminus(self.target) @ self._conj
+        # Invariant error: vec(h* h_des) = H⁻(h_des) C vec(h), so with NC = H⁻(h_des) C (fixed),
+        # e = 1 − σ NC h and N = σ NC J, σ = ±1 the short way round. Both signs are precomputed.
+        self._NC: tuple[np.ndarray, np.ndarray] | None = None
+        if primitive.kind == "pose":
+            NC = dq.hminus8(self.target) @ dq.C8
+            self._NC = (NC, -NC)
+        elif primitive.kind == "orientation":
+            NC = dq.hminus4(self.target) @ dq.C4
+            self._NC = (NC, -NC)
 
     def terms(self, c: Cdts, theta: np.ndarray) -> TaskTerms:
         p = self.primitive
         h, J = p.value(c), p.jacobian(c)
-        kind = p.kind
-        if kind == "pose" or kind == "orientation":
-            he = dq.mul(dq.conj(h), self.target) if kind == "pose" else dq.qmul(dq.qconj(h), self.target)
-            sign = 1.0 if he[0] >= 0.0 else -1.0  # short way round
-            e = -sign * he
-            e[0] += 1.0
-            N = sign * (self._NC @ J)
-        else:  # translation, distance: plain difference
-            e = self.target - h
-            N = J
+        if self._NC is None:  # translation, distance: plain difference
+            return TaskTerms(self.name, self.target - h, J, self.gain, self.weight, self.dof)
+        NC, minus_NC = self._NC
+        he = NC.dot(h)  # vec(h* h_des)
+        if he[0] >= 0.0:  # short way round: σ = +1
+            e, N = -he, NC.dot(J)
+        else:  # σ = −1
+            e, N = he, minus_NC.dot(J)
+        e[0] += 1.0
         return TaskTerms(self.name, e, N, self.gain, self.weight, self.dof)
 
 

@@ -11,7 +11,10 @@ written in this process instead, so none is lost.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import signal
+import threading
+import time
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
@@ -21,9 +24,17 @@ from cdtsqp.recorder import write_recording
 from cdtsqp.runlog import RunLog
 
 
-def _ignore_stop_signals() -> None:
+def _exit_with_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(1.0)
+    os._exit(0)  # the service was killed (SIGKILL): nothing is left to write for
+
+
+def _worker_init() -> None:
+    """The worker ignores stop signals and exits when its service process dies."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
 
 
 def _noop() -> None:
@@ -44,7 +55,7 @@ class RecordingWriter:
         try:
             ctx = multiprocessing.get_context("spawn")
             self._pool: ProcessPoolExecutor | None = ProcessPoolExecutor(
-                max_workers=1, mp_context=ctx, initializer=_ignore_stop_signals)
+                max_workers=1, mp_context=ctx, initializer=_worker_init)
             self._pool.submit(_noop)  # start the worker now, not at the first session's end
         except (OSError, ValueError):
             self._pool = None  # no worker process possible here: write at close, in this process

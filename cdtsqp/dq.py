@@ -18,7 +18,6 @@ table (:func:`linear_table`, built once from the readable definitions below).
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from math import sqrt
 from typing import NamedTuple
 
 import numpy as np
@@ -59,6 +58,13 @@ def padded(x: np.ndarray, k: int) -> np.ndarray:
     z[:k] = x
     z[k] = 0.0
     return z
+
+
+def _vec(x, k: int) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if x.shape != (k,):
+        raise ValueError(f"expected {k} coefficients, got shape {x.shape}")
+    return x
 
 
 # ---------------------------------------------------------------- float kernels
@@ -140,12 +146,12 @@ _HM4 = linear_table(_hminus4_def, 4)
 
 def hplus4(q: np.ndarray) -> np.ndarray:
     """``H⁺₄(q) = [[w, −x, −y, −z], [x, w, −z, y], [y, z, w, −x], [z, −y, x, w]]``: ``vec4(q b) = H⁺₄(q) vec4(b)``."""
-    return np.asarray(q, dtype=float)[_HP4.idx] * _HP4.coef  # no zero entry: no padding
+    return _vec(q, 4)[_HP4.idx] * _HP4.coef  # no zero entry: no padding
 
 
 def hminus4(q: np.ndarray) -> np.ndarray:
     """``H⁻₄(q) = [[w, −x, −y, −z], [x, w, z, −y], [y, −z, w, x], [z, y, −x, w]]``: ``vec4(a q) = H⁻₄(q) vec4(a)``."""
-    return np.asarray(q, dtype=float)[_HM4.idx] * _HM4.coef
+    return _vec(q, 4)[_HM4.idx] * _HM4.coef
 
 
 def quat_from_matrix(R: np.ndarray) -> np.ndarray:
@@ -263,12 +269,12 @@ _HM8 = linear_table(_hminus8_def, 8)
 
 def hplus8(x: np.ndarray) -> np.ndarray:
     """``H⁺₈(x) = [[H⁺₄(P), 0], [H⁺₄(D), H⁺₄(P)]]``: ``vec8(x y) = H⁺₈(x) vec8(y)``."""
-    return padded(x, 8)[_HP8.idx] * _HP8.coef
+    return padded(_vec(x, 8), 8)[_HP8.idx] * _HP8.coef
 
 
 def hminus8(x: np.ndarray) -> np.ndarray:
     """``H⁻₈(x) = [[H⁻₄(P), 0], [H⁻₄(D), H⁻₄(P)]]``: ``vec8(y x) = H⁻₈(x) vec8(y)``."""
-    return padded(x, 8)[_HM8.idx] * _HM8.coef
+    return padded(_vec(x, 8), 8)[_HM8.idx] * _HM8.coef
 
 
 def from_rt_list(r: Sequence[float], p: Sequence[float]) -> list[float]:

@@ -56,9 +56,10 @@ class LevelStack:
                 sw = float(np.sqrt(w))
                 np.multiply(t.N, sw, out=N[r0:r1])
                 np.multiply(t.e, sw * t.gain, out=Ke[r0:r1])
+                dof += t.dof if w > 0 else 0  # a zero-weight block has rank 0 (e.g. χ = 0 in eq. 9)
             else:
                 N[r0:r1] = t.N
                 np.multiply(t.e, t.gain, out=Ke[r0:r1])
-            dof += t.dof
+                dof += t.dof
             r0 = r1
         return StackedView(N, Ke, min(dof, N.shape[1]))

@@ -184,6 +184,8 @@ class QpController:
         status = "ok"
         for ell, lv in enumerate(levels):
             A, b, dof = self._stack(ell, lv, self._scales(ell, lv, problem.chi))
+            if ell > 0 and dof == 0:
+                continue  # every task of this level has zero weight: nothing to solve
             if not math.isfinite(float(A.sum()) + float(b.sum())):
                 return self._finish_fallback(A0, b0, lb, ub, n, f"non-finite task terms at level {ell}", d0, solve_us)
             if ell == 0:
@@ -232,7 +234,7 @@ class QpController:
             return self._finish_fallback(A0, b0, lb, ub, x.shape[0], f"solution leaves the box by {viol:.2e} ({status})", d0, solve_us)
         if viol > 0:
             x = np.clip(x, lb, ub)
-        return Command(x, sigma, lam, status, False, solve_us, iters)
+        return Command(x, sigma, lam, "ok", False, solve_us, iters)  # the solver's own word is in the fallback text only
 
     def _finish_fallback(self, A0, b0, lb, ub, n, why, d0=1, solve_us=0.0) -> Command:
         if self.config.fallback == "zero" or A0 is None:

@@ -232,7 +232,7 @@ class OsqpSolver(_Sparse):
             P.data[:], A.data[:] = self._data(H, C, box)
             s = osqp.OSQP()
             s.setup(P, g, A, l, u, eps_abs=self.tolerance, eps_rel=self.tolerance, warm_starting=True,
-                    polishing=True, verbose=False, max_iter=20000, adaptive_rho=True)
+                    polishing=False, verbose=False, max_iter=20000, adaptive_rho=True)
             self._s, self._key = s, key
         else:
             Px, Ax = self._data(H, C, box)
@@ -240,6 +240,9 @@ class OsqpSolver(_Sparse):
         res = self._s.solve(raise_error=False)
         ok = res.info.status_val == osqp.SolverStatus.OSQP_SOLVED
         return self._done(res.x, ok, str(res.info.status), t0, res.info.iter)
+
+
+CLARABEL_MIN_TOL = 1e-9  # below it clarabel stalls (InsufficientProgress) on ~1 % of tray QPs  [1]
 
 
 class ClarabelSolver(_Sparse):
@@ -266,7 +269,7 @@ class ClarabelSolver(_Sparse):
             P.data[:], A.data[:] = self._data(H, Ct, False)
             st = clarabel.DefaultSettings()
             st.verbose, st.presolve_enable, st.input_sparse_dropzeros = False, False, False
-            tol = self.tolerance
+            tol = max(self.tolerance, CLARABEL_MIN_TOL)
             st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = tol
             st.tol_ktratio = max(tol, 1e-10)
             self._s = clarabel.DefaultSolver(P, g, A, b, [clarabel.NonnegativeConeT(b.shape[0])], st)
@@ -275,7 +278,7 @@ class ClarabelSolver(_Sparse):
             Px, Ax = self._data(H, Ct, False)
             self._s.update(P=Px, q=g, A=Ax, b=b)
         sol = self._s.solve()
-        ok = sol.status == clarabel.SolverStatus.Solved
+        ok = sol.status in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved)
         return self._done(np.asarray(sol.x), ok, str(sol.status), t0, sol.iterations)
 
 

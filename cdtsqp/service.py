@@ -103,7 +103,7 @@ class Service:
             raise InputError("--controller", "", f"a controller of {scenario.path}: {', '.join(controllers)}",
                              repr(config.controller))
         if not (config.timeout > 0 and math.isfinite(config.timeout)):
-            raise InputError("--timeout", "", "a finite session timeout > 0 [s]", repr(config.timeout))
+            raise InputError("--timeout", "", "a finite session timeout > 0 (seconds)", repr(config.timeout))
         self.scenario, self.config = scenario, config
         self.default_controller = config.controller or controllers[0]
         self.output = Path(config.output) if config.output is not None else Path(scenario.spec.output)

@@ -23,9 +23,9 @@ def serve(
                                                                       "loopback (anyone who reaches it can command)")] = False,
     controller: Annotated[Optional[str], typer.Option("--controller", "-c", help="default controller of a "
                                                       "session (default: the spec's first)")] = None,
-    timeout: Annotated[float, typer.Option("--timeout", help="close a session idle for this long [s]")] = 10.0,
+    timeout: Annotated[float, typer.Option("--timeout", help="close a session idle for this long, in seconds")] = 10.0,
     max_sessions: Annotated[int, typer.Option("--max-sessions", min=1, help="most sessions open at once")] = 32,
-    max_frame: Annotated[int, typer.Option("--max-frame", min=256, help="largest request frame [bytes]")] = MAX_FRAME,
+    max_frame: Annotated[int, typer.Option("--max-frame", min=256, help="largest request frame, in bytes")] = MAX_FRAME,
     output: Annotated[Optional[Path], typer.Option("--output", help="recording directory (default: the spec's "
                                                                     "output)")] = None,
     no_log: Annotated[bool, typer.Option("--no-log", help="write no recordings")] = False,

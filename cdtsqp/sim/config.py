@@ -102,8 +102,8 @@ class MujocoSimConfig(_Strict):
 
     timestep: MuJoCo step [s]; every control dt must be a whole multiple of it. ``"model"``
         takes the MJCF's ``<option timestep>`` (NAO's 2 ms does not divide a 5 ms tick).
-    stop_tol: a joint counts as at its stop within this distance of the range [rad]
-        (MuJoCo's stops are soft, see mujoco_sim.py).
+    stop_tol: a joint driven into its stop counts as at it within this distance of the range
+        [rad] (MuJoCo's stops are soft and gravity sags the servos, see mujoco_sim.py).
     """
 
     type: Literal["mujoco"]

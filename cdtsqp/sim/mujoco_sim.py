@@ -21,7 +21,12 @@ into a stop for 2 s): position mode peak penetration ≤ 3 mrad (kp 10 to 30); v
 ≤ 0.024 rad peak, ≤ 1.3 mrad steady (kv 0.5 to 2, forcerange = NAO effort). MuJoCo's default
 ``solreflimit = (0.02, 1)`` gave up to 0.96 rad in velocity mode, NAO's links being so light.
 ``at_stop[j]``: the true (noise-free) position is within ``stop_tol`` of, or past, a bound *and*
-the command q̇_j points outward. A joint started outside its range is pushed back by the stop.
+the command drives the joint into that stop: in position mode the integrated command was cut at
+the range this tick (as the kinematic simulator's ``blocked``), in velocity mode ``q + q̇ dt``
+passes the bound. A joint that merely rests at a limit a controller respects (the QP's position
+bounds: q̇ ≤ γ (q_max − Θ)/dt) is not at a stop, even where gravity leans it on the stop; a
+servo whose reference is clipped while gravity holds the joint up to ``stop_tol`` short of the
+bound is. A joint started outside its range is pushed back by the stop.
 """
 
 from __future__ import annotations
@@ -226,7 +231,12 @@ class MujocoSim:
         if not np.all(np.isfinite(q)):
             raise NumericalError(self.tick, "MuJoCo state became non-finite (the simulation diverged)")
         tol = self.config.stop_tol
-        self._stops.update(((q >= self.q_max - tol) & (qdot > 0)) | ((q <= self.q_min + tol) & (qdot < 0)))
+        if self.actuation.type == "position":
+            into = blocked  # the command asked past the range and was cut
+        else:
+            q_next = q + qdot * dt
+            into = (q_next > self.q_max) | (q_next < self.q_min)
+        self._stops.update(into & (((q >= self.q_max - tol) & (qdot > 0)) | ((q <= self.q_min + tol) & (qdot < 0))))
         self.tick += 1
         self._record_frame()
         return self._measure()

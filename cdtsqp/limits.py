@@ -40,13 +40,16 @@ def velocity_box(
     if not (0 < gamma <= 1):
         raise InputError("velocity_box", "gamma", "0 < γ ≤ 1", repr(gamma))
     q = np.asarray(q, dtype=float)
-    if not np.all(np.isfinite(q)):
+    if not np.isfinite(q.sum()):
         raise InputError("velocity_box", "q", "finite joint positions [rad]", repr(q))
-    if not np.all(q_min <= q_max):
-        raise InputError("velocity_box", "q_min/q_max", "q_min ≤ q_max for every joint", f"{q_min} / {q_max}")
-    if not np.all(v_max > 0):
-        raise InputError("velocity_box", "v_max", "velocity limits > 0 [rad/s]", repr(v_max))
+    # q_min ≤ q_max and v_max > 0 are checked once, when the robot is loaded (cdtsqp.robot).
     k = gamma / dt
-    lb = np.clip(k * (q_min - q), -v_max, v_max)
-    ub = np.clip(k * (q_max - q), -v_max, v_max)
+    lb = np.subtract(q_min, q)
+    lb *= k
+    np.maximum(lb, -v_max, out=lb)
+    np.minimum(lb, v_max, out=lb)
+    ub = np.subtract(q_max, q)
+    ub *= k
+    np.maximum(ub, -v_max, out=ub)
+    np.minimum(ub, v_max, out=ub)
     return lb, ub

@@ -72,14 +72,15 @@ def main() -> None:
           f"({100 * np.median(a) / STEP_US:.1f} % of a {STEP_US:.0f} µs step)")
 
     log = make_log(T=T, meta=meta)
-    calls = [0]
-    send = rr.RecordingStream.send_columns
+    calls = [0]  # chunks sent (the recorder sends all of a file's chunks in one send_chunks call)
+    send = rr.RecordingStream.send_chunks
 
-    def counting(self, *a, **kw):
-        calls[0] += 1
-        return send(self, *a, **kw)
+    def counting(self, chunks, *a, **kw):
+        chunks = list(chunks) if isinstance(chunks, (list, tuple)) else [chunks]
+        calls[0] += len(chunks)
+        return send(self, chunks, *a, **kw)
 
-    rr.RecordingStream.send_columns = counting
+    rr.RecordingStream.send_chunks = counting
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "run.rrd"
         t0 = time.perf_counter()
@@ -87,7 +88,8 @@ def main() -> None:
         first = (time.perf_counter() - t0) * 1e3
         per_file = calls[0]
         w, r = [], []
-        for _ in range(args.repeats):
+        for i in range(args.repeats):
+            path = Path(tmp) / f"run{i}.rrd"  # a new file each time, as `cdtsqp run` writes
             t0 = time.perf_counter()
             write_recording(log, path)
             w.append((time.perf_counter() - t0) * 1e3)
@@ -95,11 +97,11 @@ def main() -> None:
             read_recording(path)
             r.append((time.perf_counter() - t0) * 1e3)
         size = path.stat().st_size
-    rr.RecordingStream.send_columns = send
+    rr.RecordingStream.send_chunks = send
     w_med = float(np.median(w))
     print(f"write_recording: first in process {first:.0f} ms; then median {w_med:.1f} ms, "
           f"p99 {np.percentile(w, 99):.1f} ms = {100 * w_med / budget_ms:.0f} % of the budget "
-          f"({per_file} send_columns calls, {size / 1e6:.2f} MB)")
+          f"({per_file} chunks, {size / 1e6:.2f} MB)")
     print(f"read_recording: median {np.median(r):.1f} ms, p99 {np.percentile(r, 99):.1f} ms")
 
 

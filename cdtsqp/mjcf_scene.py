@@ -1,10 +1,11 @@
 """Robot geometry from an MJCF for Rerun, which has no MJCF loader.
 
-Each drawable geom is logged once, statically, under its body's entity (in the body frame); each
-body's world pose is computed from the logged Θ with ``mujoco.mj_kinematics`` for every tick at
-write time and sent as one ``Transform3D`` column per moving body (a flat hierarchy of world
-poses, so no parent-relative poses need deriving). Θ maps to ``qpos`` by joint name; joints of the
-model that the run does not control stay at ``qpos0``.
+Each drawable geom is a static chunk under its body's entity (in the body frame), built once per
+process per model file (:func:`geometry`); each body's world pose is computed from the logged Θ
+with ``mujoco.mj_kinematics`` for every tick at write time and written as one ``Transform3D``
+column per moving body (a flat hierarchy of world poses, so no parent-relative poses need
+deriving). Θ maps to ``qpos`` by joint name; joints of the model that the run does not control
+stay at ``qpos0``.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import mujoco
 import numpy as np
 import rerun as rr
 
+from cdtsqp import rrd_columns
 from cdtsqp.errors import RobotError
 from cdtsqp.recording_layout import ROBOT, part
 
@@ -110,11 +112,18 @@ def _shape(model: mujoco.MjModel, g: int):
     return None  # heightfields, SDFs...: not drawn
 
 
-def log_geometry(rec: rr.RecordingStream, model: mujoco.MjModel) -> dict[int, str]:
-    """Log every drawable geom statically under its body; returns body id -> entity path."""
+class Geometry(NamedTuple):
+    """A model's drawable geoms as static Rerun chunks, and the entity of each body carrying some."""
+
+    chunks: list  # rerun.chunk.Chunk, static
+    paths: dict[int, str]  # body id -> entity path
+
+
+def _geometry(model: mujoco.MjModel) -> Geometry:
     names = [model.body(b).name or f"body{b}" for b in range(model.nbody)]
     used: set[str] = set()
     paths: dict[int, str] = {}
+    chunks = []
     for g in range(model.ngeom):
         if model.geom_group[g] >= 3 or _rgba(model, g)[3] == 0:
             continue  # MuJoCo hides groups 3-5 by default; alpha 0 is invisible
@@ -128,40 +137,49 @@ def log_geometry(rec: rr.RecordingStream, model: mujoco.MjModel) -> dict[int, st
             used.add(p)
             paths[b] = f"{ROBOT}/{p}"
         gpath = f"{paths[b]}/{part(model.geom(g).name or 'geom')}_{g}"
-        for archetype in shape if isinstance(shape, list) else [shape]:
-            rec.log(gpath, archetype, static=True)
-    return paths
+        chunks.append(rrd_columns.static_chunk(gpath, *(shape if isinstance(shape, list) else [shape])))
+    return Geometry(chunks, paths)
+
+
+def geometry(model: mujoco.MjModel, path: Path | None = None) -> Geometry:
+    """Static chunks of every drawable geom under its body; cached per model file (path, mtime)."""
+    if path is None:
+        return _geometry(model)
+    st = Path(path).stat()
+    return rrd_columns.cached(("mjcf_geometry", str(Path(path).resolve()), st.st_mtime_ns, st.st_size),
+                              lambda: _geometry(model))
 
 
 def body_tracks(model: mujoco.MjModel, qadr: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World pose of every body at every tick: xpos (T, nbody, 3) [m], xquat (T, nbody, 4) wxyz."""
     data = mujoco.MjData(model)
     T = max(len(q), 1)  # with no ticks, the pose at qpos0
+    qpos = np.tile(model.qpos0, (T, 1))
+    if len(q):
+        qpos[:, qadr] = q
     xpos = np.empty((T, model.nbody, 3))
     xquat = np.empty((T, model.nbody, 4))
-    qpos = data.qpos
-    for i in range(T):
-        if len(q):
-            qpos[qadr] = q[i]
-        mujoco.mj_kinematics(model, data)
-        xpos[i] = data.xpos
-        xquat[i] = data.xquat
+    d_qpos, d_xpos, d_xquat, kinematics = data.qpos, data.xpos, data.xquat, mujoco.mj_kinematics
+    for i in range(T):  # ~2 µs a tick; a numpy version of the recursion is no faster at NAO size
+        d_qpos[:] = qpos[i]
+        kinematics(model, data)
+        xpos[i] = d_xpos
+        xquat[i] = d_xquat
     return xpos, xquat
 
 
-def send_body_poses(rec: rr.RecordingStream, paths: dict[int, str], xpos: np.ndarray,
-                    xquat: np.ndarray, indexes: list | None) -> int:
-    """Static pose for bodies that never move, one Transform3D column per moving body.
+def body_poses(cols: rrd_columns.Columns | None, paths: dict[int, str], xpos: np.ndarray,
+               xquat: np.ndarray) -> list:
+    """Add a Transform3D column per moving body to ``cols``; return static chunks for the others.
 
-    Returns the number of ``send_columns`` calls made.
+    With ``cols`` None (no ticks) every body gets its static pose at qpos0.
     """
-    calls = 0
+    statics = []
     for b, path in paths.items():
-        p, r = np.ascontiguousarray(xpos[:, b]), np.ascontiguousarray(_xyzw(xquat[:, b]))
-        if indexes is None or (np.all(p == p[0]) and np.all(r == r[0])):
-            rec.log(path, rr.Transform3D(translation=p[0], quaternion=r[0]), static=True)
+        p, r = xpos[:, b], _xyzw(xquat[:, b])
+        if cols is None or (np.all(p == p[0]) and np.all(r == r[0])):
+            statics.append(rrd_columns.static_chunk(path, rr.Transform3D(translation=p[0], quaternion=r[0])))
         else:
-            rec.send_columns(path, indexes=indexes,
-                             columns=rr.Transform3D.columns(translation=p, quaternion=r))
-            calls += 1
-    return calls
+            cols.vectors(path, "Transform3D", "translation", p)
+            cols.vectors(path, "Transform3D", "quaternion", r)
+    return statics

@@ -1,10 +1,11 @@
 """Write a run to a Rerun recording (.rrd) after the run, and open it in the viewer.
 
-Everything per tick goes through ``send_columns``, one call per entity (each call has a fixed
-cost of ~0.1–0.3 ms whatever its length, so series are batched per entity). The analysed
-quantities are float64 Scalars so that :func:`cdtsqp.recording.read_recording` gives back the
-exact RunLog; transforms (float32) only serve the 3D view. The layout is in
-:mod:`cdtsqp.recording_layout`.
+Every per-tick entity is a column of one Arrow record batch, split into one chunk per entity by
+Rerun in a single native call (:mod:`cdtsqp.rrd_columns`); static content (geometry, styles,
+axes) goes out as chunks built once per process. All chunks are sent in one ``send_chunks``
+call. The analysed quantities are float64 Scalars so that
+:func:`cdtsqp.recording.read_recording` gives back the exact RunLog; transforms (float32) only
+serve the 3D view. The layout is in :mod:`cdtsqp.recording_layout`.
 
 The relative pose is drawn as an arrow from hand 2 to ``x2·x_r``: its translation, seen in the
 world, is ``R2 p_r``, so the arrow tip lands on hand 1 exactly when the logged ``x_r`` is
@@ -19,21 +20,28 @@ import os
 import shutil
 import subprocess
 import sys
+import tempfile
 import uuid
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
+import rerun_bindings
+from rerun.chunk import Chunk
 
 from cdtsqp import mjcf_scene
 from cdtsqp import recording_layout as L
+from cdtsqp.rrd_columns import Columns, cached, static_chunk
 from cdtsqp.runlog import RunLog, RunMeta
 
 _PRIM_SIZE = {"pose": 8, "orientation": 4, "translation": 4, "distance": 1}
-_GREY = [150, 150, 150, 255]
+_GREY = (150, 150, 150, 255)
+_BLUE = (31, 119, 180, 255)
+_TARGET = (220, 40, 200, 255)
 _HAND_AXIS = 0.05  # [m]
 _XA_AXIS = 0.08  # [m]
+DISPLAY_TOL = 1e-3  # [rad] joint travel between two redraws of the 3D robot
 
 
 def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -61,10 +69,6 @@ def _rotate(r: np.ndarray, v: np.ndarray) -> np.ndarray:
     return _qmul(_qmul(r, pv), _conj(r))[..., 1:]
 
 
-def _tf_columns(p: np.ndarray, r: np.ndarray):
-    return rr.Transform3D.columns(translation=p, quaternion=r[..., [1, 2, 3, 0]])
-
-
 def blueprint(meta: RunMeta) -> rrb.Blueprint:
     """3D view and events on the left; task errors, σ_min/damping and tabbed plots on the right."""
     joints = [rrb.TimeSeriesView(origin=L.plot_q(p), name=j)
@@ -76,14 +80,13 @@ def blueprint(meta: RunMeta) -> rrb.Blueprint:
                 rrb.TextLogView(origin=L.LOG, name="events"),
                 row_shares=[4, 1]),
             rrb.Vertical(
-                rrb.TimeSeriesView(origin="/plots/tasks", name="task error norms ‖e‖ and tolerances"),
+                rrb.TimeSeriesView(origin=L.PLOT_TASKS, name="task error norms ‖e‖ and tolerances"),
                 rrb.TimeSeriesView(origin=L.PLOT_SIGMA, name="σ_min and damping"),
                 rrb.Tabs(
                     rrb.Grid(*joints, name="joint positions and limits [rad]"),
                     rrb.TimeSeriesView(origin=L.PLOT_QDOT, name="q̇ [rad/s]"),
                     rrb.TimeSeriesView(origin=L.PLOT_TIMING, name="tick and solve time [µs]"),
-                    rrb.TimeSeriesView(origin=L.PLOT_STATUS, name="solver status and fallback"),
-                    rrb.TimeSeriesView(origin=L.PLOT_CHI, name="χ"),
+                    rrb.TimeSeriesView(origin=L.PLOT_STATUS, name="solver status, fallback and χ"),
                     rrb.TextDocumentView(origin=L.META, name="run metadata"),
                     active_tab=0),
                 row_shares=[1, 1, 2]),
@@ -98,64 +101,76 @@ def meta_document(log: RunLog) -> str:
                        "meta": log.meta.to_dict()}, indent=1)
 
 
+def _static(path: str, kind: str, *args) -> Chunk:
+    """A static chunk of ``_ARCHETYPES[kind](*args)``, built once per process per (path, kind, args)."""
+    return cached(("recorder", path, kind, args), lambda: static_chunk(path, _ARCHETYPES[kind](*args)))
+
+
+_ARCHETYPES = {
+    "lines": lambda names, colors, widths: rr.SeriesLines(
+        names=list(names), colors=list(colors) if colors else None, widths=list(widths) if widths else None),
+    "axes": lambda length: rr.TransformAxes3D(length),
+    "arrow": lambda label: rr.Arrows3D.from_fields(labels=[label], colors=[[255, 200, 0, 255]], radii=[0.002]),
+    "mark": lambda label: rr.Points3D.from_fields(colors=[_TARGET], radii=[0.008], labels=[label]),
+    "coords": lambda: rr.ViewCoordinates.RIGHT_HAND_Z_UP,
+}
+
+
 class _Writer:
-    """One file's stream; counts its send_columns calls (the fixed cost that dominates)."""
+    """The columns of one file's per-tick entities, and its static chunks."""
 
-    def __init__(self, rec: rr.RecordingStream, log: RunLog):
-        self.rec, self.log, self.calls = rec, log, 0
-        T = log.ticks
-        self.idx = [rr.TimeColumn(L.TICK, sequence=np.arange(T)),
-                    rr.TimeColumn(L.SIM_TIME, duration=log.t)] if T else None
-
-    def columns(self, path: str, columns) -> None:
-        if self.idx is not None:
-            self.rec.send_columns(path, indexes=self.idx, columns=columns)
-            self.calls += 1
+    def __init__(self, log: RunLog):
+        self.log = log
+        self.static: list[Chunk] = []
+        self.cols = Columns(L.TICK, np.arange(log.ticks), L.SIM_TIME, log.t) if log.ticks else None
 
     def scalars(self, path: str, values: np.ndarray, names: list[str] | None = None,
                 colors: list | None = None, widths: list | None = None) -> None:
         if names is not None:
-            self.rec.log(path, rr.SeriesLines(names=names, colors=colors, widths=widths), static=True)
-        self.columns(path, rr.Scalars.columns(scalars=np.ascontiguousarray(values, np.float64)))
+            self.static.append(_static(path, "lines", tuple(names), tuple(map(tuple, colors or ())),
+                                       tuple(widths or ())))
+        self.cols.scalars(path, values)
 
 
 def _plots(w: _Writer) -> None:
     log, m = w.log, w.log.meta
-    T = log.ticks
-    for j, (name, p) in enumerate(zip(m.task_names, L.parts(m.task_names))):
-        tol = np.full(T, m.tolerances[name])
-        w.scalars(L.plot_task(p), np.column_stack([log.err[:, j], tol]),
-                  names=[f"‖e‖ {name}", f"tol {name}"], widths=[2.0, 1.0])
+    T, k = log.ticks, len(m.task_names)
+    if k:
+        tol = np.broadcast_to([m.tolerances[name] for name in m.task_names], (T, k))
+        w.scalars(L.PLOT_TASKS, np.hstack([log.err, tol]), widths=[2.0] * k + [1.0] * k,
+                  names=[f"‖e‖ {name}" for name in m.task_names] + [f"tol {name}" for name in m.task_names])
     w.scalars(L.PLOT_SIGMA, np.column_stack([log.sigma_min, log.damping]),
               names=["σ_min", "damping λ"])
-    w.scalars(L.PLOT_CHI, log.chi, names=["χ"])
     for j, (name, p) in enumerate(zip(m.joint_names, L.parts(m.joint_names))):
         lim = np.column_stack([log.q[:, j], np.full(T, m.q_min[j]), np.full(T, m.q_max[j])])
         w.scalars(L.plot_q(p), lim, names=[name, "q_min", "q_max"],
-                  colors=[[31, 119, 180, 255], _GREY, _GREY], widths=[2.0, 1.0, 1.0])
+                  colors=[_BLUE, _GREY, _GREY], widths=[2.0, 1.0, 1.0])
     w.scalars(L.PLOT_QDOT, log.qdot, names=list(m.joint_names))
     w.scalars(L.PLOT_TIMING, np.column_stack([log.tick_us, log.solve_us]),
               names=["tick µs", "solve µs"])
     legend = ", ".join(f"{c}={s}" for c, s in enumerate(log.status_names))
-    w.scalars(L.PLOT_STATUS, np.column_stack([log.status, log.fallback]),
-              names=[f"status ({legend})", "fallback"])
-    w.scalars(L.DATA_T, log.t)
-    w.scalars(L.DATA_STOP, log.at_stop.astype(np.float64))
-    w.scalars(L.DATA_POSES, np.hstack([log.x1, log.x2, log.x_a, log.x_r]))
+    w.scalars(L.PLOT_STATUS, np.column_stack([log.status, log.fallback, log.chi]),
+              names=[f"status ({legend})", "fallback", "χ"])
+    w.cols.scalars(L.DATA, np.hstack([log.t[:, None], log.at_stop, log.x1, log.x2, log.x_a, log.x_r]))
+
+
+def _frame(w: _Writer, path: str, p: np.ndarray, r: np.ndarray) -> None:
+    w.cols.vectors(path, "Transform3D", "translation", p)
+    w.cols.vectors(path, "Transform3D", "quaternion", r[..., [1, 2, 3, 0]])
 
 
 def _frames(w: _Writer) -> None:
-    log, rec = w.log, w.rec
+    log = w.log
     (p1, r1), (p2, r2), (pa, ra) = _pose(log.x1), _pose(log.x2), _pose(log.x_a)
     for path, p, r in ((L.HANDS[0], p1, r1), (L.HANDS[1], p2, r2)):
-        rec.log(path, rr.TransformAxes3D(_HAND_AXIS), static=True)
-        w.columns(path, _tf_columns(p, r))
-    rec.log(L.X_A, rr.TransformAxes3D(_XA_AXIS), static=True)
-    w.columns(L.X_A, _tf_columns(pa, ra))
+        w.static.append(_static(path, "axes", _HAND_AXIS))
+        _frame(w, path, p, r)
+    w.static.append(_static(L.X_A, "axes", _XA_AXIS))
+    _frame(w, L.X_A, pa, ra)
     p_r, _ = _pose(log.x_r)
-    rec.log(L.X_R, rr.Arrows3D.from_fields(labels=["x_r"], colors=[[255, 200, 0, 255]],
-                                           radii=[0.002]), static=True)
-    w.columns(L.X_R, rr.Arrows3D.columns(origins=p2, vectors=_rotate(r2, p_r)))
+    w.static.append(_static(L.X_R, "arrow", "x_r"))
+    w.cols.vectors(L.X_R, "Arrows3D", "origins", p2)
+    w.cols.vectors(L.X_R, "Arrows3D", "vectors", _rotate(r2, p_r))
     _targets(w, p1, r2, p2, pa)
 
 
@@ -174,52 +189,125 @@ def _split_target(meta: RunMeta, task: str) -> list[tuple[str, np.ndarray]]:
     return out
 
 
-def _targets(w: _Writer, p1: np.ndarray, r2: np.ndarray, p2: np.ndarray, pa: np.ndarray) -> None:
-    """Absolute targets static in the world; relative ones where hand 1 should be (per tick)."""
-    rec, m, T = w.rec, w.log.meta, w.log.ticks
-    color = [[220, 40, 200, 255]]
+def _targets(w: _Writer, p1: np.ndarray | None, r2: np.ndarray | None, p2: np.ndarray | None,
+             pa: np.ndarray | None) -> None:
+    """Absolute targets static in the world; relative ones where hand 1 should be (per tick).
+
+    The poses are None when the log has no ticks (then only the absolute targets are drawn).
+    """
+    m, T = w.log.meta, w.log.ticks
     for task, tp in zip(m.task_names, L.parts(m.task_names)):
         for i, (prim, c) in enumerate(_split_target(m, task)):
             path = f"{L.TARGETS}/{tp}/{i}_{prim}"
             if prim == "absolute_pose":
                 p, r = _pose(c)
-                rec.log(path, rr.Transform3D(translation=p, quaternion=r[[1, 2, 3, 0]]), static=True)
-                rec.log(path, rr.TransformAxes3D(_XA_AXIS), static=True)
+                w.static.append(static_chunk(path, rr.Transform3D(translation=p, quaternion=r[[1, 2, 3, 0]]),
+                                             rr.TransformAxes3D(_XA_AXIS)))
             elif prim == "absolute_translation":
-                rec.log(path, rr.Points3D([c[1:]], colors=color, radii=[0.008],
-                                          labels=[task]), static=True)
+                w.static.append(static_chunk(path, rr.Points3D([c[1:]], colors=[_TARGET], radii=[0.008],
+                                                               labels=[task])))
             elif prim == "absolute_orientation" and T:
-                rec.log(path, rr.Transform3D(translation=pa[0], quaternion=c[[1, 2, 3, 0]]),
-                        static=True)
-                rec.log(path, rr.TransformAxes3D(_XA_AXIS), static=True)
+                w.static.append(static_chunk(path, rr.Transform3D(translation=pa[0], quaternion=c[[1, 2, 3, 0]]),
+                                             rr.TransformAxes3D(_XA_AXIS)))
             elif prim in ("relative_pose", "relative_translation") and T:
                 pr = _pose(c)[0] if prim == "relative_pose" else c[1:]
-                goal = p2 + _rotate(r2, np.broadcast_to(pr, p2.shape))
-                rec.log(path, rr.Points3D.from_fields(colors=color, radii=[0.008],
-                                                      labels=[task]), static=True)
-                w.columns(path, rr.Points3D.columns(positions=goal))
+                w.static.append(_static(path, "mark", task))
+                w.cols.vectors(path, "Points3D", "positions", p2 + _rotate(r2, np.broadcast_to(pr, p2.shape)))
             elif prim == "relative_orientation" and T:
-                rg = _qmul(r2, np.broadcast_to(c, r2.shape))
-                rec.log(path, rr.TransformAxes3D(_HAND_AXIS), static=True)
-                w.columns(path, _tf_columns(p1, rg))
+                w.static.append(_static(path, "axes", _HAND_AXIS))
+                _frame(w, path, p1, _qmul(r2, np.broadcast_to(c, r2.shape)))
 
 
-def _events(w: _Writer) -> None:
-    ev = w.log.events
+def _events(log: RunLog) -> list[Chunk]:
+    ev = log.events
     if not ev:
-        return
+        return []
     levels = {"info": rr.TextLogLevel.INFO, "warn": rr.TextLogLevel.WARN,
               "error": rr.TextLogLevel.ERROR}
-    log = w.log
     ticks = np.array([e.tick for e in ev])
     inside = (ticks >= 0) & (ticks < log.ticks)  # at a logged tick: the same sim_time as its data
     sim = np.where(inside, log.t[np.clip(ticks, 0, max(log.ticks - 1, 0))] if log.ticks else 0.0,
                    ticks * log.meta.dt)
-    w.rec.send_columns(L.LOG, indexes=[rr.TimeColumn(L.TICK, sequence=ticks),
+    return [Chunk.from_columns(L.LOG, [rr.TimeColumn(L.TICK, sequence=ticks),
                                        rr.TimeColumn(L.SIM_TIME, duration=sim)],
-                       columns=rr.TextLog.columns(text=[e.text for e in ev],
-                                                  level=[levels[e.level] for e in ev]))
-    w.calls += 1
+                               rr.TextLog.columns(text=[e.text for e in ev],
+                                                  level=[levels[e.level] for e in ev]))]
+
+
+def _scene(model_path: Path):
+    """The MJCF model and its geometry chunks, loaded once per process per file version."""
+    model_path = Path(model_path)
+    if not model_path.is_file():
+        mjcf_scene.load_model(model_path)  # raises the RobotError naming the file
+    st = model_path.stat()
+
+    def load():
+        model = mjcf_scene.load_model(model_path)
+        return model, mjcf_scene.geometry(model, model_path)
+    return cached(("recorder_model", str(model_path.resolve()), st.st_mtime_ns, st.st_size), load)
+
+
+def display_rows(q: np.ndarray, tol: float = DISPLAY_TOL) -> np.ndarray:
+    """Ticks at which the 3D robot is redrawn: the first, the last, and each one after which the
+    joints have travelled ``tol`` [rad] (max over joints, summed over ticks) since the last.
+
+    Between two drawn ticks no joint has moved more than ``tol`` plus one tick's motion, so the
+    drawn links are off by at most that (display only: Θ itself is in /plots/q at every tick).
+    """
+    if len(q) < 3:
+        return np.arange(len(q))
+    travel = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(q, axis=0)).max(axis=1))])  # [rad]
+    step = np.floor(travel / tol)
+    keep = np.flatnonzero(np.diff(step) > 0) + 1
+    return np.unique(np.concatenate([[0], keep, [len(q) - 1]]))
+
+
+def _blueprint_chunks(meta: RunMeta) -> list[Chunk]:
+    """The blueprint of :func:`blueprint` as chunks, built once per process per joint list."""
+    def build() -> list[Chunk]:
+        from rerun.blueprint.api import create_in_memory_blueprint
+
+        data = create_in_memory_blueprint(application_id=L.APPLICATION_ID,
+                                          blueprint=blueprint(meta)).storage.drain_as_bytes()
+        with tempfile.TemporaryDirectory(prefix="cdtsqp_bp_") as tmp:
+            f = Path(tmp) / "blueprint.rrd"
+            f.write_bytes(data)
+            reader = rr.chunk.RrdReader(f)
+            return list(reader.stream(store=reader.blueprints()[0]).collect().stream().to_chunks())
+    return cached(("blueprint", tuple(meta.joint_names)), build)
+
+
+def _blueprint_storage(meta: RunMeta):
+    """A fresh in-memory blueprint stream holding the cached blueprint chunks (≈0.7 ms, not 5)."""
+    from rerun.recording_stream import RecordingStream
+
+    stream = RecordingStream._from_native(rerun_bindings.new_blueprint(
+        application_id=L.APPLICATION_ID, make_default=False, make_thread_default=False,
+        default_enabled=True))
+    stream.send_chunks(_blueprint_chunks(meta))
+    return stream.memory_recording().storage
+
+
+def _chunks(log: RunLog, model_path: Path | None) -> list[Chunk]:
+    """Every chunk of the recording of ``log`` (geometry first, then plots, frames, events)."""
+    w = _Writer(log)
+    w.static += [static_chunk(L.META, rr.TextDocument(meta_document(log), media_type="text/plain")),
+                 _static(L.WORLD, "coords")]
+    robot = None
+    if model_path is not None:  # before any file is opened: a bad model leaves no file
+        model, geometry = _scene(model_path)
+        qadr = mjcf_scene.qpos_addresses(model, log.meta.joint_names, str(model_path))
+        rows = display_rows(log.q)
+        robot = Columns(L.TICK, rows, L.SIM_TIME, log.t[rows]) if log.ticks else None
+        xpos, xquat = mjcf_scene.body_tracks(model, qadr, log.q[rows])
+        w.static += geometry.chunks + mjcf_scene.body_poses(robot, geometry.paths, xpos, xquat)
+    if log.ticks:
+        _plots(w)
+        _frames(w)
+    else:
+        _targets(w, None, None, None, None)
+    temporal = (w.cols.chunks() if w.cols is not None else []) + (robot.chunks() if robot else [])
+    return w.static + temporal + _events(log)
 
 
 def write_recording(log: RunLog, path: Path, *, model_path: Path | None = None) -> Path:
@@ -232,28 +320,15 @@ def write_recording(log: RunLog, path: Path, *, model_path: Path | None = None) 
     path = Path(path)
     model_path = Path(model_path) if model_path else (
         Path(log.meta.model_path) if log.meta.model_path else None)
-    scene = None
-    if model_path is not None:  # load before opening the file: a bad model leaves no file
-        model = mjcf_scene.load_model(model_path)
-        qadr = mjcf_scene.qpos_addresses(model, log.meta.joint_names, str(model_path))
-        scene = model, mjcf_scene.body_tracks(model, qadr, log.q)
+    chunks = _chunks(log, model_path)
     path.parent.mkdir(parents=True, exist_ok=True)
     part = path.with_name(path.name + ".part")
     rec = rr.RecordingStream(L.APPLICATION_ID, recording_id=str(uuid.uuid4()))
     rec.set_log_time_enabled(False)
-    rec.save(part, default_blueprint=blueprint(log.meta))
     try:
-        w = _Writer(rec, log)
-        rec.log(L.META, rr.TextDocument(meta_document(log), media_type="text/plain"), static=True)
-        rec.log(L.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        if scene is not None:
-            model, (xpos, xquat) = scene
-            paths = mjcf_scene.log_geometry(rec, model)
-            w.calls += mjcf_scene.send_body_poses(rec, paths, xpos, xquat, w.idx)
-        if log.ticks:
-            _plots(w)
-            _frames(w)
-        _events(w)
+        rerun_bindings.save(path=str(part), default_blueprint=_blueprint_storage(log.meta),
+                            recording=rec.to_native())
+        rec.send_chunks(chunks)
         rec.flush()
     finally:
         rec.disconnect()

@@ -82,9 +82,13 @@ def _meta(store: rr.chunk.ChunkStore, src: str) -> dict[str, Any]:
     if not isinstance(doc, dict) or doc.get("format") != L.FORMAT_NAME:
         raise RecordingError(src, L.META, f"format '{L.FORMAT_NAME}'",
                              repr(doc.get("format") if isinstance(doc, dict) else doc))
-    if int(doc.get("format_version", 0)) > L.FORMAT_VERSION:
+    version = int(doc.get("format_version", 0))
+    if version > L.FORMAT_VERSION:
         raise RecordingError(src, L.META, f"format version ≤ {L.FORMAT_VERSION} (upgrade cdtsqp)",
                              str(doc["format_version"]))
+    if version < L.FORMAT_VERSION:
+        raise RecordingError(src, L.META, f"format version {L.FORMAT_VERSION}",
+                             f"{version}, written by an older cdtsqp: run the spec again")
     return doc
 
 
@@ -126,25 +130,24 @@ def read_recording(path: Path) -> RunLog:
     T, n, k = int(doc["ticks"]), len(meta.joint_names), len(meta.task_names)
     arrays: dict[str, np.ndarray] = {}
     if T:
-        tp, jp = L.parts(meta.task_names), L.parts(meta.joint_names)
-        entities = ([L.DATA_T, L.DATA_STOP, L.DATA_POSES, L.PLOT_SIGMA, L.PLOT_CHI, L.PLOT_QDOT,
-                     L.PLOT_TIMING, L.PLOT_STATUS] + [L.plot_task(p) for p in tp]
+        jp = L.parts(meta.joint_names)
+        entities = ([L.DATA, *([L.PLOT_TASKS] if k else []), L.PLOT_SIGMA, L.PLOT_QDOT, L.PLOT_TIMING, L.PLOT_STATUS]
                     + [L.plot_q(p) for p in jp])
         tbl = store.reader(index=L.TICK, contents=entities).to_arrow_table()
         tbl = tbl.sort_by(L.TICK)
         if tbl.num_rows != T or tbl[L.TICK].to_numpy().tolist() != list(range(T)):
             raise RecordingError(src, L.TICK, f"ticks 0..{T - 1}", f"{tbl.num_rows} ticks: truncated?")
         get = lambda e, w: _matrix(tbl, e, w, T, src)  # noqa: E731
-        poses = get(L.DATA_POSES, 32)
-        sig, tim, stat = get(L.PLOT_SIGMA, 2), get(L.PLOT_TIMING, 2), get(L.PLOT_STATUS, 2)
+        data = get(L.DATA, 1 + n + 32)
+        x = data[:, 1 + n:]
+        sig, tim, stat = get(L.PLOT_SIGMA, 2), get(L.PLOT_TIMING, 2), get(L.PLOT_STATUS, 3)
         arrays = dict(
-            t=get(L.DATA_T, 1)[:, 0], at_stop=get(L.DATA_STOP, n) != 0.0,
-            x1=poses[:, 0:8], x2=poses[:, 8:16], x_a=poses[:, 16:24], x_r=poses[:, 24:32],
-            sigma_min=sig[:, 0], damping=sig[:, 1], chi=get(L.PLOT_CHI, 1)[:, 0],
+            t=data[:, 0].copy(), at_stop=data[:, 1:1 + n] != 0.0,
+            x1=x[:, 0:8], x2=x[:, 8:16], x_a=x[:, 16:24], x_r=x[:, 24:32],
+            sigma_min=sig[:, 0], damping=sig[:, 1], chi=stat[:, 2],
             tick_us=tim[:, 0], solve_us=tim[:, 1], status=stat[:, 0].astype(np.int16),
             fallback=stat[:, 1] != 0.0, qdot=get(L.PLOT_QDOT, n),
-            err=np.column_stack([get(L.plot_task(p), 2)[:, 0] for p in tp]) if k else
-            np.zeros((T, 0)),
+            err=get(L.PLOT_TASKS, 2 * k)[:, :k] if k else np.zeros((T, 0)),
             q=np.column_stack([get(L.plot_q(p), 3)[:, 0] for p in jp]) if n else np.zeros((T, 0)))
     else:
         arrays = {name: np.zeros((0,)) for name in RunLog._ARRAYS}

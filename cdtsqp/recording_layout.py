@@ -1,20 +1,21 @@
 """Where a cdtsqp recording keeps what: entity paths and format constants shared by writer and reader.
 
 Analysed quantities are float64 ``Scalars`` (exact); transforms are float32 and only for viewing.
+Entities are few on purpose: each per-tick entity is one chunk, and the cost of writing a file
+grows with the number of chunks (about 0.3 ms each for 2000 ticks) more than with their width.
 
     /cdtsqp/meta              TextDocument (static): JSON of RunMeta + format, status names, ticks
-    /cdtsqp/data/t            Scalars [s] simulated time of each tick
-    /cdtsqp/data/at_stop      Scalars (n) 1.0 where a joint sits at a mechanical stop
-    /cdtsqp/data/poses        Scalars (32) x1 | x2 | x_a | x_r, 8 dual-quaternion coefficients each
-    /plots/tasks/<task>       Scalars [‖e‖, tol]
+    /cdtsqp/data              Scalars (1 + n + 32): t [s] | at_stop (n, 1.0 where a joint sits at a
+                              mechanical stop) | x1 | x2 | x_a | x_r (8 dual-quaternion coefficients each)
+    /plots/tasks              Scalars (2k): ‖e‖ of each task, then the tolerance of each task
     /plots/sigma              Scalars [σ_min, damping]
-    /plots/chi                Scalars [χ]
     /plots/q/<joint>          Scalars [q, q_min, q_max]  [rad]
     /plots/qdot               Scalars (n) [rad/s]
     /plots/timing             Scalars [tick µs, solve µs]
-    /plots/status             Scalars [status code, fallback 0/1]
+    /plots/status             Scalars [status code, fallback 0/1, χ]
     /log                      TextLog of the run's events
-    /world/robot/<body>[/<geom>]  MJCF geometry (static) and body world poses (per tick)
+    /world/robot/<body>[/<geom>]  MJCF geometry (static) and body world poses (at the first and
+                              last tick and wherever the joints travelled 1 mrad since the last)
     /world/hands/x1, x2       hand frames;  /world/cdts/x_a  absolute frame;
     /world/cdts/x_r           arrow from hand 2 to x2·x_r (= hand 1 when consistent)
     /world/targets/<task>     targets (absolute ones static, relative ones drawn at hand 2)
@@ -25,17 +26,15 @@ from __future__ import annotations
 import re
 
 FORMAT_NAME = "cdtsqp-recording"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: one data entity, one task entity, χ with the status
 APPLICATION_ID = "cdtsqp"
 TICK = "tick"  # sequence timeline
 SIM_TIME = "sim_time"  # duration timeline
 
 META = "/cdtsqp/meta"
-DATA_T = "/cdtsqp/data/t"
-DATA_STOP = "/cdtsqp/data/at_stop"
-DATA_POSES = "/cdtsqp/data/poses"
+DATA = "/cdtsqp/data"
+PLOT_TASKS = "/plots/tasks"
 PLOT_SIGMA = "/plots/sigma"
-PLOT_CHI = "/plots/chi"
 PLOT_QDOT = "/plots/qdot"
 PLOT_TIMING = "/plots/timing"
 PLOT_STATUS = "/plots/status"
@@ -60,10 +59,6 @@ def parts(names: tuple[str, ...] | list[str]) -> list[str]:
         p = part(n)
         out.append(p if p not in out else f"{p}_{i}")
     return out
-
-
-def plot_task(task_part: str) -> str:
-    return f"/plots/tasks/{task_part}"
 
 
 def plot_q(joint_part: str) -> str:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import typer
 
+from cli.compare_cmd import bench, compare, reproduce
 from cli.inspect_cmd import inspect
 from cli.robots_cmd import kinematics, robots
 from cli.run_cmd import run, schema, tick, validate
@@ -19,3 +20,6 @@ app.command()(run)
 app.command()(tick)
 app.command()(inspect)
 app.command()(serve)
+app.command()(compare)
+app.command()(reproduce)
+app.command()(bench)

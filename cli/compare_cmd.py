@@ -1,0 +1,150 @@
+"""`cdtsqp compare`, `reproduce` and `bench`: reports that say which controller to trust."""
+
+from __future__ import annotations
+
+import json as _json
+import time
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Iterator, Optional
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+from rich.text import Text
+
+from cdtsqp.errors import InputError
+from cli.common import jsonable, user_errors
+
+Out = Annotated[Optional[Path], typer.Option("--out", help="output directory (must be new or empty)")]
+Force = Annotated[bool, typer.Option("--force", help="write into an output directory that is not empty")]
+
+
+@contextmanager
+def _progress(console: Console, total_runs: int | None = None) -> Iterator:
+    """A rich progress display; yields the library's ``progress(label, ticks) -> on_tick`` hook."""
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), console=console, transient=False) as bar:
+        overall = bar.add_task("runs", total=total_runs) if total_runs else None
+        current = {"id": None}
+
+        def hook(label: str, ticks: int):
+            if current["id"] is not None:
+                bar.remove_task(current["id"])
+                if overall is not None:
+                    bar.advance(overall)
+            tid = bar.add_task(label, total=ticks)
+            current["id"] = tid
+
+            def on_tick(k: int) -> None:
+                if k % 100 == 99 or k == ticks - 1:
+                    bar.update(tid, completed=k + 1)
+            return on_tick
+
+        yield hook
+        if current["id"] is not None:
+            bar.remove_task(current["id"])
+            if overall is not None:
+                bar.advance(overall)
+
+
+def _controllers(value: Optional[str]) -> list[str] | None:
+    if value is None:
+        return None
+    names = [v.strip() for v in value.split(",") if v.strip()]
+    if not names:
+        raise InputError("--controllers", "", "a comma-separated list of controller names", repr(value))
+    return names
+
+
+def compare(
+    spec: Annotated[Path, typer.Argument(help="a task spec (YAML)")],
+    controllers: Annotated[Optional[str], typer.Option(
+        "--controllers", "-c", help="comma-separated controller names from the spec (default: all)")] = None,
+    sim: Annotated[Optional[str], typer.Option("--sim", help="override the simulator: kinematic | mujoco")] = None,
+    out: Out = None,
+    force: Force = False,
+) -> None:
+    """Run one spec under several controllers; write report.md/.html, plots, metrics and one .rrd."""
+    from cdtsqp.compare import compare as run_compare
+    from cdtsqp.compare import select_controllers, with_simulator
+    from cdtsqp.scenario import load_scenario
+
+    console = Console(stderr=True)
+    with user_errors():
+        names = _controllers(controllers)
+        s = with_simulator(load_scenario(spec), sim)
+        n = len(select_controllers(s, names))  # fail before the progress bar on a bad name
+        with _progress(console, n) as hook:
+            result = run_compare(spec, names, sim, out, force, progress=hook)
+    _print_metrics(result.metrics)
+    typer.echo(f"report: {result.files['report.html']}  (also report.md, metrics.csv, metrics.json, runs.rrd)")
+
+
+def _print_metrics(metrics) -> None:
+    from cdtsqp.report import fmt
+
+    t = Table(title="comparison")
+    for col in ("controller", "converged at [s]", "min σ_min", "max |q̇| [rad/s]", "stops", "violations",
+                "fallbacks", "tick median / p99 [µs]"):
+        t.add_column(Text(col))
+    for r in metrics:
+        t.add_row(Text(r.controller), Text(fmt(r.converge_time, 3) if r.converged else "never"),
+                  Text(fmt(r.sigma_min_min, 3)), Text(fmt(r.qdot_max, 3)), Text(str(r.stop_events)),
+                  Text(f"{r.position_violations} / {r.velocity_violations}"), Text(str(r.fallbacks)),
+                  Text(f"{fmt(r.tick_us_median, 3)} / {fmt(r.tick_us_p99, 3)}"))
+    Console().print(t)
+
+
+def reproduce(out: Out = None, force: Force = False) -> None:
+    """Run the paper's experiments (tasks/paper/) plus the QP controllers; report each claim's verdict."""
+    from cdtsqp.reproduce import count_runs, reproduce as run_reproduce
+
+    console = Console(stderr=True)
+    t0 = time.perf_counter()
+    with user_errors():
+        with _progress(console, count_runs()) as hook:
+            result = run_reproduce(out, force, progress=hook)
+    table = Table(title="the paper's claims in our runs")
+    for col in ("#", "claim", "verdict"):
+        table.add_column(col)
+    for c in result.claims:
+        style = {"holds": "green", "does not hold": "red"}.get(c.verdict, "yellow")
+        table.add_row(c.key, Text(c.claim), Text(c.verdict, style=style))
+    Console().print(table)
+    typer.echo(f"report: {result.files['report.html']}  ({time.perf_counter() - t0:.0f} s)")
+
+
+def bench(
+    robot: Annotated[Optional[list[str]], typer.Option(
+        "--robot", help="nao | panda (repeat; default both); the synthetic scaling runs unless a robot is given")] = None,
+    ticks: Annotated[int, typer.Option("--ticks", min=100, help="timed ticks per case (after warm-up)")] = 2000,
+    warmup: Annotated[int, typer.Option("--warmup", min=0, help="untimed ticks before each case")] = 200,
+    solver: Annotated[Optional[list[str]], typer.Option(
+        "--solver", help="QP solver to time (repeat; default: daqp quadprog proxqp piqp osqp clarabel)")] = None,
+    json: Annotated[bool, typer.Option("--json", help="print one JSON document")] = False,
+    out: Out = None,
+    force: Force = False,
+) -> None:
+    """Per-tick timing breakdown (median, p99) for NAO and the dual Panda, and its growth with size."""
+    from cdtsqp import bench as B
+    from cdtsqp.bench_report import rich_tables, write_bench
+    from cdtsqp.compare import prepare_output, stamp
+
+    console = Console(stderr=True)
+    with user_errors():
+        robots = B.resolve_robots(robot)
+        solvers = B.resolve_solvers(solver)
+        target = prepare_output(out, f"bench-{stamp()}", force) if out is not None else None
+        with console.status("benchmarking…") as status:
+            result = B.run_bench(robots, ticks=ticks, warmup=warmup, scaling=not robot, solvers=solvers,
+                                 on_case=lambda label: status.update(f"benchmarking {label}…"))
+        files = write_bench(result, target) if target is not None else {}
+    if json:
+        typer.echo(_json.dumps(jsonable(result.to_dict() | {"files": {k: str(v) for k, v in files.items()}}),
+                               indent=2, allow_nan=False))
+        return
+    Console(width=200).print(rich_tables(result))
+    for k, v in files.items():
+        typer.echo(f"{k}: {v}")

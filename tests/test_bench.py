@@ -1,0 +1,36 @@
+"""cdtsqp bench: stage timings add up, synthetic chains load, JSON output, bad robot → exit 2."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from typer.testing import CliRunner
+
+from cdtsqp.bench import STAGES, synthetic_scenario, time_ticks
+from cli.main import app
+
+
+def test_synthetic_chains_run(tmp_path):
+    s = synthetic_scenario(5, tmp_path)
+    assert s.robot.n == 10 and len(s.robot.arm_joints[0]) == 5
+    st, fb = time_ticks(s, "cf-sri", ticks=30, warmup=5)
+    assert st.shape == (30, len(STAGES)) and fb == 0
+    assert np.all(st[:, STAGES.index("solver")] == 0)  # a closed form has no solver time
+    assert np.all(st[:, [0, 1, 2, 3]] > 0)
+
+
+def test_bench_json_and_bad_robot():
+    r = CliRunner().invoke(app, ["bench", "--robot", "nao", "--ticks", "100", "--warmup", "10", "--solver", "daqp", "--json"])
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.output)
+    assert doc["scaling"] == [] and doc["ticks"] == 100 and doc["memory"]["max_rss_mb"] > 0
+    labels = [c["controller"] for c in doc["cases"]]
+    assert "closed_form sri" in labels and "qp sri daqp" in labels
+    for c in doc["cases"]:
+        assert c["n"] == 10 and set(c["stages"]) == set(STAGES)
+        assert sum(v["median"] for v in c["stages"].values()) > 0.5 * c["total"]["median"]
+    r = CliRunner().invoke(app, ["bench", "--robot", "atlas"])
+    assert r.exit_code == 2 and "nao" in r.output
+    r = CliRunner().invoke(app, ["bench", "--robot", "nao", "--solver", "gurobi"])
+    assert r.exit_code == 2 and "daqp" in r.output

@@ -206,7 +206,7 @@ class CdtsTracker:
         if flip:
             x_r = [-v for v in x_r]
         z = np.array(x1 + x2 + [0.0] + x_r)  # the table reads z[:17]; x_r rides along
-        H = z[_REL.idx] * (_REL_FLIPPED if flip else _REL.coef)
+        H = z[_REL.idx] * (_REL_FLIPPED if flip else _REL.coef)  # ±[H⁺₈(x2*), H⁻₈(x1) C8]
         J_r = H[0].dot(arms.J1)
         J_r += H[1].dot(arms.J2)
         self._prev = x_r

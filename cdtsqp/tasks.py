@@ -107,11 +107,14 @@ def intrinsic_volume(N: np.ndarray, dof: int) -> float:
 
 
 class Manipulability(Task):
-    """Manipulability ``s = Π σ_i(N_ref)`` of a reference task matrix, driven toward ``target``.
+    """Manipulability ``s = Π_{i≤r} σ_i(N_ref)`` of the main task matrix, driven toward ``target``.
 
-    ``reference(theta)`` returns the stacked main-task matrix at Θ (it re-runs kinematics).
-    Its gradient uses central differences of ``N_ref``: 2n extra kinematics evaluations per tick
-    (``step`` [rad]); this is timed in ``cdtsqp bench`` and used only by this task.
+    ``reference(theta)`` returns the stacked main-task matrix at Θ and its intrinsic rank r (it
+    re-runs kinematics). The gradient is Jacobi's formula on the intrinsic part,
+    ``∂s/∂θ_j = s · tr(N_r⁺ ∂N/∂θ_j)`` with ``N_r⁺ = Σ_{i≤r} v_i u_iᵀ/σ_i`` (for a full-row-rank
+    N this is the paper's ``√det(N Nᵀ) tr(N⁺ ∂N/∂Θ)``), and ``∂N/∂θ_j`` by central differences of
+    N (``step`` [rad]): 2n extra kinematics evaluations per tick, the only finite differences in
+    cdtsqp; ``cdtsqp bench`` times it.
     """
 
     def __init__(self, name: str, reference: Callable[[np.ndarray], tuple[np.ndarray, int]],
@@ -125,19 +128,28 @@ class Manipulability(Task):
         N, dof = self.reference(theta)
         return intrinsic_volume(N, dof)
 
-    def gradient(self, theta: np.ndarray) -> np.ndarray:
+    def value_and_gradient(self, theta: np.ndarray) -> tuple[float, np.ndarray]:
+        """``s`` and ``∇s`` (n,) by Jacobi's formula."""
+        N, dof = self.reference(theta)
+        U, sig, Vt = np.linalg.svd(N, full_matrices=False)
+        r = min(dof, sig.size)
+        s = float(np.prod(sig[:r]))
+        pinv_r = (Vt[:r].T / sig[:r]) @ U[:, :r].T  # N_r⁺ (n, m)
         g = np.empty(theta.size)
         for j in range(theta.size):
             tp, tm = theta.copy(), theta.copy()
             tp[j] += self.step
             tm[j] -= self.step
-            g[j] = (self.value(tp) - self.value(tm)) / (2 * self.step)
-        return g
+            dN = (self.reference(tp)[0] - self.reference(tm)[0]) / (2 * self.step)
+            g[j] = s * float(np.sum(pinv_r * dN.T))  # s · tr(N_r⁺ ∂N/∂θ_j)
+        return s, g
+
+    def gradient(self, theta: np.ndarray) -> np.ndarray:
+        return self.value_and_gradient(theta)[1]
 
     def terms(self, c: Cdts, theta: np.ndarray) -> TaskTerms:
-        s = self.value(theta)
-        return TaskTerms(self.name, np.array([self.target - s]), self.gradient(theta)[None, :],
-                         self.gain, self.weight, 1)
+        s, g = self.value_and_gradient(theta)
+        return TaskTerms(self.name, np.array([self.target - s]), g[None, :], self.gain, self.weight, 1)
 
 
 def task_levels(tasks: Sequence[Task], c: Cdts, theta: np.ndarray) -> list[list[TaskTerms]]:

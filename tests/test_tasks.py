@@ -90,4 +90,6 @@ def test_manipulability_gradient_and_intrinsic_volume(robot):
     t = m.terms(c, theta)
     np.testing.assert_allclose(t.e, [1.0 - m.value(theta)])
     g = m.gradient(theta)
-    assert np.all(np.isfinite(g)) and np.linalg.norm(g) > 0
+    fd = np.array([(m.value(theta + 1e-6 * ej) - m.value(theta - 1e-6 * ej)) / 2e-6 for ej in np.eye(robot.n)])
+    np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-9 * np.abs(fd).max())  # Jacobi's formula = d s/dΘ
+    assert np.linalg.norm(g) > 0

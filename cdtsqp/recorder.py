@@ -44,13 +44,25 @@ _XA_AXIS = 0.08  # [m]
 DISPLAY_TOL = 1e-3  # [rad] joint travel between two redraws of the 3D robot
 
 
+def _hamilton() -> np.ndarray:
+    """(16, 4) M with vec(a b) = vec(a ⊗ b outer) M: the Hamilton product as one matrix product."""
+    m = np.zeros((4, 4, 4))
+    for i, j, k, sign in [(0, 0, 0, 1), (0, 1, 1, -1), (0, 2, 2, -1), (0, 3, 3, -1),
+                          (1, 0, 1, 1), (1, 1, 0, 1), (1, 2, 3, 1), (1, 3, 2, -1),
+                          (2, 0, 2, 1), (2, 1, 3, -1), (2, 2, 0, 1), (2, 3, 1, 1),
+                          (3, 0, 3, 1), (3, 1, 2, 1), (3, 2, 1, -1), (3, 3, 0, 1)]:
+        m[j, k, i] = sign  # out_i += sign a_j b_k
+    return m.reshape(16, 4)
+
+
+_H = _hamilton()
+
+
 def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of rows of quaternions [w, x, y, z] (…, 4)."""
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw],
-                    axis=-1)
+    a, b = np.broadcast_arrays(a, b)
+    outer = a[..., :, None] * b[..., None, :]
+    return outer.reshape(*outer.shape[:-2], 16) @ _H
 
 
 def _conj(r: np.ndarray) -> np.ndarray:

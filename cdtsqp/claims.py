@@ -78,8 +78,10 @@ def conv_time(log: RunLog) -> float:
     return math.inf if t is None else t
 
 
-def _s(x: float, unit: str = "", digits: int = 3) -> str:
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+def _s(x: float | None, unit: str = "", digits: int = 3) -> str:
+    if x is None:
+        return "—"
+    if isinstance(x, float) and not math.isfinite(x):
         return "never" if unit == "s" else "∞"
     return f"{x:.{digits}g}" + (f" {unit}" if unit else "")
 
@@ -110,9 +112,14 @@ def sri_faster_than_dls(runs: dict[str, RunLog], dls: str = "cf-dls", sri: str =
           f"(median σ_min {_s(float(np.median(sig)))})")
     reason = ""
     if not faster:
-        reason = ("with λ_DLS = 1e-4 far below NAO's singular values DLS is almost the pseudo-inverse, "
-                  f"while SRI damps the σ_min direction with up to λ_Max = 1e-2 whenever σ_min < μ = 1e-2, "
-                  f"which is {damped:.0%} of this run: SRI can only be the faster one where σ_min ≈ λ_DLS")
+        cd, cs = runs[dls].meta.controller_config, runs[sri].meta.controller_config
+        lam = _s(cd.get("lambda_", cd.get("lambda")))
+        lmax, mu = _s(cs.get("lambda_max")), _s(cs.get("mu"))
+        dls_sig = float(np.median(runs[dls].sigma_min))
+        reason = (f"with λ_DLS = {lam} below the singular values met (median σ_min {_s(dls_sig)} under DLS) "
+                  f"DLS is almost the pseudo-inverse, while SRI damps the σ_min direction with up to "
+                  f"λ_Max = {lmax} whenever σ_min < μ = {mu}, which is {damped:.0%} of this run: SRI can "
+                  "only be the faster one where σ_min ≈ λ_DLS")
         if ts == td:
             reason = "both converge at the same tick: " + reason
     elif not similar:

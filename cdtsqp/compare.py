@@ -118,8 +118,19 @@ class Comparison:
     blocks: list[Block] = field(default_factory=list)  # the report body (reused by reproduce)
 
 
+_RELEVANT = {"pinv": (), "tsvd": ("threshold",), "dls": ("lambda",), "sri": ("lambda_max", "mu", "beta"),
+             "none": ()}
+
+
 def _params(cfg: dict[str, Any]) -> str:
-    return ", ".join(f"{k}={v}" for k, v in cfg.items() if k != "type")
+    """The parameters that matter for a controller config (e.g. no λ_DLS on an SRI)."""
+    if cfg.get("type") == "closed_form":
+        keys = ("inversion", *_RELEVANT[cfg["inversion"]])
+    elif cfg.get("type") == "qp":
+        keys = ("damping", *_RELEVANT[cfg["damping"]], "solver", "priority", "limit_gain")
+    else:
+        keys = tuple(k for k in cfg if k != "type")
+    return ", ".join(f"{k}={cfg[k]}" for k in keys if k in cfg)
 
 
 def metrics_blocks(metrics: list[RunMetrics], logs: list[RunLog]) -> list[Block]:
@@ -200,17 +211,33 @@ def _json_default(x: Any) -> Any:
     return str(x)
 
 
+def spec_notes(path: Path) -> str:
+    """The comment block at the top of a spec file (what was chosen and why), as one paragraph."""
+    try:
+        lines = Path(path).read_text(encoding="utf-8").splitlines()
+    except OSError:
+        return ""
+    out = []
+    for line in lines:
+        if not line.startswith("#"):
+            break
+        out.append(line.lstrip("#").strip())
+    return " ".join(x for x in out if x)
+
+
 def scenario_intro(s: Scenario, names: list[str]) -> list[Block]:
-    """Setup paragraph and controller table of a comparison."""
+    """Setup paragraph, the spec's own notes, and the task and controller tables of a comparison."""
     spec = s.spec
+    notes = spec_notes(s.path)
     sim = spec.simulator.model_dump(mode="json")
     rows = [[n, spec.controllers[n].type, _params(spec.controllers[n].model_dump(mode="json", by_alias=True))]
             for n in names]
     tasks = [[t.name, t.primitive, t.priority, t.gain, t.weight, fmt(t.tolerance)] for t in spec.tasks]
     return [
         Para(f"{spec.description or s.name}. Robot **{s.robot.name}** ({s.robot.n} joints), simulator "
-             f"**{sim.pop('type')}**" + (f" ({_params(sim)})" if sim else "") +
+             f"**{sim.pop('type')}**" + (f" ({', '.join(f'{k}={v}' for k, v in sim.items() if v is not None)})" if sim else "") +
              f", dt = {spec.dt} s, {spec.duration} s ({s.ticks} ticks). Spec: `{s.path}`."),
+        *([Para(f"From the spec: {notes}", "note")] if notes else []),
         Table(["task", "primitive", "priority", "gain K [1/s]", "weight", "tolerance"], tasks, "Tasks."),
         Table(["controller", "type", "parameters"], rows, "Controllers."),
     ]

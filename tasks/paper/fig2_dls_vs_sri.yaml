@@ -4,8 +4,8 @@
 # λ_DLS = 1e-4, SRI with λ_Max = 1e-2, μ = 1e-2, β = 1e-4. Target: the paper's mirrored pose
 # (the CDTS of L = [0.6, 0.271535, -π/2, -0.8, 0], R mirrored), as in tasks/nao_tray.yaml.
 # What we chose, and why:
-# - start: an UNEVEN grasp (left hand higher and further out than the right). Every mirror-
-#   symmetric configuration of this task is exactly singular (σ_min ≈ 1e-17: symmetric joint
+# - start: an UNEVEN grasp (left hand higher and further out than the right). Every
+#   mirror-symmetric configuration of this task is exactly singular (σ_min ≈ 1e-17: symmetric joint
 #   motions reach only 5 of the 6 symmetric task directions) and a mirrored start with a
 #   mirrored target keeps the whole path mirrored, so every inversion then computes the same
 #   command and the comparison is empty. From an uneven start the path approaches the singular

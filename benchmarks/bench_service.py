@@ -1,13 +1,17 @@
 """Round-trip latency of the controller service on loopback: NAO tray task, QP-SRI, 200 Hz and 1 kHz.
 
-Run: ``python benchmarks/bench_service.py [--ticks 20000] [--rates 200 1000] [--json]``.
+Run: ``python benchmarks/bench_service.py [--ticks 20000] [--rates 200 1000] [--realtime 20] [--json]``.
 
 For each rate it starts ``cdtsqp serve`` (a subprocess, tcp://127.0.0.1, a free port) on a copy
 of tasks/nao_tray.yaml whose dt is the period (so the controller's velocity box matches the
 rate), opens one session and plays the robot in closed loop (Θ += q̇ dt), sending a tick every
 period on a fixed schedule. Round trip = ``Client.tick`` from before encoding the request to the
-decoded command (client send → command received). ``compute`` is the service's own time for
-the control step (kinematics to q̇), so round trip − compute is the transport and protocol cost.
+decoded command (client send → command received). ``compute`` is the service's time for the
+control step (kinematics to q̇), ``service`` its time from reading the frame to the reply built
+(compute + decoding, checks, logging); ``transport`` = round trip − service is ZeroMQ, the
+kernel and the client's encoding/decoding. ``--realtime P`` runs the service (``serve --realtime``)
+and this client under SCHED_FIFO priority P (needs root or CAP_SYS_NICE): on a machine busy with
+other work, ticks then preempt it instead of waiting for a time slice.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from rich.table import Table
 
 from cdtsqp.client import Client
 from cdtsqp.scenario import load_scenario
+from cdtsqp.service import set_realtime
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "tasks" / "nao_tray.yaml"
@@ -42,29 +47,33 @@ def _spec_at(rate: float, directory: Path) -> Path:
     return path
 
 
-def _serve(spec: Path, controller: str) -> tuple[subprocess.Popen, str]:
+def _serve(spec: Path, controller: str, realtime: int | None) -> tuple[subprocess.Popen, str]:
     cmd = [sys.executable, "-c", "from cli.main import app; app()", "serve", str(spec), "--bind",
            "tcp://127.0.0.1:*", "--controller", controller, "--no-log", "--quiet", "--timeout", "30"]
+    cmd += ["--realtime", str(realtime)] if realtime is not None else []
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=ROOT)
     sel = selectors.DefaultSelector()
     sel.register(proc.stdout, selectors.EVENT_READ)
-    if not sel.select(timeout=60):
+    line = proc.stdout.readline() if sel.select(timeout=60) else ""
+    if not line.startswith("listening on "):
         proc.kill()
-        raise RuntimeError("cdtsqp serve did not start")
-    return proc, proc.stdout.readline().split()[2]
+        raise RuntimeError("cdtsqp serve did not start (see its stderr above)")
+    return proc, line.split()[2]
 
 
-def bench(rate: float, ticks: int, controller: str, warmup: int, directory: Path) -> dict:
+def bench(rate: float, ticks: int, controller: str, warmup: int, directory: Path, realtime: int | None = None) -> dict:
     """Round-trip and compute times [µs] of ``ticks`` ticks sent at ``rate`` [Hz]."""
     spec = _spec_at(rate, directory)
     s = load_scenario(spec)
-    proc, endpoint = _serve(spec, controller)
+    proc, endpoint = _serve(spec, controller, realtime)
     period = 1.0 / rate  # [s]
-    rtt, compute = np.empty(ticks), np.empty(ticks)
+    rtt, compute, service = np.empty(ticks), np.empty(ticks), np.empty(ticks)
     late = 0
     try:
         with Client(endpoint, timeout=5) as c:
             c.hello(s.robot.name, s.robot.joint_names)
+            if realtime is not None:
+                set_realtime(realtime)  # after the client's ZeroMQ threads exist
             q = s.theta0.copy()
             for k in range(warmup):
                 q = q + c.tick(q, k * period).qdot * period
@@ -78,15 +87,16 @@ def bench(rate: float, ticks: int, controller: str, warmup: int, directory: Path
                 t0 = time.perf_counter_ns()
                 cmd = c.tick(q, (warmup + k) * period)
                 rtt[k] = (time.perf_counter_ns() - t0) * 1e-3
-                compute[k] = cmd.compute_us
+                compute[k], service[k] = cmd.compute_us, cmd.service_us
                 q = np.clip(q + cmd.qdot * period, s.robot.q_min, s.robot.q_max)
             wall = time.perf_counter() - start
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.wait(60)
     stats = lambda a: {"p50": float(np.median(a)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
-    return {"rate_hz": rate, "ticks": ticks, "controller": controller, "round_trip_us": stats(rtt),
-            "compute_us": stats(compute), "late_sends": late, "achieved_hz": ticks / wall}
+    return {"rate_hz": rate, "ticks": ticks, "controller": controller, "realtime": realtime, "round_trip_us": stats(rtt),
+            "compute_us": stats(compute), "service_us": stats(service), "transport_us": stats(rtt - service),
+            "late_sends": late, "achieved_hz": ticks / wall}
 
 
 def main() -> None:
@@ -95,21 +105,24 @@ def main() -> None:
     parser.add_argument("--rates", type=float, nargs="+", default=[200.0, 1000.0], help="[Hz]")
     parser.add_argument("--controller", default="qp-sri")
     parser.add_argument("--warmup", type=int, default=200)
+    parser.add_argument("--realtime", type=int, default=None, help="SCHED_FIFO priority of service and client")
     parser.add_argument("--json", action="store_true", help="print JSON instead of the table")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        rows = [bench(r, args.ticks, args.controller, args.warmup, Path(tmp)) for r in args.rates]
+        rows = [bench(r, args.ticks, args.controller, args.warmup, Path(tmp), args.realtime) for r in args.rates]
     if args.json:
         print(json.dumps({"spec": str(SPEC), "loopback": True, "results": rows}, indent=2))
         return
-    t = Table(title=f"cdtsqp serve round trip on loopback: nao_tray, {args.controller}, {args.ticks} ticks per rate")
-    for col in ("rate [Hz]", "round trip p50 [µs]", "p99 [µs]", "max [µs]", "compute p50 [µs]", "compute p99 [µs]",
-                "late sends", "achieved [Hz]"):
+    rt = f", SCHED_FIFO {args.realtime}" if args.realtime is not None else ""
+    t = Table(title=f"cdtsqp serve round trip on loopback: nao_tray, {args.controller}, {args.ticks} ticks per rate{rt}")
+    for col in ("rate [Hz]", "round trip p50 / p99 / max [µs]", "compute p50 / p99 [µs]", "service p50 / p99 [µs]",
+                "transport p50 / p99 [µs]", "late sends", "achieved [Hz]"):
         t.add_column(col, justify="right")
     for r in rows:
-        a, c = r["round_trip_us"], r["compute_us"]
-        t.add_row(f"{r['rate_hz']:g}", f"{a['p50']:.0f}", f"{a['p99']:.0f}", f"{a['max']:.0f}", f"{c['p50']:.0f}",
-                  f"{c['p99']:.0f}", str(r["late_sends"]), f"{r['achieved_hz']:.1f}")
+        a, c, v, x = (r[k] for k in ("round_trip_us", "compute_us", "service_us", "transport_us"))
+        t.add_row(f"{r['rate_hz']:g}", f"{a['p50']:.0f} / {a['p99']:.0f} / {a['max']:.0f}", f"{c['p50']:.0f} / {c['p99']:.0f}",
+                  f"{v['p50']:.0f} / {v['p99']:.0f}", f"{x['p50']:.0f} / {x['p99']:.0f}", str(r["late_sends"]),
+                  f"{r['achieved_hz']:.1f}")
     Console().print(t)
 
 

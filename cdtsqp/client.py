@@ -60,6 +60,7 @@ class ServiceCommand(NamedTuple):
     chi: float  # [1]
     solver_status: str
     compute_us: float  # [µs] in the service, kinematics to q̇
+    service_us: float  # [µs] in the service, frame read to reply built (round trip − this = transport)
     solve_us: float  # [µs]
     iterations: int
     x1: np.ndarray  # (8,) unit dual quaternions
@@ -149,7 +150,7 @@ class Client:
         d = r["diagnostics"]
         return ServiceCommand(seq, np.array(r["qdot"]), Status(r["status"]), r["fallback"], d["task_errors"],
                               d["sigma_min"], d["damping"], d["chi"], d["solver_status"], d["compute_us"],
-                              d["solve_us"], d["iterations"], np.array(d["x1"]), np.array(d["x2"]),
+                              d["service_us"], d["solve_us"], d["iterations"], np.array(d["x1"]), np.array(d["x2"]),
                               np.array(d["x_a"]), np.array(d["x_r"]))
 
     def set_targets(self, targets: Mapping[str, Any]) -> dict[str, np.ndarray]:

@@ -152,6 +152,8 @@ class Diagnostics(BaseModel):
     chi: float = Field(description="blend χ of the two secondary tasks, eq. (9) [1]")
     solver_status: str = Field(description="'ok', the solver's status, or why the fallback or safe stop was used")
     compute_us: float = Field(description="service time from the decoded tick to the command (kinematics to q̇) [µs]")
+    service_us: float = Field(description="service time from reading the frame to the reply built (decoding, "
+                                          "checks, control step, logging) [µs]; the rest of a round trip is transport")
     solve_us: float = Field(description="time inside the QP solver(s) [µs] (0 for closed form)")
     iterations: int = Field(description="solver iterations summed over priority levels (0 for closed form)")
     x1: list[float] = Field(description="pose of hand 1, unit dual quaternion (8) [η, μ, η', μ']")

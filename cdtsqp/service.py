@@ -14,6 +14,7 @@ from __future__ import annotations
 import gc
 import ipaddress
 import math
+import os
 import secrets
 import signal
 import threading
@@ -53,6 +54,30 @@ def is_loopback(endpoint: str) -> bool:
         return ipaddress.ip_address(host).is_loopback
     except ValueError:
         return False  # '*', an interface name or a host name: not provably loopback
+
+
+def set_realtime(priority: int) -> int:
+    """Run every thread of this process under SCHED_FIFO at ``priority`` (Linux); returns how many.
+
+    For a controller on a busy machine: ticks then preempt ordinary processes instead of waiting
+    for a time slice. Threads started later inherit the policy; processes already started (the
+    recording worker) keep theirs. Needs root, CAP_SYS_NICE or an rtprio limit; Linux throttles
+    real-time threads to 95 % of each core by default.
+    """
+    if not hasattr(os, "sched_setscheduler"):
+        raise InputError("--realtime", "", "Linux (SCHED_FIFO scheduling)", "this platform")
+    lo, hi = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
+    if not lo <= priority <= hi:
+        raise InputError("--realtime", "", f"a SCHED_FIFO priority in {lo}..{hi}", str(priority))
+    tids = [int(t) for t in os.listdir("/proc/self/task")]
+    try:
+        for tid in tids:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+    except PermissionError:
+        raise InputError("--realtime", "", "permission for SCHED_FIFO (root, CAP_SYS_NICE or an rtprio limit)") from None
+    except ProcessLookupError:  # a thread ended meanwhile
+        pass
+    return len(tids)
 
 
 @dataclass(frozen=True)
@@ -165,6 +190,7 @@ class Service:
         return self._shutdown()
 
     def _serve_one(self, frames: list[bytes]) -> None:
+        t0 = time.perf_counter_ns()
         ident, body = frames[0], frames[1:]
         envelope = [ident, b""] if len(body) >= 2 and body[0] == b"" else [ident]
         payload = body[-1] if len(body) - (len(envelope) - 1) == 1 else None
@@ -173,6 +199,8 @@ class Service:
                                                   f"and one frame (a REQ); got {len(body)} frames", None)
         else:
             reply = self._reply(payload)
+            if reply["type"] == "command":
+                reply["diagnostics"]["service_us"] = (time.perf_counter_ns() - t0) * 1e-3
         try:
             sock_reply = encode(reply)
         except Exception as exc:  # noqa: BLE001 — should not happen; never leave a request unanswered
@@ -284,6 +312,10 @@ class Service:
         if self._writer is not None:
             for log, path in logs:
                 self._writer.submit(log, path)
+
+    def close(self) -> ServiceReport:
+        """Shut down without serving (serve() does this itself when it returns)."""
+        return self._shutdown()
 
     def _shutdown(self) -> ServiceReport:
         self.socket.close()  # stop accepting: nothing more is read; replies sent still leave (LINGER)

@@ -164,7 +164,7 @@ class Session:
             "diagnostics": {
                 "task_errors": dict(zip(self.task_names, err.tolist())),
                 "sigma_min": float(sigma), "damping": float(damping), "chi": float(chi),
-                "solver_status": solver, "compute_us": compute_us, "solve_us": float(solve_us),
+                "solver_status": solver, "compute_us": compute_us, "service_us": compute_us, "solve_us": float(solve_us),
                 "iterations": int(cmd.iterations) if cmd is not None else 0,
                 "x1": poses[0].tolist(), "x2": poses[1].tolist(), "x_a": poses[2].tolist(),
                 "x_r": poses[3].tolist()},

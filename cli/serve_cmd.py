@@ -11,7 +11,7 @@ from rich.console import Console
 
 from cdtsqp.protocol import MAX_FRAME, PROTOCOL_VERSION
 from cdtsqp.scenario import load_scenario
-from cdtsqp.service import DEFAULT_BIND, Service, ServiceConfig, is_loopback
+from cdtsqp.service import DEFAULT_BIND, Service, ServiceConfig, is_loopback, set_realtime
 from cli.common import user_errors
 
 
@@ -30,6 +30,8 @@ def serve(
                                                                     "output)")] = None,
     no_log: Annotated[bool, typer.Option("--no-log", help="write no recordings")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no per-session lines on stderr")] = False,
+    realtime: Annotated[Optional[int], typer.Option("--realtime", help="run under SCHED_FIFO at this priority "
+                                                    "(1-99; Linux, needs root or CAP_SYS_NICE)")] = None,
 ) -> None:
     """Serve a spec's controllers over ZeroMQ + MessagePack (protocol: docs/protocol.md).
 
@@ -42,6 +44,12 @@ def serve(
         cfg = ServiceConfig(bind=bind, allow_remote=allow_remote, controller=controller, timeout=timeout,
                             max_sessions=max_sessions, max_frame=max_frame, record=not no_log, output=output)
         service = Service(s, cfg, log=None if quiet else (lambda m: err.print(m, markup=False, soft_wrap=True)))
+        if realtime is not None:
+            try:
+                set_realtime(realtime)
+            except Exception:
+                service.close()
+                raise
     where = "" if is_loopback(service.endpoint) else "  [not loopback: reachable from the network]"
     typer.echo(f"listening on {service.endpoint} (protocol v{PROTOCOL_VERSION}, spec {spec}, "
                f"default controller {service.default_controller}){where}")

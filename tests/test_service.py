@@ -173,6 +173,8 @@ def test_loopback_detection():
 def test_serve_refuses_a_remote_bind_and_a_bad_spec(tmp_path):
     r = CliRunner().invoke(app, ["serve", str(TRAY), "--bind", "tcp://0.0.0.0:5555"])
     assert r.exit_code == 2 and "--allow-remote" in r.output
+    r = CliRunner().invoke(app, ["serve", str(TRAY), "--bind", LOOPBACK, "--no-log", "--realtime", "500"])
+    assert r.exit_code == 2 and "SCHED_FIFO priority" in r.output
     bad = tmp_path / "bad.yaml"
     bad.write_text("robot: nao_h25\ndt: -1\n")
     r = CliRunner().invoke(app, ["serve", str(bad)])

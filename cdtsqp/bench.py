@@ -13,6 +13,7 @@ dual Panda (14, tasks/panda_box.yaml) and synthetic dual chains of 2×5 … 2×2
 from __future__ import annotations
 
 import gc
+import os
 import resource
 import tempfile
 import time
@@ -66,11 +67,20 @@ class BenchResult:
     scaling: list[Case] = field(default_factory=list)
     memory: dict[str, float] = field(default_factory=dict)
     seconds: float = 0.0
+    machine: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {"ticks": self.ticks, "warmup": self.warmup, "seconds": self.seconds, "stages": list(STAGES),
                 "cases": [asdict(c) for c in self.cases], "scaling": [asdict(c) for c in self.scaling],
-                "memory": self.memory}
+                "memory": self.memory, "machine": self.machine}
+
+
+def machine() -> dict[str, Any]:
+    """What the numbers depend on: CPUs, load average (other processes share them), versions."""
+    import platform
+
+    return {"cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0], "python": platform.python_version(),
+            "numpy": np.__version__, "platform": platform.platform()}
 
 
 def controller_cases(scenario: Scenario, solvers: tuple[str, ...] = QP_SOLVERS) -> dict[str, dict]:
@@ -227,7 +237,7 @@ def run_bench(robots: list[str], ticks: int = 2000, warmup: int = 200, scaling: 
               solvers: tuple[str, ...] = QP_SOLVERS, on_case: Callable[[str], None] | None = None) -> BenchResult:
     """Every case for ``robots``, then (``scaling``) SRI closed form and QP-SRI/daqp on the chains."""
     t0 = time.perf_counter()
-    res = BenchResult(ticks, warmup)
+    res = BenchResult(ticks, warmup, machine={"before": machine()})
     for rb in robots:
         s = load_scenario(TASKS_DIR / ROBOTS[rb])
         for label, cfg in controller_cases(s, solvers).items():
@@ -245,4 +255,5 @@ def run_bench(robots: list[str], ticks: int = 2000, warmup: int = 200, scaling: 
                                                   s.robot.name))
     res.memory = _memory(ticks)
     res.seconds = time.perf_counter() - t0
+    res.machine["load_average_1min_after"] = os.getloadavg()[0]
     return res

@@ -51,6 +51,7 @@ def rich_tables(res: BenchResult) -> Group:
     mem.add_column(f"Python allocation peak of one {m.get('one_run_ticks', '?')}-tick QP run [MB]", justify="right")
     mem.add_row(f"{m.get('max_rss_mb', float('nan')):.0f}", f"{m.get('python_peak_one_run_mb', float('nan')):.2f}")
     out.append(mem)
+    out.append(_machine_note(res))
     return Group(*out)
 
 
@@ -84,6 +85,14 @@ def plot_scaling(res: BenchResult, path: Path) -> Path:
     return path
 
 
+def _machine_note(res: BenchResult) -> str:
+    m = res.machine.get("before", {})
+    return (f"{m.get('cpus', '?')} CPUs, 1-min load average {m.get('load_average_1min', float('nan')):.2f} "
+            f"before and {res.machine.get('load_average_1min_after', float('nan')):.2f} after (a load near the "
+            f"CPU count means other processes shared the cores: p99 then shows their time slices); "
+            f"Python {m.get('python', '?')}, numpy {m.get('numpy', '?')}.")
+
+
 def write_bench(res: BenchResult, out: Path) -> dict[str, Path]:
     """bench.json, report.md / report.html (tables) and scaling.png in ``out``."""
     out = Path(out)
@@ -93,7 +102,8 @@ def write_bench(res: BenchResult, out: Path) -> dict[str, Path]:
         f"Median / p99 [µs] over {res.ticks} closed-loop ticks after {res.warmup} warm-up ticks (kinematic "
         "simulator), per stage of ControlStep. NAO: tasks/nao_tray.yaml (13 rows, 10 joints); dual Panda: "
         "tasks/panda_box.yaml (relative + absolute pose, posture in the null space, 14 joints). QP cases use "
-        f"SRI damping on the solver named. Took {res.seconds:.0f} s.")]
+        f"SRI damping on the solver named. Took {res.seconds:.0f} s."),
+        Para(_machine_note(res), "note")]
     head, rows = case_rows(res.cases)
     if rows:
         blocks.append(DocTable(head, rows, "Per-tick breakdown."))

@@ -34,7 +34,7 @@ def color(i: int):
 
 def style(i: int) -> dict:
     """Colour and dash of run i: identical curves of two runs stay visible on top of each other."""
-    return {"color": color(i), "linestyle": _DASHES[(i // 2) % len(_DASHES)] if i % 2 else "-"}
+    return {"color": color(i), "linestyle": _DASHES[i % len(_DASHES)]}
 
 
 def _save(fig, path: Path) -> Path:

@@ -59,8 +59,9 @@ class Summary:
     qdot_max_joint: str | None
     stop_events: dict[str, int]  # joint -> number of False→True transitions of at_stop
     stop_events_total: int
-    position_violations: dict[str, int]  # joint -> ticks with q outside [q_min, q_max] by > 1e-9
+    position_violations: dict[str, int]  # joint -> ticks whose command q + q̇ dt leaves [q_min, q_max] (further) by > 1e-9
     position_violations_total: int
+    max_penetration: float | None  # [rad] farthest the measured q was outside its range
     velocity_violations: dict[str, int]  # joint -> ticks with |q̇| > v_max + 1e-9
     velocity_violations_total: int
     solver_failures: int  # ticks whose status is not in SUCCESS_STATUSES
@@ -117,7 +118,14 @@ def summarize(log: RunLog) -> Summary:
 
     stop = log.at_stop
     stops = (stop[1:] & ~stop[:-1]).sum(axis=0) if T > 1 else np.zeros(len(m.joint_names), int)
-    pos_v = ((q < m.q_min - LIMIT_EPS) | (q > m.q_max + LIMIT_EPS)).sum(axis=0)
+    # A position violation is a command that would take a joint past its range, further out than
+    # it already is (q + q̇ dt): what the controller asked for, not how far a soft MuJoCo stop
+    # yields under gravity (that is max_penetration, on the measured q).
+    out_now = np.maximum(np.maximum(m.q_min - q, q - m.q_max), 0.0)
+    q_next = q + qdot * m.dt
+    out_next = np.maximum(q_next - m.q_max, m.q_min - q_next)
+    pos_v = (out_next > out_now + LIMIT_EPS).sum(axis=0)
+    penetration = _f(out_now.max()) if out_now.size else None
     vel_v = (absqd > m.v_max + LIMIT_EPS).sum(axis=0)
 
     codes = np.bincount(log.status, minlength=len(log.status_names)) if T else []
@@ -136,7 +144,7 @@ def summarize(log: RunLog) -> Summary:
         qdot_max=qdot_max, qdot_max_joint=qdot_joint,
         stop_events=_per_joint(m.joint_names, stops), stop_events_total=int(np.sum(stops)),
         position_violations=_per_joint(m.joint_names, pos_v),
-        position_violations_total=int(pos_v.sum()),
+        position_violations_total=int(pos_v.sum()), max_penetration=penetration,
         velocity_violations=_per_joint(m.joint_names, vel_v),
         velocity_violations_total=int(vel_v.sum()),
         solver_failures=int(failures), fallbacks=int(log.fallback.sum()),
@@ -221,6 +229,7 @@ def summary_table(summaries: list[Summary], titles: list[str]) -> Table:
     row("mechanical stops", lambda s: f"{s.stop_events_total} {_nonzero(s.stop_events)}".strip())
     row("position-limit violations [ticks]",
         lambda s: f"{s.position_violations_total} {_nonzero(s.position_violations)}".strip())
+    row("max measured penetration [rad]", lambda s: _fmt(s.max_penetration))
     row("velocity-limit violations [ticks]",
         lambda s: f"{s.velocity_violations_total} {_nonzero(s.velocity_violations)}".strip())
     row("solver failures / fallbacks", lambda s: f"{s.solver_failures} / {s.fallbacks}")

@@ -56,8 +56,8 @@ def make_log(T: int = 400, n: int = 4, k: int = 2, capacity: int | None = None,
         q = 0.8 * np.sin(t + phase)
         qdot = 0.8 * np.cos(t + phase)
         at_stop = np.zeros(n, bool)
-        if 100 <= i < 150:  # joint 0 pushed onto its upper stop, slightly past it
-            q[0], qdot[0], at_stop[0] = 1.0 + 1e-3, 0.0, True
+        if 100 <= i < 150:  # joint 0 pushed onto its upper stop, slightly past it, command outward
+            q[0], qdot[0], at_stop[0] = 1.0 + 1e-3, 0.1, True
         err = 0.5 * np.exp(-rates * t) * (1 + 0.01 * rng.standard_normal(k))
         x1, x2 = hand_poses(t, 0.1)
         x_r = dq.mul(dq.conj(x2), x1)

@@ -102,7 +102,10 @@ def test_stop_transitions_and_limit_violations_per_joint():
     s = summarize(log)
     # at_stop[0] at tick 0 is not a transition; j0: ticks 2->3; j1: 2->3 and 5->6
     assert s.stop_events == {"j0": 1, "j1": 2} and s.stop_events_total == 3
-    assert s.position_violations == {"j0": 1, "j1": 1}  # 1+1e-10 is within the 1e-9 slack
+    # a violation is a command q + q̇ dt that goes (further) past the range: j0 at tick 1; j0 resting
+    # 1e-6 past it (q̇ = 0) and j1 moving back in from −1.01 are not; the 0.01 outside is penetration
+    assert s.position_violations == {"j0": 1, "j1": 0}
+    assert s.max_penetration == pytest.approx(0.01)
     assert s.velocity_violations == {"j0": 0, "j1": 2}
     assert s.qdot_max == 3.0 and s.qdot_max_joint == "j1"
 

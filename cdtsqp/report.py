@@ -121,7 +121,17 @@ figure img{max-width:100%;height:auto;display:block;margin:auto}
 figcaption{color:#4a5568;font-size:.9em;margin-top:.4em}
 p.note{color:#4a5568;font-size:.92em;border-left:3px solid #cbd5e0;padding-left:.8em}
 code{background:#edf2f7;padding:0 .25em;border-radius:3px;font-size:.92em}
+td.v-ok{color:#22543d;background:#c6f6d5 !important;font-weight:600;white-space:nowrap}
+td.v-bad{color:#742a2a;background:#fed7d7 !important;font-weight:600;white-space:nowrap}
+td.v-partial{color:#744210;background:#fefcbf !important;font-weight:600;white-space:nowrap}
 """
+_VERDICT_CLASS = {"holds": "v-ok", "partly holds": "v-partial", "does not hold": "v-bad", "not evaluated": "v-partial"}
+
+
+def _td(c: Any) -> str:
+    text = fmt(c)
+    cls = _VERDICT_CLASS.get(text.lower())
+    return f"<td class='{cls}'>{_inline(text)}</td>" if cls else f"<td>{_inline(text)}</td>"
 
 
 def _inline(text: str) -> str:
@@ -154,7 +164,7 @@ def to_html(blocks: list[Block], title: str) -> str:
             for k, row in enumerate(b.rows):
                 st = b.row_styles[k] if k < len(b.row_styles) else ""
                 cls = f" class='{st}'" if st else ""
-                rows.append(f"<tr{cls}>" + "".join(f"<td>{_inline(fmt(c))}</td>" for c in row) + "</tr>")
+                rows.append(f"<tr{cls}>" + "".join(_td(c) for c in row) + "</tr>")
             cap = f"<caption>{_inline(b.caption)}</caption>" if b.caption else ""
             head = "".join(f"<th>{_inline(h)}</th>" for h in b.header)
             out.append(f"<table>{cap}<thead><tr>{head}</tr></thead><tbody>{''.join(rows)}</tbody></table>")

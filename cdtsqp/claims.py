@@ -275,13 +275,16 @@ def qp_within_limits(groups: dict[str, dict[str, RunLog]], noise: dict[str, floa
             m = log.meta
             over = int(((log.q < m.q_min - margin) | (log.q > m.q_max + margin)).sum())
             met = run_metrics(log)
-            ok = met.stop_events == 0 and met.velocity_violations == 0 and over == 0
+            ok = (met.stop_events == 0 and met.velocity_violations == 0 and met.position_violations == 0
+                  and over == 0)
             clean.append(ok)
             nums[f"{label}/{name}"] = dict(stops=met.stop_events, velocity=met.velocity_violations,
-                                           position_beyond_margin=over, position_raw=met.position_violations)
+                                           position_commands=met.position_violations,
+                                           position_beyond_margin=over, max_penetration=met.max_penetration)
             if not ok:
-                texts.append(f"{label}/{name}: {met.stop_events} stops, {met.velocity_violations} velocity and "
-                             f"{over} position violations")
+                texts.append(f"{label}/{name}: {met.stop_events} stops, {met.velocity_violations} velocity "
+                             f"violations, {met.position_violations} commands past a limit, {over} measured "
+                             "positions past a limit beyond noise")
             twin = runs.get(name.replace("qp-", "cf-", 1))
             if twin is not None and run_metrics(twin).stop_events > 0:
                 eq, ec = steady_normalized(log), steady_normalized(twin)
@@ -291,8 +294,9 @@ def qp_within_limits(groups: dict[str, dict[str, RunLog]], noise: dict[str, floa
     if not clean:
         return Verdict("6", claim, "not evaluated", "no QP run", "", {})
     n_runs = len(clean)
-    head = (f"{sum(clean)} of {n_runs} QP runs without a stop event, velocity violation or position "
-            f"violation beyond measurement noise (3σ + 3 mrad soft stop in MuJoCo, 0 in kinematic runs)")
+    head = (f"{sum(clean)} of {n_runs} QP runs without a stop event, a velocity violation, a command past a "
+            f"position limit, or a measured position past one beyond noise (3σ + 3 mrad soft stop in MuJoCo, "
+            f"0 in kinematic runs)")
     parts = [all(clean)] + ([all(better)] if better else [])
     reason = ""
     if not all(clean):

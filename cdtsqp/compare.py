@@ -46,8 +46,10 @@ DEFINITIONS = [
     f"**steady-state error**: median of ‖e‖ over the last {STEADY_FRACTION:.0%} of the run, in the task's unit.",
     "**σ_min**: the smallest *intrinsic* singular value of the main task matrix N (structural zeros of "
     "unit-quaternion rows excluded), as computed by the controller at each tick.",
-    "**stop events**: ticks where a joint arrives at a mechanical stop (False → True); **violations**: "
-    "ticks × joints with q outside [q_min, q_max] or |q̇| > v_max by more than 1e-9.",
+    "**stop events**: ticks where a joint arrives at a mechanical stop (False → True); **position "
+    "violations**: ticks × joints whose command q + q̇ dt takes a joint past its range (or further past it) by "
+    "more than 1e-9 rad; **velocity violations**: |q̇| > v_max + 1e-9 rad/s; **max penetration**: the farthest "
+    "the measured q was outside its range (MuJoCo's soft stops and noise) [rad].",
     "**fallbacks**: ticks where the safe fallback command replaced the controller's answer.",
     "**tick time**: wall time of kinematics → CDTS → tasks → q̇, excluding the simulator and logging.",
 ]
@@ -154,10 +156,11 @@ def metrics_blocks(metrics: list[RunMetrics], logs: list[RunLog]) -> list[Block]
     conv = Table(head, rows, "Convergence per task (tolerances in the spec).",
                  ["ok" if r.converged else "bad" for r in metrics])
     head2 = ["controller", "min σ_min", "median σ_min", "max |q̇| [rad/s]", "stop events (joints)",
-             "position / velocity violations [ticks]", "fallbacks [ticks]", "tick median / p99 [µs]"]
+             "position / velocity violations [ticks]", "max penetration [rad]", "fallbacks [ticks]",
+             "tick median / p99 [µs]"]
     rows2 = [[r.controller, fmt(r.sigma_min_min, 3), fmt(r.sigma_min_median, 3), fmt(r.qdot_max, 3),
               f"{r.stop_events}" + (f" ({', '.join(r.joints_at_stops)})" if r.joints_at_stops else ""),
-              f"{r.position_violations} / {r.velocity_violations}", r.fallbacks,
+              f"{r.position_violations} / {r.velocity_violations}", fmt(r.max_penetration, 3), r.fallbacks,
               f"{fmt(r.tick_us_median, 3)} / {fmt(r.tick_us_p99, 3)}"] for r in metrics]
     safety = Table(head2, rows2, "Conditioning, limits and cost.")
     verdicts = []

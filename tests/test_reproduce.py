@@ -99,15 +99,20 @@ def test_claim_2_sees_a_jump():
 
 
 def test_claim_6_counts_violations_beyond_noise():
-    log = make_log()  # joint 0 sits 1e-3 rad past its upper limit for 50 ticks
+    log = make_log()  # joint 0 sits 1e-3 rad past its upper limit for ticks 100–149
     arrays = {k: getattr(log, k).copy() for k in RunLog._ARRAYS}
     arrays["at_stop"][:] = False
-    qp = RunLog.from_arrays(make_meta(controller="qp-sri", controller_config={"type": "qp"}), arrays,
-                            list(log.status_names), [])
+    arrays["qdot"][100:150, 0] = -0.1  # commanded back inside: not a command violation
+    meta = make_meta(controller="qp-sri", controller_config={"type": "qp"})
+    qp = RunLog.from_arrays(meta, arrays, list(log.status_names), [])
     kin = C.qp_within_limits({"x": {"qp-sri": qp}}, {"x": None})
     assert kin.verdict == "does not hold" and kin.numbers["x/qp-sri"]["position_beyond_margin"] == 50
     mj = C.qp_within_limits({"x": {"qp-sri": qp}}, {"x": 5e-4})  # 1 mrad < 3σ + 3 mrad
     assert mj.verdict == "holds"
+    arrays["qdot"][100:150, 0] = 0.1  # pushing further out is a violation whatever the noise
+    out = RunLog.from_arrays(meta, arrays, list(log.status_names), [])
+    mj = C.qp_within_limits({"x": {"qp-sri": out}}, {"x": 5e-4})
+    assert mj.verdict == "does not hold" and mj.numbers["x/qp-sri"]["position_commands"] == 50
 
 
 # ------------------------------------------------------------------------------ the whole command

@@ -35,8 +35,11 @@ class ServiceError(CdtsqpError):
 
     def __init__(self, endpoint: str, status: Status | int | None, message: str):
         self.endpoint, self.message = endpoint, message
-        self.status = Status(status) if status is not None and status in Status._value2member_map_ else status
-        code = f" [{self.status.name if isinstance(self.status, Status) else self.status}]" if status is not None else ""
+        try:
+            self.status: Status | int | None = Status(status) if status is not None else None
+        except ValueError:  # a code from a newer service
+            self.status = status
+        code = f" ({getattr(self.status, 'name', self.status)})" if status is not None else ""
         super().__init__(f"{endpoint}{code}: {message}")
 
 

@@ -27,6 +27,14 @@ def user_errors() -> Iterator[None]:
         raise typer.Exit(2) from None
 
 
+def wide_console(columns: int, stderr: bool = False) -> Console:
+    """A console wide enough for a side-by-side table of ``columns`` runs when output is not a
+    terminal (pipes and files would otherwise wrap every cell at 80 characters)."""
+    probe = Console(stderr=stderr)
+    width = None if probe.is_terminal else max(100, 36 + 24 * columns)
+    return Console(stderr=stderr, width=width)
+
+
 def jsonable(x: Any) -> Any:
     """Arrays to lists, non-finite floats to strings, so the output is strict JSON."""
     if isinstance(x, np.ndarray):

@@ -14,6 +14,7 @@ from rich.table import Table
 from rich.text import Text
 
 from cdtsqp.errors import CdtsqpError
+from cli.common import wide_console
 from cdtsqp.recording import RecordingInfo, export_csv, read_recording, recording_info
 from cdtsqp.summary import summarize, summary_table
 
@@ -76,7 +77,7 @@ def inspect(
             for p, s, i, log in zip(recordings, summaries, infos, logs)]}
         typer.echo(_json.dumps(_jsonable(doc), indent=2, allow_nan=False))
         return
-    out = Console()
+    out = wide_console(len(recordings))
     titles = [p.name if [q.name for q in recordings].count(p.name) == 1 else str(p)
               for p in recordings]
     out.print(summary_table(summaries, titles))

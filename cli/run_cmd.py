@@ -20,7 +20,7 @@ from cdtsqp.runner import ControlStep, RunResult, run as run_scenario
 from cdtsqp.scenario import Scenario, load_scenario
 from cdtsqp.spec import schema as spec_schema
 from cdtsqp.summary import summary_table
-from cli.common import print_json, user_errors
+from cli.common import print_json, user_errors, wide_console
 from cli.robots_cmd import parse_q
 
 Spec = Annotated[Path, typer.Argument(help="a task spec (YAML)")]
@@ -92,7 +92,7 @@ def run(
                                                "endpoint (tcp://...); the simulator is the robot")] = None,
 ) -> None:
     """Run a spec under its controllers; print a summary table and write a Rerun recording per run."""
-    console = Console(stderr=json)
+    console = wide_console(len(controller or []) or 6, stderr=json)
     with user_errors():
         s = _with_simulator(load_scenario(spec), sim)
         names = _chosen(s, controller)

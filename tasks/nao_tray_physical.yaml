@@ -3,6 +3,8 @@
 # joint-limit avoidance in the null space (law (8)). λ_DLS = 1e-3 as on the real robot.
 # Simulated in MuJoCo: position servos, gravity, a 0.1 kg tray welded between the hands and
 # 0.5 mrad of joint-encoder noise stand in for the paper's "real-world disturbances".
+# The welded tray fixes the hands' relative pose, so the relative orientation is held at its start
+# value and the tray is moved relative to where it starts: 3 cm up, 2 cm forward, pitched -0.1 rad.
 name: nao_tray_physical
 description: NAO tray on the physical setup, 9-DOF main task + joint-limit avoidance (paper Fig. 4)
 robot: nao_h25
@@ -12,17 +14,17 @@ initial: {LShoulderPitch: 0.8, LShoulderRoll: 0.1, LElbowRoll: -0.9, RShoulderPi
 tasks:
   - name: tray_position
     primitive: absolute_translation
-    target: {position: [0.191928, 0.0, 0.067520]}
+    target: {position: [0.02, 0.0, 0.03], relative: true}
     gain: 0.4
     tolerance: 2.0e-3    # [m]
   - name: tray_level
     primitive: absolute_orientation
-    target: {rpy: [0.0, -0.2, 0.0]}
+    target: {rpy: [0.0, -0.1, 0.0], relative: true}
     gain: 0.4
     tolerance: 5.0e-3
   - name: mirrored
     primitive: relative_orientation
-    target: {quaternion: [0.963360308, 0.192402495, 0.0, 0.186864112]}
+    target: {quaternion: [1.0, 0.0, 0.0, 0.0], relative: true}
     gain: 0.4
     tolerance: 5.0e-3
   - name: joint_limits

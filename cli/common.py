@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from cdtsqp.errors import CdtsqpError
 
@@ -23,7 +24,7 @@ def user_errors() -> Iterator[None]:
     try:
         yield
     except CdtsqpError as exc:
-        err_console.print(f"[red]error:[/red] {exc}", markup=True, soft_wrap=True)
+        err_console.print(f"[red]error:[/red] {escape(str(exc))}", markup=True, soft_wrap=True)
         raise typer.Exit(2) from None
 
 

@@ -10,6 +10,7 @@ from typing import Annotated, Optional
 import numpy as np
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 from rich.table import Table
 
@@ -120,9 +121,10 @@ def run(
     else:
         console.print(summary_table([r.summary for _, r, _ in results], [n for n, _, _ in results]))
         for n, r, p in results:
-            console.print(f"[bold]{n}[/bold]: {r.summary.verdict}" + (f" — stopped early: {r.stopped}" if r.stopped else ""))
+            console.print(f"[bold]{n}[/bold]: {escape(r.summary.verdict)}"
+                          + (f" — stopped early: {escape(r.stopped)}" if r.stopped else ""), soft_wrap=True)
             if p:
-                console.print(f"  recording: {p}")
+                console.print(f"  recording: {p}", soft_wrap=True)
     if spawn:
         for _, _, p in results:
             if p:

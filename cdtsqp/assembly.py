@@ -1,17 +1,43 @@
 """Stacking a level's tasks into preallocated arrays (the per-tick form of ``terms.stack``).
 
 ``terms.stack`` allocates with ``np.vstack`` at every call; a controller calls ``LevelStack.fill``
-instead, which copies each block into buffers kept across ticks (reallocated only when the
-layout of the level changes) and scales it by ``√(w_k · extra_k)`` for the QP's least-squares form.
+instead, which concatenates the blocks into buffers kept across ticks and scales their rows by
+``√(w_k · extra_k)`` for the QP's least-squares form. The row scales (and the level's dof) depend
+only on the layout, gains and weights, so they are computed when those change, not every tick.
 """
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple, Sequence
 
 import numpy as np
 
 from cdtsqp.terms import TaskTerms
+
+
+_ONES: dict[int, np.ndarray] = {}
+
+
+def all_finite(x: np.ndarray) -> bool:
+    """True when the 1-D array x holds no NaN or ±inf.
+
+    One dot product with ones (a BLAS call, ≈0.3 µs) instead of ``np.isfinite(x).all()`` (two
+    passes, ≈2 µs) or ``x.sum()`` (≈1 µs): NaN or ±inf anywhere makes the sum non-finite.
+    """
+    ones = _ONES.get(x.shape[0])
+    if ones is None:
+        ones = _ONES[x.shape[0]] = np.ones(x.shape[0])
+    return math.isfinite(x.dot(ones))
+
+
+def all_nonnegative(x: np.ndarray) -> bool:
+    """True when every entry of the 1-D array x is ≥ 0 (and none is NaN), in one ufunc and one
+    dot product: the entries of min(x, 0) are ≤ 0, so their sum is 0 only if all of them are."""
+    ones = _ONES.get(x.shape[0])
+    if ones is None:
+        ones = _ONES[x.shape[0]] = np.ones(x.shape[0])
+    return np.minimum(x, 0.0).dot(ones) == 0.0
 
 
 class StackedView(NamedTuple):
@@ -26,9 +52,12 @@ class LevelStack:
     """Reusable buffers for one level."""
 
     def __init__(self) -> None:
-        self._layout: tuple = ()
-        self._N = np.empty((0, 0))
-        self._Ke = np.empty(0)
+        self._key: tuple | None = None  # (weighted, scale, per task (N.shape, e.shape, gain, weight, dof))
+        self._data = np.empty(0)  # [N.ravel(); Ke]: one buffer, so one reduction checks both
+        self._view = StackedView(np.empty((0, 0)), np.empty(0), 0)
+        self._row_N: np.ndarray | None = None  # (m, 1) row scales √(w_k·scale_k) of N; None: all 1
+        self._row_Ke = np.empty(0)  # (m,) row scales √(w_k·scale_k)·K_k of e  [1/s]
+        self.raw_dof = 0  # sum of the tasks' dof whatever their weights, uncapped
 
     def fill(
         self,
@@ -37,29 +66,51 @@ class LevelStack:
         scale: Sequence[float] | None = None,
     ) -> StackedView:
         """Copy the tasks in; row block k is multiplied by √(w_k·scale_k) if weighted, else 1."""
-        layout = tuple(t.N.shape for t in terms)
-        if layout != self._layout:
-            n = layout[0][1]
-            if any(sh[1] != n or len(sh) != 2 for sh in layout):
-                raise ValueError(f"task matrices of one level must all have n columns: {layout}")
-            m = sum(sh[0] for sh in layout)
-            self._N = np.empty((m, n))
-            self._Ke = np.empty(m)
-            self._layout = layout
-        N, Ke = self._N, self._Ke
-        r0 = 0
-        dof = 0
+        # what the buffers and row scales depend on
+        key = (weighted, None if scale is None else list(scale),
+               [(t.N.shape, t.e.shape, t.gain, t.weight, t.dof) for t in terms])
+        if key != self._key:
+            self._layout(terms, weighted, scale)
+            self._key = key
+        N, Ke, _ = self._view
+        np.concatenate([t.N for t in terms], out=N)
+        if self._row_N is not None:
+            N *= self._row_N
+        np.concatenate([t.e for t in terms], out=Ke)
+        Ke *= self._row_Ke
+        return self._view
+
+    def finite(self) -> bool:
+        """True when the last ``fill`` holds no NaN or ±inf (in N or Ke)."""
+        return all_finite(self._data)
+
+    def _layout(self, terms: Sequence[TaskTerms], weighted: bool, scale: Sequence[float] | None) -> None:
+        """Validate a new layout, (re)allocate the buffers and compute the row scales."""
+        if not terms:
+            raise ValueError("a level needs at least one task")
+        shapes = [t.N.shape for t in terms]
+        n = shapes[0][1] if len(shapes[0]) == 2 else -1
+        if any(len(sh) != 2 or sh[1] != n for sh in shapes):
+            raise ValueError(f"task matrices of one level must all have n columns: {tuple(shapes)}")
+        if any(t.e.shape != (sh[0],) for t, sh in zip(terms, shapes)):
+            raise ValueError(f"each task's error must have one entry per row of N: {tuple(shapes)}")
+        rows = [sh[0] for sh in shapes]
+        m = sum(rows)
+        if self._view.N.shape != (m, n):
+            self._data = np.empty(m * n + m)
+            self._view = StackedView(self._data[: m * n].reshape(m, n), self._data[m * n:], 0)
+        row_N, row_Ke, dof = [], [], 0
+        self.raw_dof = sum(t.dof for t in terms)
         for k, t in enumerate(terms):
-            r1 = r0 + t.N.shape[0]
             if weighted:
                 w = t.weight * (1.0 if scale is None else scale[k])
                 sw = float(np.sqrt(w))
-                np.multiply(t.N, sw, out=N[r0:r1])
-                np.multiply(t.e, sw * t.gain, out=Ke[r0:r1])
                 dof += t.dof if w > 0 else 0  # a zero-weight block has rank 0 (e.g. χ = 0 in eq. 9)
             else:
-                N[r0:r1] = t.N
-                np.multiply(t.e, t.gain, out=Ke[r0:r1])
+                sw = 1.0
                 dof += t.dof
-            r0 = r1
-        return StackedView(N, Ke, min(dof, N.shape[1]))
+            row_N.append(sw)
+            row_Ke.append(sw * t.gain)
+        self._row_N = None if all(s == 1.0 for s in row_N) else np.repeat(row_N, rows)[:, None]
+        self._row_Ke = np.repeat(row_Ke, rows)
+        self._view = self._view._replace(dof=min(dof, n))

@@ -25,14 +25,12 @@ Choices (documented because the paper leaves them open):
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from cdtsqp.assembly import LevelStack
+from cdtsqp.assembly import LevelStack, all_finite
 from cdtsqp.controller import ClosedFormConfig, Command, ControlProblem
 from cdtsqp.errors import InputError
-from cdtsqp.inversions import Inversion, Method, invert
+from cdtsqp.inversions import Inversion, Method, apply_inverse, invert
 
 # rank tolerance of (N_s P)⁺: singular values below SECONDARY_RCOND·‖N_s‖_F count as zero  [1]
 SECONDARY_RCOND = 1e-10
@@ -125,18 +123,20 @@ class ClosedFormController:
         check_levels(problem)
         N, Ke, dof = self._main.fill(problem.levels[0])
         n = N.shape[1]
-        if not math.isfinite(float(N.sum()) + float(Ke.sum())):
+        if not self._main.finite():
             return zero_command(n, "non-finite task terms")
-        inv = invert(N, dof, self.method)
         sec = problem.levels[1] if len(problem.levels) > 1 else []
-        if not sec:
-            qdot = main_law(inv, Ke)
-        elif len(sec) == 1:
-            t = sec[0]
-            qdot = law8(inv, Ke, t.N, t.gain * t.e)
+        if not sec:  # law (7): N⁺ K e straight from the SVD, no Inversion built
+            qdot, sigma_min, damping = apply_inverse(N, dof, self.method, Ke)
         else:
-            a, b = sec
-            qdot = law9(inv, Ke, ((a.N, a.gain * a.e), (b.N, b.gain * b.e)), problem.chi)
-        if not math.isfinite(float(qdot.sum())):
+            inv = invert(N, dof, self.method)
+            sigma_min, damping = inv.sigma_min, inv.damping
+            if len(sec) == 1:
+                t = sec[0]
+                qdot = law8(inv, Ke, t.N, t.gain * t.e)
+            else:
+                a, b = sec
+                qdot = law9(inv, Ke, ((a.N, a.gain * a.e), (b.N, b.gain * b.e)), problem.chi)
+        if not all_finite(qdot):
             return zero_command(n, "non-finite command")
-        return Command(qdot, inv.sigma_min, inv.damping, "ok", False)
+        return Command(qdot, sigma_min, damping, "ok", False)

@@ -112,7 +112,18 @@ def svd(N: np.ndarray) -> Svd:
             U, s, Vt = np.linalg.svd(N, full_matrices=full)
         except np.linalg.LinAlgError as exc:
             raise NumericalError(-1, f"SVD of a {m}×{n} task matrix failed: {exc}") from exc
-    return Svd(U[:, : min(m, n)], s, Vt)
+    return Svd(U, s, Vt)  # U is (m, min(m, n)) either way: full only when m < n
+
+
+def singular_values(N: np.ndarray) -> np.ndarray:
+    """Singular values of N, descending (LAPACK dgesvd without vectors: about half of ``svd``)."""
+    _, s, _, info = lapack.dgesvd(N, compute_uv=0)
+    if info != 0:
+        try:
+            s = np.linalg.svd(N, compute_uv=False)
+        except np.linalg.LinAlgError as exc:
+            raise NumericalError(-1, f"SVD of a {N.shape[0]}×{N.shape[1]} task matrix failed: {exc}") from exc
+    return s
 
 
 def sri_damping(sigma_min: float, params: Sri) -> float:
@@ -137,7 +148,7 @@ class Inversion(NamedTuple):
 
     def apply(self, b: np.ndarray) -> np.ndarray:
         """``N⁺ b`` in O((m+n) r) without forming N⁺."""
-        return self.Vt.T @ (self.gains * (self.U.T @ b))
+        return np.dot(self.Vt.T, self.gains * np.dot(self.U.T, b))  # (np.dot(X.T, y): same bits as @, cheaper)
 
     def matrix(self) -> np.ndarray:
         """``N⁺`` (n, m), for tests and reports (the laws use ``apply``)."""
@@ -155,6 +166,58 @@ def intrinsic_index(dof: int, m: int, n: int) -> int:
     return min(int(dof), m, n)
 
 
+def filter_gains(s: np.ndarray, d: int, method: Method) -> tuple[np.ndarray, int, float]:
+    """The filter factors of ``method`` on the intrinsic singular values ``s[:d]``.
+
+    Returns ``(gains, r, damping)``: φ_1..φ_r (the triplets the inverse acts on, a prefix),
+    r, and λ on the v_min direction (λ_DLS, λ_SRI without β, 0)  [1/unit of N], [1], [unit of N].
+    """
+    sd = s[:d] if d < s.shape[0] else s
+    if isinstance(method, Dls):
+        lam = method.lam
+        return sd / (sd * sd + lam * lam), d, lam
+    if isinstance(method, Sri):
+        lam = sri_damping(float(s[d - 1]), method)
+        beta2 = method.beta * method.beta
+        den = sd * sd
+        den += beta2
+        s_min = float(sd[-1])
+        den[-1] = s_min * s_min + (beta2 + lam * lam)  # λ_min² = β² + λ_SRI²
+        if beta2 > 0:  # den ≥ β² > 0
+            return sd / den, d, lam
+        # σ = 0 with β = 0 outside the singular region cannot happen (σ_min < μ there); guard anyway
+        return np.divide(sd, den, out=np.zeros(d), where=den > 0), d, lam
+    if isinstance(method, Pinv):
+        r = int(np.count_nonzero(sd > method.rcond * s[0])) if s[0] > 0 else 0
+    elif isinstance(method, Tsvd):
+        r = int(np.count_nonzero(sd >= method.threshold))  # descending: a prefix
+    else:  # pragma: no cover - typed union
+        raise TypeError(f"unknown inversion method {method!r}")
+    return 1.0 / sd[:r], r, 0.0
+
+
+class Applied(NamedTuple):
+    """``N⁺ b`` and what a Command reports of the inversion that made it."""
+
+    x: np.ndarray  # (n,) N⁺ b  [rad/s for b = K e]
+    sigma_min: float  # intrinsic σ_min = σ_dof  [unit of N]
+    damping: float  # λ on the v_min direction  [unit of N]
+
+
+def apply_inverse(N: np.ndarray, dof: int, method: Method, b: np.ndarray) -> Applied:
+    """``N⁺ b`` for the (m, n) task matrix N of intrinsic rank ``dof``: ``invert(N, dof,
+    method).apply(b)`` without building the Inversion (the per-tick path of law (7))."""
+    m, n = N.shape
+    d = intrinsic_index(dof, m, n)
+    U, s, Vt = svd(N)
+    gains, r, damping = filter_gains(s, d, method)
+    if r < U.shape[1]:  # (no views to make when every triplet is used, as for the tray task)
+        U, Vt = U[:, :r], Vt[:r]
+    elif r < Vt.shape[0]:
+        Vt = Vt[:r]
+    return Applied(np.dot(Vt.T, gains * np.dot(U.T, b)), float(s[d - 1]), float(damping))  # V diag(φ) Uᵀ b
+
+
 def invert(N: np.ndarray, dof: int, method: Method, factors: Svd | None = None) -> Inversion:
     """Invert the (m, n) task matrix N of intrinsic rank ``dof`` with ``method``.
 
@@ -163,38 +226,17 @@ def invert(N: np.ndarray, dof: int, method: Method, factors: Svd | None = None) 
     m, n = N.shape
     d = intrinsic_index(dof, m, n)
     U, s, Vt = factors if factors is not None else svd(N)
-    sd = s[:d]
-    sigma_min = float(sd[-1])
-    # numerical rank of the undamped intrinsic part (pinv, and the projector of DLS/SRI)
-    rcond = method.rcond if isinstance(method, Pinv) else RCOND
-    r_p = int(np.count_nonzero(sd > rcond * s[0])) if s[0] > 0 else 0
-    damping = 0.0
-    if isinstance(method, Pinv):
-        r = r_p
-        gains = 1.0 / sd[:r]
-    elif isinstance(method, Tsvd):
-        r = r_p = int(np.count_nonzero(sd >= method.threshold))  # descending: a prefix
-        gains = 1.0 / sd[:r]
-    elif isinstance(method, Dls):
-        r = d
-        damping = method.lam
-        gains = sd / (sd * sd + damping * damping)
-    elif isinstance(method, Sri):
-        r = d
-        damping = sri_damping(sigma_min, method)
-        lam2 = np.full(d, method.beta * method.beta)
-        lam2[-1] += damping * damping
-        den = sd * sd + lam2
-        # σ = 0 with β = 0 outside the singular region cannot happen (σ_min < μ there); guard anyway
-        gains = np.divide(sd, den, out=np.zeros(d), where=den > 0)
-    else:  # pragma: no cover - typed union
-        raise TypeError(f"unknown inversion method {method!r}")
+    gains, r, damping = filter_gains(s, d, method)
+    if isinstance(method, (Pinv, Tsvd)):
+        r_p = r  # the projector leaves free exactly what the inverse does not act on
+    else:  # numerical rank of the undamped intrinsic part: the projector of DLS/SRI
+        r_p = int(np.count_nonzero(s[:d] > RCOND * s[0])) if s[0] > 0 else 0
     return Inversion(
         U=U[:, :r],
         gains=gains,
         Vt=Vt[:r],
         s=s,
-        sigma_min=sigma_min,
+        sigma_min=float(s[d - 1]),
         damping=float(damping),
         v_min=Vt[d - 1],
         u_min=U[:, d - 1],

@@ -38,11 +38,11 @@ from typing import Callable
 
 import numpy as np
 
-from cdtsqp.assembly import LevelStack
+from cdtsqp.assembly import LevelStack, all_finite, all_nonnegative
 from cdtsqp.closed_form import check_levels, zero_command
 from cdtsqp.controller import Command, ControlProblem, QpConfig
-from cdtsqp.inversions import Dls, Sri, intrinsic_index, invert, sri_damping, svd
-from cdtsqp.solvers import QpResult, QpSolver, make_solver
+from cdtsqp.inversions import Dls, Sri, intrinsic_index, invert, singular_values, sri_damping, svd
+from cdtsqp.solvers import DaqpSolver, QpResult, QpSolver, make_solver
 from cdtsqp.terms import TaskTerms
 
 EPS_REG = 1e-12  # isotropic regulariser where H is singular, relative to trace(AᵀA)/n  [1]
@@ -50,6 +50,7 @@ EPS_NULL = 1e-6  # regulariser on the level's own null directions W, relative to
 NO_REG = (0.0, 0.0, None)
 STRICT_SLACK = 1e-7  # widening of the rows lb − q̇ ≤ Z y ≤ ub − q̇ (clipped away at the end)  [rad/s]
 BOUND_TOL = 1e-6  # largest box violation clipped instead of rejected  [rad/s]
+BAD_BOX = "invalid velocity box (need lb ≤ ub, shape (n,))"
 
 
 class QpController:
@@ -74,10 +75,14 @@ class QpController:
             self._solvers[level] = self._factory()
         return self._solvers[level]
 
-    def _run(self, level: int, H, g, lb, ub, C=None, cl=None, cu=None) -> QpResult:
-        """The level's solver; an exception (some raise on bad data, clarabel panics) is a failure."""
+    def _run(self, level: int, H, g, lb, ub, C=None, cl=None, cu=None, cond: float = math.inf) -> QpResult:
+        """The level's solver; an exception (some raise on bad data, clarabel panics) is a failure.
+        ``cond`` (an upper bound of cond(H), inf if unknown) goes to daqp, which then may skip
+        its refinement step."""
         solver = self._solver(level)
         try:
+            if cond < math.inf and isinstance(solver, DaqpSolver):
+                return solver.solve(H, g, lb, ub, C, cl, cu, cond=cond)
             return solver.solve(H, g, lb, ub, C, cl, cu)
         except (KeyboardInterrupt, SystemExit):
             raise
@@ -85,10 +90,11 @@ class QpController:
             solver.reset()
             return QpResult(np.zeros(0), False, f"{solver.name} raised {type(exc).__name__}: {exc}", 0.0, 0)
 
-    def _stack(self, level: int, terms: list[TaskTerms], scale=None):
-        if level not in self._stacks:
-            self._stacks[level] = LevelStack()
-        return self._stacks[level].fill(terms, weighted=True, scale=scale)
+    def _stack(self, level: int) -> LevelStack:
+        stack = self._stacks.get(level)
+        if stack is None:
+            stack = self._stacks[level] = LevelStack()
+        return stack
 
     def _damping(self, s: np.ndarray, Vt: np.ndarray | None, d: int, H: np.ndarray,
                  null_reg: bool = True) -> tuple[float, float, tuple]:
@@ -107,9 +113,12 @@ class QpController:
         lam = 0.0
         if isinstance(m, Sri):
             lam = sri_damping(sigma_min, m)
-            if lam > 0:
+            if lam > 0:  # H += λ_SRI² v vᵀ, through a preallocated n×n buffer
                 v = Vt[d - 1]
-                H += (lam * lam) * np.outer(v, v)
+                vv = self._buf(-1 - k, k)  # (negative keys: scratch, apart from the levels' H)
+                np.multiply.outer(v, v, out=vv)
+                vv *= lam * lam
+                H += vv
             if m.beta > 0:
                 diag += m.beta * m.beta
                 return sigma_min, lam, NO_REG
@@ -122,6 +131,25 @@ class QpController:
         eps2 = EPS_NULL * float(s[0]) ** 2
         H += eps2 * (W @ W.T)
         return sigma_min, lam, (eps1, eps2, W)
+
+    def _cond(self, s: np.ndarray, d: int, lam: float, k: int) -> float:
+        """Upper bound of cond(H) for one level's ``H = MᵀM + D`` (M with k columns, singular
+        values s, intrinsic index d) when D is the only addition: in the basis of M's right
+        singular vectors H is diagonal, ``σ_i² + β² + λ_SRI² [i = d]`` (sri) or ``σ_i² + λ²``
+        (dls), σ_i = 0 past len(s). inf where a regulariser is added (damping none, β = 0)."""
+        m = self.method
+        if isinstance(m, Dls):
+            floor, lam2_min = m.lam * m.lam, 0.0
+        elif isinstance(m, Sri) and m.beta > 0:
+            floor, lam2_min = m.beta * m.beta, lam * lam
+        else:
+            return math.inf
+        last = float(s[k - 1]) if s.shape[0] >= k else 0.0  # σ_k (0 beyond the rows)
+        low = last * last + floor
+        if d == k and lam2_min > 0:  # σ_k itself is the damped one: the next one may be lower
+            low = low + lam2_min if k == 1 else min(low + lam2_min, float(s[k - 2]) ** 2 + floor)
+        top = float(s[0]) ** 2 + floor + lam2_min
+        return top / low
 
     def _buf(self, key: int, k: int) -> np.ndarray:
         H = self._H.get(key)
@@ -141,35 +169,44 @@ class QpController:
         lb, ub = problem.lb, problem.ub
         levels = [lv for lv in problem.levels if lv]
         n = levels[0][0].N.shape[1]
-        if not (lb.shape == ub.shape == (n,)) or not np.all(lb <= ub):
-            return self._finish_fallback(None, None, lb, ub, n, "invalid velocity box (need lb ≤ ub, shape (n,))")
+        if not (lb.shape == ub.shape == (n,) and all_nonnegative(ub - lb)):  # (NaN bounds fail too)
+            return self._finish_fallback(None, None, lb, ub, n, BAD_BOX)
         if self.config.priority == "soft" or len(levels) == 1:
             return self._soft(levels, problem, lb, ub, n)
         return self._strict(levels, problem, lb, ub, n)
 
     def _soft(self, levels, problem, lb, ub, n) -> Command:
-        terms, scale, m0 = [], [], 0
-        for ell, lv in enumerate(levels):
-            sc = self._scales(ell, lv, problem.chi)
-            terms.extend(lv)
-            scale.extend(sc if sc is not None else [1.0] * len(lv))
-            if ell == 0:
-                m0 = sum(t.N.shape[0] for t in lv)
-        A, b, _ = self._stack(0, terms, scale)
-        A0, b0 = A[:m0], b[:m0]
-        if not math.isfinite(float(A.sum()) + float(b.sum())):
+        if len(levels) == 1:
+            terms, scale = levels[0], None
+        else:
+            terms, scale = [], []
+            for ell, lv in enumerate(levels):
+                sc = self._scales(ell, lv, problem.chi)
+                terms.extend(lv)
+                scale.extend(sc if sc is not None else [1.0] * len(lv))
+        stack = self._stack(0)
+        A, b, _ = stack.fill(terms, weighted=True, scale=scale)
+        if not stack.finite():
             return self._finish_fallback(None, None, lb, ub, n, "non-finite task terms")
-        d0 = intrinsic_index(sum(t.dof for t in levels[0]), m0, n)
+        if len(levels) == 1:
+            A0, b0, dof0 = A, b, stack.raw_dof
+        else:
+            m0 = sum(t.N.shape[0] for t in levels[0])
+            A0, b0, dof0 = A[:m0], b[:m0], sum(t.dof for t in levels[0])
+        d0 = intrinsic_index(dof0, A0.shape[0], n)
         needs_reg = self.method is None or (isinstance(self.method, Sri) and self.method.beta == 0)
         if isinstance(self.method, Sri) or (needs_reg and len(levels) == 1):
             _, s, Vt = svd(A0)
         else:  # σ_min only (for the record): singular values alone are half the cost
-            s, Vt = np.linalg.svd(A0, compute_uv=False), None
+            s, Vt = singular_values(A0), None
         H = self._buf(0, n)
-        np.matmul(A.T, A, out=H)
+        np.dot(A.T, A, out=H)  # (BLAS syrk: exactly symmetric)
         sigma_min, lam, _ = self._damping(s, Vt, d0, H, null_reg=len(levels) == 1)
-        g = -(A.T @ b)
-        res = self._run(0, H, g, lb, ub)
+        g = np.dot(A.T, b)
+        g *= -1.0  # g = −Aᵀb
+        # cond(H) is known from the SVD only when H is level 0's alone (lower levels add rows)
+        cond = self._cond(s, d0, lam, n) if len(levels) == 1 else math.inf
+        res = self._run(0, H, g, lb, ub, cond=cond)
         if not res.ok:
             return self._finish_fallback(A0, b0, lb, ub, n, res.status, d0, res.solve_us)
         return self._finish(res.x, A0, b0, lb, ub, sigma_min, lam, res.status, res.solve_us, res.iterations, d0)
@@ -183,10 +220,11 @@ class QpController:
         d0 = 1
         status = "ok"
         for ell, lv in enumerate(levels):
-            A, b, dof = self._stack(ell, lv, self._scales(ell, lv, problem.chi))
+            stack = self._stack(ell)
+            A, b, dof = stack.fill(lv, weighted=True, scale=self._scales(ell, lv, problem.chi))
             if ell > 0 and dof == 0:
                 continue  # every task of this level has zero weight: nothing to solve
-            if not math.isfinite(float(A.sum()) + float(b.sum())):
+            if not stack.finite():
                 return self._finish_fallback(A0, b0, lb, ub, n, f"non-finite task terms at level {ell}", d0, solve_us)
             if ell == 0:
                 A0, b0 = A, b
@@ -205,7 +243,7 @@ class QpController:
             g = -(M.T @ r)
             if ell == 0:
                 sigma0, lam0, d0 = sigma, lam, d
-                res = self._run(0, H, g, lb, ub)
+                res = self._run(0, H, g, lb, ub, cond=self._cond(s, d, lam, k))
             else:
                 if eps1 > 0:  # gradient of the regulariser at y = 0: minimum-norm q̇ overall
                     zq = Z.T @ qdot
@@ -227,14 +265,17 @@ class QpController:
 
     # -- results ------------------------------------------------------------------------------
     def _finish(self, x, A0, b0, lb, ub, sigma, lam, status, solve_us, iters, d0) -> Command:
-        if x is None or not np.isfinite(x).all():
-            return self._finish_fallback(A0, b0, lb, ub, x.shape[0], f"non-finite solution ({status})", d0, solve_us)
-        viol = float(max(np.max(lb - x), np.max(x - ub)))
-        if viol > BOUND_TOL:
-            return self._finish_fallback(A0, b0, lb, ub, x.shape[0], f"solution leaves the box by {viol:.2e} ({status})", d0, solve_us)
-        if viol > 0:
-            x = np.clip(x, lb, ub)
-        return Command(x, sigma, lam, "ok", False, solve_us, iters)  # the solver's own word is in the fallback text only
+        # largest box violation; NaN if x (or a bound) is NaN, inf if x is ±inf
+        viol = float(np.maximum(lb - x, x - ub).max())
+        if viol <= 0.0:  # the common case: x finite and inside the box
+            return Command(x, sigma, lam, "ok", False, solve_us, iters)  # the solver's word is in fallbacks only
+        n = x.shape[0]
+        if not all_finite(x):
+            return self._finish_fallback(A0, b0, lb, ub, n, f"non-finite solution ({status})", d0, solve_us)
+        if not viol <= BOUND_TOL:
+            return self._finish_fallback(A0, b0, lb, ub, n, f"solution leaves the box by {viol:.2e} ({status})", d0, solve_us)
+        x = np.minimum(np.maximum(x, lb), ub)  # within BOUND_TOL: clipped into the box
+        return Command(x, sigma, lam, "ok", False, solve_us, iters)
 
     def _finish_fallback(self, A0, b0, lb, ub, n, why, d0=1, solve_us=0.0) -> Command:
         if self.config.fallback == "zero" or A0 is None:
@@ -242,9 +283,9 @@ class QpController:
             return c._replace(solve_us=solve_us)
         try:
             inv = invert(A0, d0, self._fallback)
-            q = np.clip(inv.apply(b0), lb, ub)
+            q = np.minimum(np.maximum(inv.apply(b0), lb), ub)
         except Exception:  # any numerical failure of the fallback itself: stand still
             q = None
-        if q is None or not np.isfinite(q).all():
+        if q is None or not all_finite(q):
             return zero_command(n, f"fallback zero (dls failed): {why}")._replace(solve_us=solve_us)
         return Command(q, inv.sigma_min, inv.damping, f"fallback dls: {why}", True, solve_us)

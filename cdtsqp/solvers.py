@@ -19,17 +19,20 @@ active-set and exact; they get H as is.
 from __future__ import annotations
 
 import functools
+import math
 import time
 import warnings
 from typing import NamedTuple, Protocol
 
 import numpy as np
 
+from cdtsqp.assembly import all_finite
 from cdtsqp.errors import InputError
 
 BIG = 1e20  # stand-in for ±inf where a solver needs finite bounds  [rad/s]
 BIG_IPM = 1e9  # the same for clarabel, whose interior point scaling dislikes 1e20  [rad/s]
 EXACT = ("daqp", "quadprog")  # active-set solvers: exact once the active set is right
+REFINE_COND = 1e6  # daqp refines unless cond(H) ≤ this is known (its error ≈ cond·eps·10 ≤ 2e-9)  [1]
 
 
 class QpResult(NamedTuple):
@@ -60,7 +63,7 @@ class QpSolver(Protocol):
 
 
 def _finite(x: np.ndarray) -> bool:
-    return bool(np.isfinite(x).all())
+    return all_finite(x) if x.ndim == 1 else bool(np.isfinite(x).all())
 
 
 def _key(g, lb, C) -> tuple:
@@ -79,22 +82,28 @@ class _Stateful:
     def reset(self) -> None:
         self._key = None
 
-    def _done(self, x, ok: bool, status: str, t0: int, it: int) -> QpResult:
+    def _done(self, x, ok: bool, status: str, t0: int, it: int, fresh: bool = False) -> QpResult:
+        """The result; x is copied unless ``fresh`` (a new float64 array nobody else holds):
+        some solvers return views of their workspace, which the next solve overwrites."""
         us = (time.perf_counter_ns() - t0) * 1e-3
+        if x is not None and not fresh:
+            x = np.array(x, dtype=float)
         ok = bool(ok) and x is not None and _finite(x)
         if not ok:
             self._key = None  # a failed workspace is not reused
-        return QpResult(np.array(x, dtype=float) if x is not None else np.zeros(0), ok, status, us, int(it))
+        return QpResult(x if x is not None else np.zeros(0), ok, status, us, int(it))
 
 
 class DaqpSolver(_Stateful):
     """daqp.Model: setup once, then update(H, f, A, bounds) + solve (keeps the active set).
 
-    One step of iterative refinement follows each solve: the correction δ of
-    ``min ½δᵀHδ + (Hx + g)ᵀδ`` on the shifted bounds, warm-started on the same active set (one
-    iteration, ≈3 µs). daqp works on an explicit inverse Cholesky factor, so its error grows as
-    cond(H)·eps·O(10): 1.6e-7 relative on a redundant level with λ = 1e-4 (cond 1e8); refined,
-    it is back at the level of a backward-stable solve (1e-9).
+    daqp works on an explicit inverse Cholesky factor, so its error grows as cond(H)·eps·O(10):
+    1.6e-7 relative on a redundant level with λ = 1e-4 (cond 1e8). One step of iterative
+    refinement therefore follows a solve: the correction δ of ``min ½δᵀHδ + (Hx + g)ᵀδ`` on the
+    shifted bounds, warm-started on the same active set (one iteration, ≈3–5 µs), which brings it
+    back to the level of a backward-stable solve (1e-9). The step is skipped when the caller
+    vouches for ``cond(H) ≤ REFINE_COND`` (argument ``cond``): the error is then ≤ 1e-9 anyway.
+    daqp takes ±inf bounds as "no bound", so the box goes in as is.
     """
 
     name = "daqp"
@@ -103,37 +112,41 @@ class DaqpSolver(_Stateful):
         super().__init__(tolerance)
         self.refine = refine
 
-    def solve(self, H, g, lb, ub, C=None, cl=None, cu=None) -> QpResult:
-        import daqp
-
+    def solve(self, H, g, lb, ub, C=None, cl=None, cu=None, cond: float = math.inf) -> QpResult:
+        """``cond``: an upper bound of cond(H) [1] if the caller knows one (inf: refine)."""
         key = _key(g, lb, C)
-        n = g.shape[0]
-        A = C if C is not None else np.zeros((0, n))
         if C is None:  # box only: no concatenation (the hot path)
-            bu, bl = np.minimum(ub, BIG), np.maximum(lb, -BIG)
+            bu, bl = ub, lb
         else:
             bu = np.minimum(np.concatenate([p for p in (ub, cu) if p is not None]), BIG)
             bl = np.maximum(np.concatenate([p for p in (lb, cl) if p is not None]), -BIG)
         t0 = time.perf_counter_ns()
         if key != self._key:
+            import daqp
+
+            n = g.shape[0]
             self._model = daqp.Model()
             self._model.settings = {"primal_tol": 1e-9, "eps_prox": 0.0}
-            ef, _ = self._model.setup(H, g, A, bu, bl, np.zeros(bu.shape[0], dtype=np.int32))
+            ef, _ = self._model.setup(H, g, C if C is not None else np.zeros((0, n)), bu, bl,
+                                      np.zeros(bu.shape[0], dtype=np.int32))
             self._key = key
         else:
             ef = self._model.update(H=H, f=g, A=C, bupper=bu, blower=bl)
         if ef < 0:
             return self._done(None, False, f"daqp setup/update exitflag {ef}", t0, 0)
-        x, _, ef, info = self._model.solve()
+        model = self._model
+        x, _, ef, info = model.solve()
         it = info["iterations"]
-        if self.refine and ef > 0 and _finite(x):
+        if self.refine and cond > REFINE_COND and ef > 0 and all_finite(x):
             ax = x if C is None else (np.concatenate([x, C @ x]) if lb is not None else C @ x)
-            if self._model.update(f=H @ x + g, bupper=bu - ax, blower=bl - ax) >= 0:
-                dx, _, ef2, info2 = self._model.solve()
-                if ef2 > 0 and _finite(dx):
+            r = np.dot(H, x)
+            r += g  # the gradient at x: the refinement's linear term
+            if model.update(f=r, bupper=bu - ax, blower=bl - ax) >= 0:
+                dx, _, ef2, info2 = model.solve()
+                if ef2 > 0 and all_finite(dx):
                     x = x + dx
                     it += info2["iterations"]
-        return self._done(x, ef > 0, f"daqp exitflag {ef}", t0, it)
+        return self._done(x, ef > 0, f"daqp exitflag {ef}", t0, it, fresh=True)  # daqp returns new arrays
 
 
 class ProxqpSolver(_Stateful):

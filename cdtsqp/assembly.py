@@ -53,7 +53,7 @@ class LevelStack:
 
     def __init__(self) -> None:
         self._key: tuple | None = None  # (weighted, scale, per task (N.shape, e.shape, gain, weight, dof))
-        self._data = np.empty(0)  # [N.ravel(); Ke]: one buffer, so one reduction checks both
+        self._data = np.empty(0)  # [N.ravel(); Ke]: one buffer, so one dot product checks both
         self._view = StackedView(np.empty((0, 0)), np.empty(0), 0)
         self._row_N: np.ndarray | None = None  # (m, 1) row scales √(w_k·scale_k) of N; None: all 1
         self._row_Ke = np.empty(0)  # (m,) row scales √(w_k·scale_k)·K_k of e  [1/s]

@@ -298,32 +298,46 @@ class ClarabelSolver(_Sparse):
 class QuadprogSolver(_Stateful):
     """quadprog.solve_qp (Goldfarb–Idnani, stateless): rows ``x ≥ lb, −x ≥ −ub, Cx ≥ cl, −Cx ≥ −cu``;
     a pair with lo = hi (a joint pinned by velocity_box) is one equality row instead, since two
-    opposite active rows are linearly dependent and make quadprog fail."""
+    opposite active rows are linearly dependent and make quadprog fail. For a box with no pinned
+    joint (the usual tick) the rows ``[I, −I]`` are kept across calls."""
 
     name = "quadprog"
+
+    def __init__(self, tolerance: float = 1e-9):
+        super().__init__(tolerance)
+        self._G_box = np.zeros((0, 0))  # [I, −I] (n, 2n): the box rows, as columns
 
     def solve(self, H, g, lb, ub, C=None, cl=None, cu=None) -> QpResult:
         import quadprog
 
         n = g.shape[0]
-        M = [np.eye(n)] if lb is not None else []
-        lo = [lb] if lb is not None else []
-        hi = [ub] if lb is not None else []
-        if C is not None:
-            M.append(C)
-            lo.append(cl)
-            hi.append(cu)
-        M, lo, hi = np.vstack(M), np.concatenate(lo), np.concatenate(hi)
-        eq = lo == hi
-        ineq = ~eq
-        G = np.vstack([M[eq], M[ineq], -M[ineq]]).T
-        b = np.clip(np.concatenate([lo[eq], lo[ineq], -hi[ineq]]), -BIG, BIG)
+        if C is None and lb is not None and np.count_nonzero(lb == ub) == 0:  # box only, none pinned
+            if self._G_box.shape != (n, 2 * n):
+                self._G_box = np.hstack([np.eye(n), -np.eye(n)])
+            G, meq = self._G_box, 0
+            b = np.concatenate([lb, ub])
+            np.negative(b[n:], out=b[n:])
+            np.minimum(np.maximum(b, -BIG, out=b), BIG, out=b)
+        else:
+            M = [np.eye(n)] if lb is not None else []
+            lo = [lb] if lb is not None else []
+            hi = [ub] if lb is not None else []
+            if C is not None:
+                M.append(C)
+                lo.append(cl)
+                hi.append(cu)
+            M, lo, hi = np.vstack(M), np.concatenate(lo), np.concatenate(hi)
+            eq = lo == hi
+            ineq = ~eq
+            G = np.vstack([M[eq], M[ineq], -M[ineq]]).T
+            b = np.clip(np.concatenate([lo[eq], lo[ineq], -hi[ineq]]), -BIG, BIG)
+            meq = int(eq.sum())
         t0 = time.perf_counter_ns()
         try:
-            x, _, _, it, _, _ = quadprog.solve_qp(H, -g, G, b, int(eq.sum()))
+            x, _, _, it, _, _ = quadprog.solve_qp(H, -g, G, b, meq)
         except ValueError as exc:  # infeasible, or H not positive definite
             return self._done(None, False, f"quadprog: {exc}", t0, 0)
-        return self._done(x, True, "quadprog solved", t0, int(it[0]))
+        return self._done(x, True, "quadprog solved", t0, int(it[0]), fresh=True)  # a new array
 
 
 class PiqpSolver(_Stateful):

@@ -34,7 +34,7 @@ Violations ≤ BOUND_TOL (iterative solvers' tolerance) are clipped into the box
 from __future__ import annotations
 
 import math
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -53,6 +53,25 @@ BOUND_TOL = 1e-6  # largest box violation clipped instead of rejected  [rad/s]
 BAD_BOX = "invalid velocity box (need lb ≤ ub, shape (n,))"
 
 
+class _Work(NamedTuple):
+    """Per-level buffers kept across ticks."""
+
+    H: np.ndarray  # (k, k) the level's Hessian
+    diag: np.ndarray  # a view on H's diagonal
+    vv: np.ndarray  # (k, k) scratch for λ_SRI² v vᵀ
+
+
+def _cond(s: np.ndarray, d: int, k: int, floor: float, lam2: float) -> float:
+    """Upper bound of cond(H) for ``H = MᵀM + D``, M with k columns, singular values s (descending,
+    σ_i = 0 past len(s)), intrinsic index d, D = floor·I + lam2·v_d v_dᵀ (dls: λ², 0; sri: β², λ_SRI²).
+    In the basis of M's right singular vectors H is diagonal, ``σ_i² + floor + lam2 [i = d]``."""
+    last = float(s[k - 1]) if s.shape[0] >= k else 0.0  # σ_k
+    low = last * last + floor
+    if d == k and lam2 > 0:  # σ_k is the damped one: σ_{k−1}² + floor may be lower
+        low = low + lam2 if k == 1 else min(low + lam2, float(s[k - 2]) ** 2 + floor)
+    return (float(s[0]) ** 2 + floor + lam2) / low
+
+
 class QpController:
     """Soft or strict prioritised QP on a stateful solver (one per level, warm-started)."""
 
@@ -67,7 +86,7 @@ class QpController:
     def reset(self) -> None:
         self._solvers: dict[int, QpSolver] = {}
         self._stacks: dict[int, LevelStack] = {}
-        self._H: dict[int, np.ndarray] = {}
+        self._H: dict[int, _Work] = {}
 
     # -- pieces -------------------------------------------------------------------------------
     def _solver(self, level: int) -> QpSolver:
@@ -96,66 +115,50 @@ class QpController:
             stack = self._stacks[level] = LevelStack()
         return stack
 
-    def _damping(self, s: np.ndarray, Vt: np.ndarray | None, d: int, H: np.ndarray,
-                 null_reg: bool = True) -> tuple[float, float, tuple]:
-        """Add D (and the regulariser where H would be singular) to H in place.
+    def _damping(self, s: np.ndarray, Vt: np.ndarray | None, d: int, w: _Work,
+                 null_reg: bool = True) -> tuple[float, float, tuple, float]:
+        """Add D (and the regulariser where H would be singular) to H = w.H in place.
 
-        Returns (σ_min, λ on v_min, reg) with reg = (ε₁, ε₂, W) of the regulariser
-        ``ε₁ I + ε₂ W Wᵀ`` added (ε₁ = 0 if none), W = the level's directions past its rank.
+        Returns (σ_min, λ on v_min, reg, cond) with reg = (ε₁, ε₂, W) of the regulariser
+        ``ε₁ I + ε₂ W Wᵀ`` added (ε₁ = 0 if none), W = the level's directions past its rank, and
+        cond an upper bound of cond(H) when H is MᵀM + D of the level's own M (inf otherwise).
         """
+        H, diag = w.H, w.diag
         k = H.shape[0]
         sigma_min = float(s[d - 1]) if d > 0 else 0.0
-        diag = H.reshape(-1)[:: k + 1]  # a view on H's diagonal
         m = self.method
         if isinstance(m, Dls):
-            diag += m.lam * m.lam
-            return sigma_min, m.lam, NO_REG
+            lam2 = m.lam * m.lam
+            diag += lam2
+            return sigma_min, m.lam, NO_REG, _cond(s, d, k, lam2, 0.0)
         lam = 0.0
         if isinstance(m, Sri):
             lam = sri_damping(sigma_min, m)
-            if lam > 0:  # H += λ_SRI² v vᵀ, through a preallocated n×n buffer
-                v = Vt[d - 1]
-                vv = self._buf(-1 - k, k)  # (negative keys: scratch, apart from the levels' H)
+            if lam > 0:  # H += λ_SRI² v vᵀ, through a preallocated k×k buffer
+                v, vv = Vt[d - 1], w.vv
                 np.multiply.outer(v, v, out=vv)
                 vv *= lam * lam
                 H += vv
             if m.beta > 0:
-                diag += m.beta * m.beta
-                return sigma_min, lam, NO_REG
+                beta2 = m.beta * m.beta
+                diag += beta2
+                return sigma_min, lam, NO_REG, _cond(s, d, k, beta2, lam * lam)
         # none (or sri with β = 0): H is singular on a redundant level
         eps1 = EPS_REG * max(float(diag.sum()) / k, 1e-300)
         diag += eps1
         if Vt is None or d >= k or not null_reg:
-            return sigma_min, lam, (eps1, 0.0, None)
+            return sigma_min, lam, (eps1, 0.0, None), math.inf
         W = Vt[d:].T
         eps2 = EPS_NULL * float(s[0]) ** 2
         H += eps2 * (W @ W.T)
-        return sigma_min, lam, (eps1, eps2, W)
+        return sigma_min, lam, (eps1, eps2, W), math.inf
 
-    def _cond(self, s: np.ndarray, d: int, lam: float, k: int) -> float:
-        """Upper bound of cond(H) for one level's ``H = MᵀM + D`` (M with k columns, singular
-        values s, intrinsic index d) when D is the only addition: in the basis of M's right
-        singular vectors H is diagonal, ``σ_i² + β² + λ_SRI² [i = d]`` (sri) or ``σ_i² + λ²``
-        (dls), σ_i = 0 past len(s). inf where a regulariser is added (damping none, β = 0)."""
-        m = self.method
-        if isinstance(m, Dls):
-            floor, lam2_min = m.lam * m.lam, 0.0
-        elif isinstance(m, Sri) and m.beta > 0:
-            floor, lam2_min = m.beta * m.beta, lam * lam
-        else:
-            return math.inf
-        last = float(s[k - 1]) if s.shape[0] >= k else 0.0  # σ_k (0 beyond the rows)
-        low = last * last + floor
-        if d == k and lam2_min > 0:  # σ_k itself is the damped one: the next one may be lower
-            low = low + lam2_min if k == 1 else min(low + lam2_min, float(s[k - 2]) ** 2 + floor)
-        top = float(s[0]) ** 2 + floor + lam2_min
-        return top / low
-
-    def _buf(self, key: int, k: int) -> np.ndarray:
-        H = self._H.get(key)
-        if H is None or H.shape[0] != k:
-            H = self._H[key] = np.empty((k, k))
-        return H
+    def _work(self, key: int, k: int) -> _Work:
+        w = self._H.get(key)
+        if w is None or w.H.shape[0] != k:
+            H = np.empty((k, k))
+            w = self._H[key] = _Work(H, H.reshape(-1)[:: k + 1], np.empty((k, k)))
+        return w
 
     @staticmethod
     def _scales(level: int, terms: list[TaskTerms], chi: float) -> list[float] | None:
@@ -199,14 +202,14 @@ class QpController:
             _, s, Vt = svd(A0)
         else:  # σ_min only (for the record): singular values alone are half the cost
             s, Vt = singular_values(A0), None
-        H = self._buf(0, n)
-        np.dot(A.T, A, out=H)  # (BLAS syrk: exactly symmetric)
-        sigma_min, lam, _ = self._damping(s, Vt, d0, H, null_reg=len(levels) == 1)
+        w = self._work(0, n)
+        np.dot(A.T, A, out=w.H)  # (BLAS syrk: exactly symmetric)
+        sigma_min, lam, _, cond = self._damping(s, Vt, d0, w, null_reg=len(levels) == 1)
+        if len(levels) > 1:
+            cond = math.inf  # the lower levels' rows are in H too: the SVD of A0 does not bound it
         g = np.dot(A.T, b)
         g *= -1.0  # g = −Aᵀb
-        # cond(H) is known from the SVD only when H is level 0's alone (lower levels add rows)
-        cond = self._cond(s, d0, lam, n) if len(levels) == 1 else math.inf
-        res = self._run(0, H, g, lb, ub, cond=cond)
+        res = self._run(0, w.H, g, lb, ub, cond=cond)
         if not res.ok:
             return self._finish_fallback(A0, b0, lb, ub, n, res.status, d0, res.solve_us)
         return self._finish(res.x, A0, b0, lb, ub, sigma_min, lam, res.status, res.solve_us, res.iterations, d0)
@@ -237,13 +240,15 @@ class QpController:
             k = M.shape[1]
             d = intrinsic_index(dof, M.shape[0], k)
             U, s, Vt = svd(M)
-            H = self._buf(ell, k)
-            np.matmul(M.T, M, out=H)
-            sigma, lam, (eps1, eps2, W_reg) = self._damping(s, Vt, d, H)
-            g = -(M.T @ r)
+            w = self._work(ell, k)
+            H = w.H
+            np.dot(M.T, M, out=H)
+            sigma, lam, (eps1, eps2, W_reg), cond = self._damping(s, Vt, d, w)
+            g = np.dot(M.T, r)
+            g *= -1.0  # g = −Mᵀr
             if ell == 0:
                 sigma0, lam0, d0 = sigma, lam, d
-                res = self._run(0, H, g, lb, ub, cond=self._cond(s, d, lam, k))
+                res = self._run(0, H, g, lb, ub, cond=cond)
             else:
                 if eps1 > 0:  # gradient of the regulariser at y = 0: minimum-norm q̇ overall
                     zq = Z.T @ qdot
@@ -265,13 +270,17 @@ class QpController:
 
     # -- results ------------------------------------------------------------------------------
     def _finish(self, x, A0, b0, lb, ub, sigma, lam, status, solve_us, iters, d0) -> Command:
-        # largest box violation; NaN if x (or a bound) is NaN, inf if x is ±inf
-        viol = float(np.maximum(lb - x, x - ub).max())
-        if viol <= 0.0:  # the common case: x finite and inside the box
-            return Command(x, sigma, lam, "ok", False, solve_us, iters)  # the solver's word is in fallbacks only
+        # x clipped into the box (lb ≤ ub was checked in compute); dx = 0 unless x is outside
+        # the box by more than ~1e-162, or non-finite (then dx·dx is inf or NaN)
+        y = np.maximum(x, lb)
+        np.minimum(y, ub, out=y)
+        dx = y - x
+        if dx.dot(dx) == 0.0:  # the common case: x finite and (numerically) inside the box
+            return Command(y, sigma, lam, "ok", False, solve_us, iters)  # the solver's word is in fallbacks only
         n = x.shape[0]
         if not all_finite(x):
             return self._finish_fallback(A0, b0, lb, ub, n, f"non-finite solution ({status})", d0, solve_us)
+        viol = float(np.maximum(lb - x, x - ub).max())  # the largest violation
         if not viol <= BOUND_TOL:
             return self._finish_fallback(A0, b0, lb, ub, n, f"solution leaves the box by {viol:.2e} ({status})", d0, solve_us)
         x = np.minimum(np.maximum(x, lb), ub)  # within BOUND_TOL: clipped into the box

@@ -29,6 +29,10 @@ Priorities:
 A failed, non-finite or out-of-box (> BOUND_TOL) solution is never returned: the configured
 fallback is (dls: closed-form DLS clipped to the box; zero), flagged with the solver status.
 Violations ≤ BOUND_TOL (iterative solvers' tolerance) are clipped into the box.
+
+Per tick, only what changes is computed: buffers are kept per level, and where H is level 0's
+own ``AᵀA + D`` its spectrum is known from the SVD (``_cond``), so daqp may skip its refinement
+step (cdtsqp/solvers.py). Every other operation is the same as written above, bit for bit.
 """
 
 from __future__ import annotations

@@ -58,6 +58,7 @@ class LevelStack:
         self._row_N: np.ndarray | None = None  # (m, 1) row scales √(w_k·scale_k) of N; None: all 1
         self._row_Ke = np.empty(0)  # (m,) row scales √(w_k·scale_k)·K_k of e  [1/s]
         self.raw_dof = 0  # sum of the tasks' dof whatever their weights, uncapped
+        self._rows: list[int] = []  # rows of each task
 
     def fill(
         self,
@@ -70,7 +71,9 @@ class LevelStack:
         key = (weighted, None if scale is None else list(scale),
                [(t.N.shape, t.e.shape, t.gain, t.weight, t.dof) for t in terms])
         if key != self._key:
-            self._layout(terms, weighted, scale)
+            if self._key is None or key[2] != self._key[2]:
+                self._layout(terms)
+            self._row_scales(terms, weighted, scale)  # (alone when only χ moved: eq. 9 blends)
             self._key = key
         N, Ke, _ = self._view
         np.concatenate([t.N for t in terms], out=N)
@@ -84,8 +87,8 @@ class LevelStack:
         """True when the last ``fill`` holds no NaN or ±inf (in N or Ke)."""
         return all_finite(self._data)
 
-    def _layout(self, terms: Sequence[TaskTerms], weighted: bool, scale: Sequence[float] | None) -> None:
-        """Validate a new layout, (re)allocate the buffers and compute the row scales."""
+    def _layout(self, terms: Sequence[TaskTerms]) -> None:
+        """Validate a new layout and (re)allocate the buffers."""
         if not terms:
             raise ValueError("a level needs at least one task")
         shapes = [t.N.shape for t in terms]
@@ -94,23 +97,26 @@ class LevelStack:
             raise ValueError(f"task matrices of one level must all have n columns: {tuple(shapes)}")
         if any(t.e.shape != (sh[0],) for t, sh in zip(terms, shapes)):
             raise ValueError(f"each task's error must have one entry per row of N: {tuple(shapes)}")
-        rows = [sh[0] for sh in shapes]
-        m = sum(rows)
+        self._rows = [sh[0] for sh in shapes]
+        m = sum(self._rows)
         if self._view.N.shape != (m, n):
             self._data = np.empty(m * n + m)
             self._view = StackedView(self._data[: m * n].reshape(m, n), self._data[m * n:], 0)
-        row_N, row_Ke, dof = [], [], 0
         self.raw_dof = sum(t.dof for t in terms)
+
+    def _row_scales(self, terms: Sequence[TaskTerms], weighted: bool, scale: Sequence[float] | None) -> None:
+        """Row scales √(w_k·scale_k) of N and √(w_k·scale_k)·K_k of e, and the level's dof."""
+        row_N, row_Ke, dof = [], [], 0
         for k, t in enumerate(terms):
             if weighted:
                 w = t.weight * (1.0 if scale is None else scale[k])
-                sw = float(np.sqrt(w))
+                sw = math.sqrt(w) if w >= 0 else math.nan  # (a negative weight: non-finite terms)
                 dof += t.dof if w > 0 else 0  # a zero-weight block has rank 0 (e.g. χ = 0 in eq. 9)
             else:
                 sw = 1.0
                 dof += t.dof
             row_N.append(sw)
             row_Ke.append(sw * t.gain)
-        self._row_N = None if all(s == 1.0 for s in row_N) else np.repeat(row_N, rows)[:, None]
-        self._row_Ke = np.repeat(row_Ke, rows)
-        self._view = self._view._replace(dof=min(dof, n))
+        self._row_N = None if all(s == 1.0 for s in row_N) else np.repeat(row_N, self._rows)[:, None]
+        self._row_Ke = np.repeat(row_Ke, self._rows)
+        self._view = self._view._replace(dof=min(dof, self._view.N.shape[1]))

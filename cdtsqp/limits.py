@@ -20,6 +20,36 @@ import numpy as np
 from cdtsqp.errors import InputError
 
 
+class VelocityBox:
+    """The box of one robot and control period, built once; calling it at Θ gives ``(lb, ub)``.
+
+    q_min, q_max: joint limits (n,)  [rad];  v_max: velocity limits (n,), > 0  [rad/s]
+    dt: control period, > 0  [s];  gamma: γ ∈ (0, 1], share of the distance to a limit per tick  [1]
+    """
+
+    def __init__(self, q_min: np.ndarray, q_max: np.ndarray, v_max: np.ndarray, dt: float, gamma: float = 0.5):
+        if not (dt > 0 and np.isfinite(dt)):
+            raise InputError("velocity_box", "dt", "a finite control period > 0 [s]", repr(dt))
+        if not (0 < gamma <= 1):
+            raise InputError("velocity_box", "gamma", "0 < γ ≤ 1", repr(gamma))
+        if not np.all(np.asarray(q_min) <= np.asarray(q_max)):
+            raise InputError("velocity_box", "q_min/q_max", "q_min ≤ q_max for every joint", f"{q_min} / {q_max}")
+        if not np.all(np.asarray(v_max) > 0):
+            raise InputError("velocity_box", "v_max", "velocity limits > 0 [rad/s]", repr(v_max))
+        self.k = gamma / dt  # [1/s]
+        self._kq = self.k * np.vstack([q_min, q_max])  # rows: γ q_min/dt, γ q_max/dt  [rad/s]
+        self._v = np.asarray(v_max, dtype=float)
+
+    def __call__(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds ``(lb, ub)`` on q̇ [rad/s] at joint positions ``q`` [rad] (finite, (n,))."""
+        if not np.isfinite(q.sum()):
+            raise InputError("velocity_box", "q", "finite joint positions [rad]", repr(q))
+        box = self._kq - self.k * q  # γ (q_lim − q)/dt, both rows at once
+        np.maximum(box, -self._v, out=box)
+        np.minimum(box, self._v, out=box)
+        return box[0], box[1]
+
+
 def velocity_box(
     q: np.ndarray,
     q_min: np.ndarray,
@@ -28,28 +58,5 @@ def velocity_box(
     dt: float,
     gamma: float = 0.5,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Bounds ``(lb, ub)`` on q̇  [rad/s].
-
-    q, q_min, q_max: joint positions and limits (n,)  [rad] (±inf for an unlimited joint)
-    v_max: velocity limits (n,), > 0  [rad/s]
-    dt: control period, > 0  [s]
-    gamma: γ ∈ (0, 1], share of the distance to a limit allowed per tick  [1]
-    """
-    if not (dt > 0 and np.isfinite(dt)):
-        raise InputError("velocity_box", "dt", "a finite control period > 0 [s]", repr(dt))
-    if not (0 < gamma <= 1):
-        raise InputError("velocity_box", "gamma", "0 < γ ≤ 1", repr(gamma))
-    q = np.asarray(q, dtype=float)
-    if not np.isfinite(q.sum()):
-        raise InputError("velocity_box", "q", "finite joint positions [rad]", repr(q))
-    # q_min ≤ q_max and v_max > 0 are checked once, when the robot is loaded (cdtsqp.robot).
-    k = gamma / dt
-    lb = np.subtract(q_min, q)
-    lb *= k
-    np.maximum(lb, -v_max, out=lb)
-    np.minimum(lb, v_max, out=lb)
-    ub = np.subtract(q_max, q)
-    ub *= k
-    np.maximum(ub, -v_max, out=ub)
-    np.minimum(ub, v_max, out=ub)
-    return lb, ub
+    """Bounds ``(lb, ub)`` on q̇  [rad/s] (a one-off :class:`VelocityBox`; see it for the units)."""
+    return VelocityBox(q_min, q_max, v_max, dt, gamma)(np.asarray(q, dtype=float))

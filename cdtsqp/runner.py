@@ -18,7 +18,7 @@ from cdtsqp.cdts import Cdts, CdtsTracker
 from cdtsqp.controller import Command, ControlProblem, make_controller
 from cdtsqp.errors import NumericalError, SpecError
 from cdtsqp.kinematics import arm_poses
-from cdtsqp.limits import velocity_box
+from cdtsqp.limits import VelocityBox
 from cdtsqp.runlog import RunLog, RunMeta
 from cdtsqp.scenario import Scenario
 from cdtsqp.sim import Simulator, make_simulator
@@ -49,8 +49,7 @@ class ControlStep:
         self.controller = make_controller(controller, self.config)
         self.tracker = CdtsTracker()
         r = scenario.robot
-        self._q_min, self._q_max, self._v_max = r.q_min, r.q_max, r.v_max
-        self._gamma = float(getattr(self.config, "limit_gain", 0.5))
+        self._box = VelocityBox(r.q_min, r.q_max, r.v_max, scenario.dt, float(getattr(self.config, "limit_gain", 0.5)))
         self._order = {t.name: i for i, t in enumerate(scenario.tasks)}
 
     def _grouped(self, terms: list[TaskTerms]) -> list[TaskTerms]:
@@ -87,7 +86,7 @@ class ControlStep:
             err[i] = np.sqrt(terms.e @ terms.e)
         ordered = [levels[k] if k == 1 else self._grouped(levels[k]) for k in sorted(levels)]
         chi = s.chi(theta)
-        lb, ub = velocity_box(theta, self._q_min, self._q_max, self._v_max, s.dt, self._gamma)
+        lb, ub = self._box(theta)
         cmd = self.controller.compute(ControlProblem(ordered, lb, ub, chi))
         return StepResult(cmd, c, ordered, chi, err)
 

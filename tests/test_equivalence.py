@@ -95,3 +95,19 @@ def test_strict_priority_qp_equals_null_space_law(robot, level1, level2):
     assert checked >= 100
     for name, err in worst.items():
         assert err <= 1e-6, f"{name}: relative error {err:.2e}"
+
+
+@pytest.mark.parametrize("damping", ["dls", "sri"])
+def test_strict_priority_qp_with_damping_equals_the_damped_null_space_law(damping):
+    """Both levels damped alike: the strict QP's lower level (SVD of A₂ Z) is the closed form's
+    singularity-robust (N₂ P)⁺ of the same method."""
+    params = {"lambda": 1e-2, "lambda_max": 5e-2, "mu": 5e-2, "beta": 1e-4}
+    cf = make_controller("cf", {"type": "closed_form", "inversion": damping, **params})
+    qp = make_controller("qp", {"type": "qp", "damping": damping, "priority": "strict", "solver": "quadprog", **params})
+    worst = 0.0
+    for prob in robot_problems("nao_h25", ("absolute_translation", "relative_distance"),
+                               ("absolute_orientation", "relative_orientation"), seed=3):
+        out = qp.compute(prob)
+        assert not out.fallback, out.status
+        worst = max(worst, rel_err(out.qdot, cf.compute(prob).qdot))
+    assert worst <= 1e-6, f"relative error {worst:.2e}"

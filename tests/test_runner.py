@@ -64,3 +64,32 @@ def test_control_step_state_is_per_instance():
     for _ in range(5):
         b(s.theta0 + 0.01)
     np.testing.assert_allclose(a(s.theta0).command.qdot, qa, atol=1e-10)
+
+
+def test_manipulability_secondary_task_raises_manipulability(tmp_path):
+    """Law (8) with the manipulability task in the null space of a 9-DOF main task."""
+    data = yaml.safe_load((TASKS / "nao_tray_physical.yaml").read_text())
+    data["tasks"] = [t for t in data["tasks"] if t["primitive"] != "joint_limits"]
+    data["tasks"].append({"name": "manip", "primitive": "manipulability", "gain": 1.0, "priority": 2,
+                          "target": {"value": 1.0}})
+    # an uneven start: at mirrored configurations the one free direction is antisymmetric and the
+    # manipulability gradient symmetric, so nothing could be gained there
+    data.update(duration=0.5, simulator={"type": "kinematic"},
+                initial={"LShoulderPitch": 0.7, "LShoulderRoll": 0.2, "LElbowRoll": -0.7, "RShoulderPitch": 0.9,
+                         "RShoulderRoll": -0.05, "RElbowRoll": 1.0, "RWristYaw": 0.3})
+    spec = tmp_path / "m.yaml"
+    spec.write_text(yaml.safe_dump(data))
+    s0 = next(t for t in load_scenario(spec).tasks if t.name == "manip").value(load_scenario(spec).theta0)
+    data["tasks"][-1]["target"]["value"] = 1.2 * s0  # ask for 20 % more than at the start
+    spec.write_text(yaml.safe_dump(data))
+    s = load_scenario(spec)
+    manip = next(t for t in s.tasks if t.name == "manip")
+    res = run(s, "cf-pinv")  # the paper's law (8)
+    assert res.stopped is None and res.log.ticks == 100
+    assert manip.value(res.log.q[-1]) > manip.value(res.log.q[0])
+    # the main task is undisturbed: its error decays as without the secondary task
+    data["tasks"] = [t for t in data["tasks"] if t["name"] != "manip"]
+    spec.write_text(yaml.safe_dump(data))
+    ref = run(load_scenario(spec), "cf-pinv")
+    np.testing.assert_allclose(res.log.err[:, :3], ref.log.err, rtol=0.05, atol=1e-4)
+    assert manip.value(res.log.q[-1]) > manip.value(ref.log.q[-1])  # the gain is the secondary task's

@@ -41,10 +41,12 @@ class VelocityBox:
         self._v = np.asarray(v_max, dtype=float)
 
     def __call__(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds ``(lb, ub)`` on q̇ [rad/s] at joint positions ``q`` [rad] (finite, (n,))."""
+        """Bounds ``(lb, ub)`` on q̇ [rad/s] at joint positions ``q`` [rad] (finite; (n,), or (T, n)
+        for a whole trajectory)."""
         if not np.isfinite(q.sum()):
             raise InputError("velocity_box", "q", "finite joint positions [rad]", repr(q))
-        box = self._kq - self.k * q  # γ (q_lim − q)/dt, both rows at once
+        kq = self._kq if q.ndim == 1 else self._kq[:, None, :]
+        box = kq - self.k * q  # γ (q_lim − q)/dt, both rows at once
         np.maximum(box, -self._v, out=box)
         np.minimum(box, self._v, out=box)
         return box[0], box[1]

@@ -176,10 +176,11 @@ def sri_physical(runs: dict[str, RunLog], dls: str = "cf-dls", sri: str = "cf-sr
     reason = ""
     if not (higher and smaller and regular):
         big = max(ms.qdot_max or 0, md.qdot_max or 0)
-        reason = ("the null-space joint-limit step of law (8), z = (N_s P)⁺ r, grows as 1/‖N_s P‖: on this "
+        reason = ("the null-space joint-limit step of law (8), z = (N_s P)⁺ r, is ill-conditioned: on this "
                   "mirrored task the one free direction is antisymmetric and the joint-limit gradient "
-                  "symmetric, so N_s P → 0 near every mirrored configuration and the measurement noise "
-                  f"turns it into bursts of up to {_s(big, 'rad/s')} that throw both laws around"
+                  "symmetric, so N_s P → 0 near every mirrored configuration; cdtsqp damps (N_s P)⁺ with "
+                  "the law's own inversion, which bounds its gain by 1/(2λ) (500 for λ_DLS = 1e-3, 50 for "
+                  f"λ_Max = 1e-2), and the measurement noise still turns it into bursts of up to {_s(big, 'rad/s')}"
                   if big > 10 else "the two damped laws end in similar configurations")
     return Verdict("3", claim, _verdict([higher, smaller, regular]), ev, reason,
                    dict(sigma_min_sri=ms.sigma_min_min, sigma_min_dls=md.sigma_min_min, ss_sri=es, ss_dls=ed))
@@ -213,9 +214,9 @@ def jla_helps(runs: dict[str, RunLog], with_: str = "cf-sri", without: str = "cf
           f"error differs by up to {change:.1%} of its initial value; max |q̇| {_s(ma.qdot_max, 'rad/s')} with")
     reason = ""
     if not (lower and off and calm):
-        reason = ("the avoidance step z = (N_s P)⁺ r of law (8) is singular where the free direction is "
+        reason = ("the avoidance step z = (N_s P)⁺ r of law (8) is near-singular where the free direction is "
                   "orthogonal to the joint-limit gradient (every mirrored configuration of this task): "
-                  "noise-free it does nothing there, with noise it bursts"
+                  "noise-free it does nothing there; with noise its damped inverse still bursts"
                   if (ma.qdot_max or 0) > 10 or change > UNDISTURBED else
                   "the free DOF cannot move the joints that reach their stops far enough")
     return Verdict("4", claim, _verdict([lower, off, calm]), ev, reason,

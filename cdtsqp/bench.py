@@ -28,7 +28,6 @@ import yaml
 from cdtsqp.controller import ControlProblem, parse_config
 from cdtsqp.errors import InputError
 from cdtsqp.kinematics import arm_poses
-from cdtsqp.limits import velocity_box
 from cdtsqp.runlog import RunLog
 from cdtsqp.runner import ControlStep, run_meta
 from cdtsqp.scenario import Scenario, build_scenario, load_scenario
@@ -99,8 +98,6 @@ def time_ticks(scenario: Scenario, name: str, ticks: int, warmup: int) -> tuple[
     sim = make_simulator(scenario.robot, {"type": "kinematic"})
     log = RunLog(run_meta(scenario, name, sim.name), warmup + ticks)
     robot, tasks, dt = scenario.robot, scenario.tasks, scenario.dt
-    r = robot
-    gamma = float(getattr(step.config, "limit_gain", 0.5))
     clock = time.perf_counter_ns
     out = np.empty((warmup + ticks, len(STAGES)))
     theta = sim.reset(scenario.theta0)
@@ -120,7 +117,7 @@ def time_ticks(scenario: Scenario, name: str, ticks: int, warmup: int) -> tuple[
             levels.setdefault(task.priority, []).append(terms)
             err[i] = np.sqrt(terms.e @ terms.e)
         ordered = [levels[p] if p == 1 else step._grouped(levels[p]) for p in sorted(levels)]
-        lb, ub = velocity_box(theta, r.q_min, r.q_max, r.v_max, dt, gamma)
+        lb, ub = step.box(theta)
         problem = ControlProblem(ordered, lb, ub, scenario.chi(theta))
         t3 = clock()
         cmd = step.controller.compute(problem)

@@ -49,7 +49,7 @@ class ControlStep:
         self.controller = make_controller(controller, self.config)
         self.tracker = CdtsTracker()
         r = scenario.robot
-        self._box = VelocityBox(r.q_min, r.q_max, r.v_max, scenario.dt, float(getattr(self.config, "limit_gain", 0.5)))
+        self.box = VelocityBox(r.q_min, r.q_max, r.v_max, scenario.dt, float(getattr(self.config, "limit_gain", 0.5)))
         self._order = {t.name: i for i, t in enumerate(scenario.tasks)}
 
     def _grouped(self, terms: list[TaskTerms]) -> list[TaskTerms]:
@@ -86,7 +86,7 @@ class ControlStep:
             err[i] = np.sqrt(terms.e @ terms.e)
         ordered = [levels[k] if k == 1 else self._grouped(levels[k]) for k in sorted(levels)]
         chi = s.chi(theta)
-        lb, ub = self._box(theta)
+        lb, ub = self.box(theta)
         cmd = self.controller.compute(ControlProblem(ordered, lb, ub, chi))
         return StepResult(cmd, c, ordered, chi, err)
 

@@ -8,6 +8,7 @@ simulator.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from typing import NamedTuple
@@ -21,6 +22,7 @@ from cdtsqp.kinematics import arm_poses
 from cdtsqp.limits import VelocityBox
 from cdtsqp.runlog import RunLog, RunMeta
 from cdtsqp.scenario import Scenario
+from cdtsqp.spec import ChiSpec
 from cdtsqp.sim import Simulator, make_simulator
 from cdtsqp.summary import Summary, summarize
 from cdtsqp.tasks import PrimitiveTask
@@ -50,13 +52,18 @@ class ControlStep:
         self.tracker = CdtsTracker()
         r = scenario.robot
         self.box = VelocityBox(r.q_min, r.q_max, r.v_max, scenario.dt, float(getattr(self.config, "limit_gain", 0.5)))
-        self._order = {t.name: i for i, t in enumerate(scenario.tasks)}
+        # Per priority level, the positions of its tasks in the spec's order (fixed for a scenario:
+        # new targets replace tasks in place, keeping their priorities).
+        prios = sorted({t.priority for t in scenario.tasks})
+        self._levels = [[i for i, t in enumerate(scenario.tasks) if t.priority == p] for p in prios]
+        groups = scenario.groups
+        self._grouping = [k > 0 and len({groups[scenario.tasks[i].name] for i in idx}) < len(idx)
+                          for k, idx in enumerate(self._levels)]
+        self._chi = None if isinstance(scenario.spec.chi, ChiSpec) else float(scenario.spec.chi)
 
     def _grouped(self, terms: list[TaskTerms]) -> list[TaskTerms]:
         """Stack the tasks of each secondary group into one TaskTerms (√w-scaled, gains folded in)."""
         groups = self.scenario.groups
-        if len({groups[t.name] for t in terms}) == len(terms):
-            return terms
         out: dict[str, list[TaskTerms]] = {}
         for t in terms:
             out.setdefault(groups[t.name], []).append(t)
@@ -78,14 +85,11 @@ class ControlStep:
         """Compute q̇ [rad/s] at measured Θ [rad]."""
         s = self.scenario
         c = self.tracker.update(arm_poses(s.robot, theta))
-        levels: dict[int, list[TaskTerms]] = {}
-        err = np.empty(len(s.tasks))
-        for i, task in enumerate(s.tasks):
-            terms = task.terms(c, theta)
-            levels.setdefault(task.priority, []).append(terms)
-            err[i] = np.sqrt(terms.e @ terms.e)
-        ordered = [levels[k] if k == 1 else self._grouped(levels[k]) for k in sorted(levels)]
-        chi = s.chi(theta)
+        terms = [task.terms(c, theta) for task in s.tasks]
+        err = np.array([math.sqrt(float(t.e.dot(t.e))) for t in terms])
+        ordered = [self._grouped([terms[i] for i in idx]) if grouped else [terms[i] for i in idx]
+                   for idx, grouped in zip(self._levels, self._grouping)]
+        chi = self._chi if self._chi is not None else s.chi(theta)
         lb, ub = self.box(theta)
         cmd = self.controller.compute(ControlProblem(ordered, lb, ub, chi))
         return StepResult(cmd, c, ordered, chi, err)

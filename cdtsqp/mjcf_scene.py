@@ -23,6 +23,7 @@ from cdtsqp.recording_layout import ROBOT, part
 
 _G = mujoco.mjtGeom  # compare model fields through int(): numpy ints never equal these enums
 _PLANE_HALF = 2.0  # [m] half-size drawn for an infinite MJCF plane (size 0)
+_FLOOR_RGBA = (58, 62, 70, 255)  # a dark floor: the white of an untextured plane drowns the robot
 _PLANE_THICK = 0.0005  # [m] half-thickness of the box drawn for a plane
 
 
@@ -101,7 +102,7 @@ def _shape(model: mujoco.MjModel, g: int):
     if kind == _G.mjGEOM_PLANE:
         hx, hy = (v if v > 0 else _PLANE_HALF for v in s[:2])
         return rr.Boxes3D(half_sizes=[[hx, hy, _PLANE_THICK]], centers=along_z(-_PLANE_THICK),
-                          quaternions=rot, colors=c, fill_mode="solid")
+                          quaternions=rot, colors=[_FLOOR_RGBA], fill_mode="solid")
     if kind == _G.mjGEOM_MESH:
         mid = model.geom_dataid[g]
         v0, nv = model.mesh_vertadr[mid], model.mesh_vertnum[mid]

@@ -81,14 +81,25 @@ def _rotate(r: np.ndarray, v: np.ndarray) -> np.ndarray:
     return _qmul(_qmul(r, pv), _conj(r))[..., 1:]
 
 
-def blueprint(meta: RunMeta) -> rrb.Blueprint:
-    """3D view and events on the left; task errors, σ_min/damping and tabbed plots on the right."""
+def eye(target: np.ndarray) -> rrb.EyeControls3D:
+    """A camera on the robot: looking at ``target`` (the start's x_a position) [m] from the front
+    right, at four times the target's distance from the model root (so NAO and Panda both fill it)."""
+    d = 4.0 * max(float(np.linalg.norm(target)), 0.15)
+    return rrb.EyeControls3D(position=(target + d * np.array([0.75, -0.55, 0.37])).tolist(),
+                             look_target=target.tolist())
+
+
+def blueprint(meta: RunMeta, target: np.ndarray | None = None) -> rrb.Blueprint:
+    """3D view and events on the left; task errors, σ_min/damping and tabbed plots on the right.
+
+    ``target`` [m]: where the 3D camera looks (default: the world origin)."""
     joints = [rrb.TimeSeriesView(origin=L.plot_q(p), name=j)
               for j, p in zip(meta.joint_names, L.parts(meta.joint_names))]
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial3DView(origin=L.WORLD, name="robot and CDTS frames"),
+                rrb.Spatial3DView(origin=L.WORLD, name="robot and CDTS frames",
+                                  eye_controls=eye(np.zeros(3) if target is None else target)),
                 rrb.TextLogView(origin=L.LOG, name="events"),
                 row_shares=[4, 1]),
             rrb.Vertical(
@@ -274,29 +285,37 @@ def display_rows(q: np.ndarray, tol: float = DISPLAY_TOL) -> np.ndarray:
     return np.unique(np.concatenate([[0], keep, [len(q) - 1]]))
 
 
-def _blueprint_chunks(meta: RunMeta) -> list[Chunk]:
-    """The blueprint of :func:`blueprint` as chunks, built once per process per joint list."""
+def _start_target(log: RunLog) -> np.ndarray:
+    """The absolute position x_a at the first tick [m] (the camera's target)."""
+    if not log.ticks:
+        return np.zeros(3)
+    x = log.x_a[0]
+    return 2.0 * _qmul(x[4:], _conj(x[:4]))[1:]
+
+
+def _blueprint_chunks(meta: RunMeta, target: np.ndarray) -> list[Chunk]:
+    """The blueprint of :func:`blueprint` as chunks, built once per process per joint list and view."""
     def build() -> list[Chunk]:
         from rerun.blueprint.api import create_in_memory_blueprint
 
         data = create_in_memory_blueprint(application_id=L.APPLICATION_ID,
-                                          blueprint=blueprint(meta)).storage.drain_as_bytes()
+                                          blueprint=blueprint(meta, target)).storage.drain_as_bytes()
         with tempfile.TemporaryDirectory(prefix="cdtsqp_bp_") as tmp:
             f = Path(tmp) / "blueprint.rrd"
             f.write_bytes(data)
             reader = rr.chunk.RrdReader(f)
             return list(reader.stream(store=reader.blueprints()[0]).collect().stream().to_chunks())
-    return cached(("blueprint", tuple(meta.joint_names)), build)
+    return cached(("blueprint", tuple(meta.joint_names), tuple(np.round(target, 2))), build)
 
 
-def _blueprint_storage(meta: RunMeta):
+def _blueprint_storage(meta: RunMeta, target: np.ndarray):
     """A fresh in-memory blueprint stream holding the cached blueprint chunks (≈0.7 ms, not 5)."""
     from rerun.recording_stream import RecordingStream
 
     stream = RecordingStream._from_native(rerun_bindings.new_blueprint(
         application_id=L.APPLICATION_ID, make_default=False, make_thread_default=False,
         default_enabled=True))
-    stream.send_chunks(_blueprint_chunks(meta))
+    stream.send_chunks(_blueprint_chunks(meta, target))
     return stream.memory_recording().storage
 
 
@@ -338,7 +357,7 @@ def write_recording(log: RunLog, path: Path, *, model_path: Path | None = None) 
     rec = rr.RecordingStream(L.APPLICATION_ID, recording_id=str(uuid.uuid4()))
     rec.set_log_time_enabled(False)
     try:
-        rerun_bindings.save(path=str(part), default_blueprint=_blueprint_storage(log.meta),
+        rerun_bindings.save(path=str(part), default_blueprint=_blueprint_storage(log.meta, _start_target(log)),
                             recording=rec.to_native())
         rec.send_chunks(chunks)
         rec.flush()

@@ -76,6 +76,20 @@ class StopTracker:
         self.at_stop[:] = at_stop
 
 
+class StopState:
+    """``at_stop`` and ``stop_events`` of a simulator that keeps a StopTracker in ``self._stops``."""
+
+    _stops: StopTracker
+
+    @property
+    def at_stop(self) -> np.ndarray:
+        return self._stops.at_stop.copy()
+
+    @property
+    def stop_events(self) -> int:
+        return self._stops.stop_events
+
+
 def check_command(qdot: np.ndarray, dt: float, n: int, tick: int, source: str) -> np.ndarray:
     """Validate one command: (n,) finite q̇ [rad/s] and a finite dt > 0 [s].
 

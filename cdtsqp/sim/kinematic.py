@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from cdtsqp.sim.base import StopTracker, check_command, check_theta0, integrate_with_stops
+from cdtsqp.sim.base import StopState, StopTracker, check_command, check_theta0, integrate_with_stops
 
 
-class KinematicSim:
+class KinematicSim(StopState):
     """Exact integration of the velocity command (explicit Euler, which is exact for constant q̇).
 
     Args:
@@ -31,14 +31,6 @@ class KinematicSim:
         self._q = np.zeros(self.n)  # [rad]
         self.time = 0.0  # [s]
         self.tick = 0
-
-    @property
-    def at_stop(self) -> np.ndarray:
-        return self._stops.at_stop.copy()
-
-    @property
-    def stop_events(self) -> int:
-        return self._stops.stop_events
 
     def reset(self, theta0: np.ndarray) -> np.ndarray:
         self._q = check_theta0(self.robot, theta0, self.source)

@@ -38,7 +38,7 @@ import numpy as np
 
 from cdtsqp.errors import InputError, NumericalError, RobotError, SpecError
 from cdtsqp.sim.actuation import resolve_actuation
-from cdtsqp.sim.base import StopTracker, check_command, check_theta0, integrate_with_stops
+from cdtsqp.sim.base import StopState, StopTracker, check_command, check_theta0, integrate_with_stops
 from cdtsqp.sim.config import MujocoSimConfig
 from cdtsqp.sim.render import RenderResult, render_frames
 
@@ -54,7 +54,7 @@ _TRUE = mujoco.mjtLimited.mjLIMITED_TRUE
 _JOINT = mujoco.mjtTrn.mjTRN_JOINT
 
 
-class MujocoSim:
+class MujocoSim(StopState):
     """One MuJoCo model and data for one robot and ``MujocoSimConfig``.
 
     Attributes beyond the Simulator protocol: ``model``/``data`` (MjModel/MjData), ``timestep``
@@ -181,14 +181,6 @@ class MujocoSim:
     @property
     def time(self) -> float:
         return float(self.data.time)
-
-    @property
-    def at_stop(self) -> np.ndarray:
-        return self._stops.at_stop.copy()
-
-    @property
-    def stop_events(self) -> int:
-        return self._stops.stop_events
 
     def reset(self, theta0: np.ndarray) -> np.ndarray:
         m, d = self.model, self.data

@@ -88,6 +88,8 @@ class QpConfig(BaseModel):
     fallback: Literal["dls", "zero"] = Field("dls", description="command used when the solver fails")
     limit_gain: float = Field(0.5, gt=0, le=1, description="γ of the position bounds in velocity_box [1]")
     tolerance: float = Field(1e-10, gt=0, le=1e-3, description="tolerance of iterative solvers (≤ 1e-9 advised) [1]")
+    shortcut: bool = Field(True, description="skip the solver when the unconstrained optimum (closed form from "
+                           "the level's SVD) lies inside the box: it is then the QP's solution")
 
     @field_validator("solver")
     @classmethod

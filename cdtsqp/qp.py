@@ -41,6 +41,7 @@ import math
 from typing import Callable, NamedTuple
 
 import numpy as np
+from scipy.linalg import lapack
 
 from cdtsqp.assembly import LevelStack, all_finite, all_nonnegative
 from cdtsqp.closed_form import check_levels, zero_command
@@ -54,6 +55,7 @@ EPS_NULL = 1e-6  # regulariser on the level's own null directions W, relative to
 NO_REG = (0.0, 0.0, None)
 STRICT_SLACK = 1e-7  # widening of the rows lb − q̇ ≤ Z y ≤ ub − q̇ (clipped away at the end)  [rad/s]
 BOUND_TOL = 1e-6  # largest box violation clipped instead of rejected  [rad/s]
+SHORTCUT_MARGIN = 1e-12  # distance to the box under which the unconstrained optimum is not trusted  [rad/s]
 BAD_BOX = "invalid velocity box (need lb ≤ ub, shape (n,))"
 
 
@@ -74,6 +76,49 @@ def _cond(s: np.ndarray, d: int, k: int, floor: float, lam2: float) -> float:
     if d == k and lam2 > 0:  # σ_k is the damped one: σ_{k−1}² + floor may be lower
         low = low + lam2 if k == 1 else min(low + lam2, float(s[k - 2]) ** 2 + floor)
     return (float(s[0]) ** 2 + floor + lam2) / low
+
+
+def _svd_optimum(U: np.ndarray, s: np.ndarray, Vt: np.ndarray, b: np.ndarray, damp: tuple[float, float],
+                 d: int, reg: tuple) -> np.ndarray:
+    """The unconstrained optimum ``−H⁻¹g`` of a level whose H is ``MᵀM + D (+ ε₂ W Wᵀ)``, from
+    M's SVD: in the basis V, H = diag(σ_i² + floor + λ² [i = d] + ε₂ [i > d]) and
+    −g = V diag(σ) Uᵀ b, so q̇ = Σ v_i σ_i (u_iᵀ b) / h_i over every triplet (the closed-form
+    DLS / SRI law when all triplets are intrinsic). Directions past min(m, n) have g = 0: q̇ = 0."""
+    floor, lam = damp
+    k = s.shape[0]
+    h = s * s
+    h += floor
+    if lam > 0:
+        h[d - 1] += lam * lam
+    if reg[2] is not None and d < k:
+        h[d:] += reg[1]
+    c = np.dot(U.T, b)
+    c *= s
+    c /= h
+    return np.dot(Vt[:k].T, c) if k < Vt.shape[0] else np.dot(Vt.T, c)
+
+
+def _cholesky_optimum(H: np.ndarray, g: np.ndarray) -> np.ndarray | None:
+    """``−H⁻¹g`` by Cholesky with one step of iterative refinement (H up to cond 1e8 gives
+    ≈1e-16·cond before the step, backward-stable after it); None if H is not positive definite."""
+    c, info = lapack.dpotrf(H)
+    if info != 0:
+        return None
+    x, info = lapack.dpotrs(c, g)
+    if info != 0:
+        return None
+    x *= -1.0
+    r = np.dot(H, x)
+    r += g  # H x + g: the residual of H x = −g
+    dx, info = lapack.dpotrs(c, r)
+    x -= dx
+    return x
+
+
+def _inside(x: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> bool:
+    """lb + SHORTCUT_MARGIN ≤ x ≤ ub − SHORTCUT_MARGIN everywhere (False for NaN): then the box is
+    inactive at the unconstrained optimum, which is the QP's solution (H positive definite)."""
+    return all_nonnegative(x - lb - SHORTCUT_MARGIN) and all_nonnegative(ub - x - SHORTCUT_MARGIN)
 
 
 class QpController:
@@ -157,6 +202,15 @@ class QpController:
         H += eps2 * (W @ W.T)
         return sigma_min, lam, (eps1, eps2, W), math.inf
 
+    def _floor(self, lam: float, reg: tuple) -> tuple[float, float]:
+        """(isotropic part of the level's D plus ε₁: λ², β² + ε₁ or ε₁;  λ_SRI on v_min, else 0)."""
+        m = self.method
+        if isinstance(m, Dls):
+            return m.lam * m.lam, 0.0
+        if isinstance(m, Sri):
+            return m.beta * m.beta + reg[0], lam
+        return reg[0], 0.0
+
     def _work(self, key: int, k: int) -> _Work:
         w = self._H.get(key)
         if w is None or w.H.shape[0] != k:
@@ -203,16 +257,25 @@ class QpController:
         d0 = intrinsic_index(dof0, A0.shape[0], n)
         needs_reg = self.method is None or (isinstance(self.method, Sri) and self.method.beta == 0)
         if isinstance(self.method, Sri) or (needs_reg and len(levels) == 1):
-            _, s, Vt = svd(A0)
+            U0, s, Vt = svd(A0)
         else:  # σ_min only (for the record): singular values alone are half the cost
-            s, Vt = singular_values(A0), None
+            U0, s, Vt = None, singular_values(A0), None
         w = self._work(0, n)
         np.dot(A.T, A, out=w.H)  # (BLAS syrk: exactly symmetric)
-        sigma_min, lam, _, cond = self._damping(s, Vt, d0, w, null_reg=len(levels) == 1)
+        sigma_min, lam, reg, cond = self._damping(s, Vt, d0, w, null_reg=len(levels) == 1)
         if len(levels) > 1:
             cond = math.inf  # the lower levels' rows are in H too: the SVD of A0 does not bound it
         g = np.dot(A.T, b)
         g *= -1.0  # g = −Aᵀb
+        if self.config.shortcut:
+            if Vt is not None and len(levels) == 1:  # H = V diag(h) Vᵀ: the SVD gives −H⁻¹g
+                x = _svd_optimum(U0, s, Vt, b, self._floor(lam, reg), d0, reg)
+            elif not needs_reg:  # (H ≥ λ²I or β²I: cond ≤ ≈1e8; with only ε₁, −H⁻¹g is round-off)
+                x = _cholesky_optimum(w.H, g)
+            else:
+                x = None
+            if x is not None and _inside(x, lb, ub):
+                return self._finish(x, A0, b0, lb, ub, sigma_min, lam, "ok", 0.0, 0, d0)
         res = self._run(0, w.H, g, lb, ub, cond=cond)
         if not res.ok:
             return self._finish_fallback(A0, b0, lb, ub, n, res.status, d0, res.solve_us)
@@ -252,7 +315,12 @@ class QpController:
             g *= -1.0  # g = −Mᵀr
             if ell == 0:
                 sigma0, lam0, d0 = sigma, lam, d
-                res = self._run(0, H, g, lb, ub, cond=cond)
+                x = None
+                if self.config.shortcut:
+                    x = _svd_optimum(U, s, Vt, r, self._floor(lam, (eps1, eps2, W_reg)), d, (eps1, eps2, W_reg))
+                    if not _inside(x, lb, ub):
+                        x = None
+                res = QpResult(x, True, "ok", 0.0, 0) if x is not None else self._run(0, H, g, lb, ub, cond=cond)
             else:
                 if eps1 > 0:  # gradient of the regulariser at y = 0: minimum-norm q̇ overall
                     zq = Z.T @ qdot

@@ -52,7 +52,7 @@ def rel_err(a, b):
 def test_qp_damping_equals_closed_form(robot, tasks, damping):
     params = {"lambda": 1e-2, "lambda_max": 5e-2, "mu": 5e-2, "beta": 1e-4}  # SRI active near singularities
     cf = make_controller("cf", {"type": "closed_form", "inversion": damping, **params})
-    qps = {s: make_controller(s, {"type": "qp", "damping": damping, "solver": s, **params}) for s in EXACT + ITERATIVE}
+    qps = {s: make_controller(s, {"type": "qp", "damping": damping, "solver": s, "shortcut": False, **params}) for s in EXACT + ITERATIVE}
     worst = dict.fromkeys(qps, 0.0)
     damped = 0
     for prob in robot_problems(robot, tasks, seed=1):
@@ -73,7 +73,7 @@ def test_qp_damping_equals_closed_form(robot, tasks, damping):
 ])
 def test_strict_priority_qp_equals_null_space_law(robot, level1, level2):
     cf = make_controller("cf", {"type": "closed_form", "inversion": "pinv"})
-    qps = {s: make_controller(s, {"type": "qp", "damping": "none", "priority": "strict", "solver": s})
+    qps = {s: make_controller(s, {"type": "qp", "damping": "none", "priority": "strict", "solver": s, "shortcut": False})
            for s in EXACT}
     worst = dict.fromkeys(qps, 0.0)
     checked = 0
@@ -103,7 +103,7 @@ def test_strict_priority_qp_with_damping_equals_the_damped_null_space_law(dampin
     singularity-robust (N₂ P)⁺ of the same method."""
     params = {"lambda": 1e-2, "lambda_max": 5e-2, "mu": 5e-2, "beta": 1e-4}
     cf = make_controller("cf", {"type": "closed_form", "inversion": damping, **params})
-    qp = make_controller("qp", {"type": "qp", "damping": damping, "priority": "strict", "solver": "quadprog", **params})
+    qp = make_controller("qp", {"type": "qp", "damping": damping, "priority": "strict", "solver": "quadprog", "shortcut": False, **params})
     worst = 0.0
     for prob in robot_problems("nao_h25", ("absolute_translation", "relative_distance"),
                                ("absolute_orientation", "relative_orientation"), seed=3):

@@ -23,7 +23,8 @@ def rel(a, b) -> float:
 
 
 def qp(**kw) -> QpController:
-    return make_controller("qp", {"type": "qp", **kw})
+    """A QP controller that always calls its solver (no shortcut), unless told otherwise."""
+    return make_controller("qp", {"type": "qp", "shortcut": False, **kw})
 
 
 def cf(inversion: str, **kw):
@@ -198,7 +199,7 @@ class Failing:
 @pytest.mark.parametrize("priority", ["soft", "strict"])
 def test_solver_failure_gives_the_fallback_never_nan(mode, fallback, priority):
     rng = np.random.default_rng(38)
-    cfg = QpConfig(solver="daqp", fallback=fallback, priority=priority)
+    cfg = QpConfig(solver="daqp", fallback=fallback, priority=priority, shortcut=False)
     c = QpController("qp", cfg, solver_factory=lambda: Failing(mode))
     for _ in range(20):
         p = make_problem(rng, n=14, n_secondary=1)

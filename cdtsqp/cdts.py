@@ -79,9 +79,42 @@ def _translation(x: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return T[:, :4].dot(x[:4]), T.dot(J)
 
 
+def _absolute_inputs(x_r: list[float], x2: list[float]) -> list[float] | None:
+    """``u`` (40 floats: the 39 of :func:`_absolute_operators` and the table's padding 0) from
+    ``x_r`` and ``x2`` as floats; ``None`` when ``P(x_r) = −1`` (``x_r/2`` is not unique).
+
+    ``s = (1 + r)/‖1 + r‖`` is ``r^½`` (``r = P(x_r)``) and ``x_r/2 = s + ε ¼ p_r s``.
+    """
+    r0, r1, r2, r3 = x_r[:4]
+    s0 = r0 + 1.0
+    norm = sqrt(s0 * s0 + r1 * r1 + r2 * r2 + r3 * r3)
+    if norm < 1e-12:
+        return None
+    w, a, b, c = s = [s0 / norm, r1 / norm, r2 / norm, r3 / norm]
+    p_r = dq.translation_list(x_r)
+    d = dq.qmul_list(p_r, s)
+    # [s, (I − v vᵀ)/s₀, x_r, p_r, 1, x2, x_r/2, 0]
+    u = [w, a, b, c, (1.0 - a * a) / w, -(a * b) / w, -(a * c) / w, (1.0 - b * b) / w,
+         -(b * c) / w, (1.0 - c * c) / w]
+    u += x_r
+    u += p_r
+    u.append(1.0)
+    u += x2
+    u += (w, a, b, c, 0.25 * d[0], 0.25 * d[1], 0.25 * d[2], 0.25 * d[3], 0.0)
+    return u
+
+
+# One fancy index for the whole tick (:meth:`CdtsTracker.update`): v = [x1, x2, 0, u] (57,),
+# O = v[idx] * coef = ±[H⁺₈(x2*), H⁻₈(x1) C8] (the ± of the branch), B, A, H⁺₈(x2), H⁻₈(x_r/2).
+_TICK_IDX = np.concatenate([_REL.idx, _ABS.idx + 17])
+_TICK_COEF = np.concatenate([_REL.coef, _ABS.coef])
+_TICK_COEF_FLIPPED = np.concatenate([_REL_FLIPPED, _ABS.coef])
+
+
 # ---------------------------------------------------------------- the CDTS at one tick
 class Cdts:
-    """The CDTS at one configuration. Quantities are computed on first use and cached.
+    """The CDTS at one configuration. Quantities are computed on first use and cached
+    (:meth:`CdtsTracker.update` fills in ``x_a`` & co. at once, which is cheaper).
 
     Attributes ending in ``J_`` are Jacobians over the full Θ (8×n or 4×n or 1×n).
     """
@@ -103,23 +136,9 @@ class Cdts:
         ``x_r/2 = s + ε ¼ p_r s``. Its Jacobian: ``J_s = K J_P`` (from ``s ṡ + ṡ s = ṙ``) and
         ``¼ (H⁺₄(p_r) J_s + H⁻₄(s) J_pr)``; ``J_pr`` comes out on the way and is kept.
         """
-        x_r = self.x_r.tolist()
-        r0, r1, r2, r3 = x_r[:4]
-        s0 = r0 + 1.0
-        norm = sqrt(s0 * s0 + r1 * r1 + r2 * r2 + r3 * r3)
-        if norm < 1e-12:
+        u = _absolute_inputs(self.x_r.tolist(), self.x2.tolist())
+        if u is None:
             raise ValueError("square root of the quaternion -1 is not unique")
-        w, a, b, c = s = [s0 / norm, r1 / norm, r2 / norm, r3 / norm]
-        p_r = dq.translation_list(x_r)
-        d = dq.qmul_list(p_r, s)
-        # u as laid out in _absolute_operators: [s, (I − v vᵀ)/s₀, x_r, p_r, 1, x2, x_r/2, 0]
-        u = [w, a, b, c, (1.0 - a * a) / w, -(a * b) / w, -(a * c) / w, (1.0 - b * b) / w,
-             -(b * c) / w, (1.0 - c * c) / w]
-        u += x_r
-        u += p_r
-        u.append(1.0)
-        u += self.x2.tolist()
-        u += (w, a, b, c, 0.25 * d[0], 0.25 * d[1], 0.25 * d[2], 0.25 * d[3], 0.0)
         u = np.array(u)
         O = u[_ABS.idx] * _ABS.coef  # B, A, H⁺₈(x2), H⁻₈(x_r/2)
         J_s_pr = O[0].dot(self.J_r)  # [J_s; J_pr]
@@ -205,12 +224,31 @@ class CdtsTracker:
         flip = (x_r[0] if ref is None else dq.dot_list(x_r, ref)) < 0.0
         if flip:
             x_r = [-v for v in x_r]
-        z = np.array(x1 + x2 + [0.0] + x_r)  # the table reads z[:17]; x_r rides along
-        H = z[_REL.idx] * (_REL_FLIPPED if flip else _REL.coef)  # ±[H⁺₈(x2*), H⁻₈(x1) C8]
-        J_r = H[0].dot(arms.J1)
-        J_r += H[1].dot(arms.J2)
         self._prev = x_r
-        return Cdts(arms, z[17:], J_r)
+        J1, J2 = arms.J1, arms.J2
+        u = _absolute_inputs(x_r, x2)
+        if u is None:  # x_r/2 is not unique: J_r only (x_a raises if it is asked for)
+            z = np.array(x1 + x2 + [0.0] + x_r)  # the table reads z[:17]; x_r rides along
+            H = z[_REL.idx] * (_REL_FLIPPED if flip else _REL.coef)  # ±[H⁺₈(x2*), H⁻₈(x1) C8]
+            J_r = H[0].dot(J1)
+            J_r += H[1].dot(J2)
+            return Cdts(arms, z[17:], J_r)
+        # The run log records x_a every tick, so the absolute quantities are computed here, with
+        # the relative ones: one array, one table lookup (see _TICK_IDX), seven 8×8 products.
+        v = np.array(x1 + x2 + [0.0] + u)
+        O = v[_TICK_IDX] * (_TICK_COEF_FLIPPED if flip else _TICK_COEF)
+        J_r = O[0].dot(J1)
+        J_r += O[1].dot(J2)
+        c = Cdts(arms, v[27:35], J_r)
+        J_s_pr = O[2].dot(J_r)  # [J_s; J_pr]
+        c.J_r_half = J_h = O[3].dot(J_s_pr)
+        c.x_r_half = x_h = v[48:56]
+        H_x2 = O[4]
+        c.x_a = H_x2.dot(x_h)  # x2 x_r/2
+        c.J_a = J_a = H_x2.dot(J_h)
+        J_a += O[5].dot(J2)
+        c.relative_translation, c.relative_translation_jacobian = v[35:39], J_s_pr[4:]
+        return c
 
 
 def cdts(arms: ArmPoses, x_r_ref: np.ndarray | None = None) -> Cdts:

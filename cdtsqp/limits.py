@@ -15,9 +15,14 @@ the QP infeasible (pink #206).
 
 from __future__ import annotations
 
+from math import isfinite
+
 import numpy as np
 
 from cdtsqp.errors import InputError
+
+
+_sum = np.add.reduce  # q.sum() without its Python wrapper (≈0.1 µs per tick)
 
 
 class VelocityBox:
@@ -39,15 +44,26 @@ class VelocityBox:
         self.k = gamma / dt  # [1/s]
         self._kq = self.k * np.vstack([q_min, q_max])  # rows: γ q_min/dt, γ q_max/dt  [rad/s]
         self._v = np.asarray(v_max, dtype=float)
+        self._minus_v = -self._v
+        self._kq_min, self._kq_max = self._kq[0].copy(), self._kq[1].copy()
 
     def __call__(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Bounds ``(lb, ub)`` on q̇ [rad/s] at joint positions ``q`` [rad] (finite; (n,), or (T, n)
         for a whole trajectory)."""
-        if not np.isfinite(q.sum()):
+        if not isfinite(_sum(q)):
             raise InputError("velocity_box", "q", "finite joint positions [rad]", repr(q))
-        kq = self._kq if q.ndim == 1 else self._kq[:, None, :]
-        box = kq - self.k * q  # γ (q_lim − q)/dt, both rows at once
-        np.maximum(box, -self._v, out=box)
+        if q.ndim == 1:  # one tick: the two rows as separate arrays (no broadcasting, ≈1 µs less)
+            v, minus_v = self._v, self._minus_v
+            kq = self.k * q
+            lb = np.subtract(self._kq_min, kq)
+            ub = np.subtract(self._kq_max, kq, out=kq)
+            np.maximum(lb, minus_v, out=lb)
+            np.minimum(lb, v, out=lb)
+            np.maximum(ub, minus_v, out=ub)
+            np.minimum(ub, v, out=ub)
+            return lb, ub
+        box = self._kq[:, None, :] - self.k * q  # γ (q_lim − q)/dt, both rows at once
+        np.maximum(box, self._minus_v, out=box)
         np.minimum(box, self._v, out=box)
         return box[0], box[1]
 

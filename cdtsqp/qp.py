@@ -78,20 +78,19 @@ def _cond(s: np.ndarray, d: int, k: int, floor: float, lam2: float) -> float:
     return (float(s[0]) ** 2 + floor + lam2) / low
 
 
-def _svd_optimum(U: np.ndarray, s: np.ndarray, Vt: np.ndarray, b: np.ndarray, damp: tuple[float, float],
-                 d: int, reg: tuple) -> np.ndarray:
+def _svd_optimum(U: np.ndarray, s: np.ndarray, Vt: np.ndarray, b: np.ndarray, floor: float, lam: float,
+                 d: int, eps2: float) -> np.ndarray:
     """The unconstrained optimum ``−H⁻¹g`` of a level whose H is ``MᵀM + D (+ ε₂ W Wᵀ)``, from
     M's SVD: in the basis V, H = diag(σ_i² + floor + λ² [i = d] + ε₂ [i > d]) and
     −g = V diag(σ) Uᵀ b, so q̇ = Σ v_i σ_i (u_iᵀ b) / h_i over every triplet (the closed-form
     DLS / SRI law when all triplets are intrinsic). Directions past min(m, n) have g = 0: q̇ = 0."""
-    floor, lam = damp
     k = s.shape[0]
     h = s * s
     h += floor
     if lam > 0:
         h[d - 1] += lam * lam
-    if reg[2] is not None and d < k:
-        h[d:] += reg[1]
+    if eps2 > 0 and d < k:
+        h[d:] += eps2
     c = np.dot(U.T, b)
     c *= s
     c /= h
@@ -202,14 +201,23 @@ class QpController:
         H += eps2 * (W @ W.T)
         return sigma_min, lam, (eps1, eps2, W), math.inf
 
-    def _floor(self, lam: float, reg: tuple) -> tuple[float, float]:
-        """(isotropic part of the level's D plus ε₁: λ², β² + ε₁ or ε₁;  λ_SRI on v_min, else 0)."""
+    def _svd_shortcut(self, U: np.ndarray, s: np.ndarray, Vt: np.ndarray, b: np.ndarray, d: int,
+                      k: int) -> tuple[np.ndarray, float]:
+        """(−H⁻¹g, λ on v_min) for the level's own ``H = MᵀM + D`` (plus the regulariser of
+        ``_damping``: ε₁ from tr H = Σσ² + λ², ε₂ on W), from M's SVD, without forming H."""
         m = self.method
-        if isinstance(m, Dls):
-            return m.lam * m.lam, 0.0
+        lam = eps2 = 0.0
+        if isinstance(m, Dls):  # D = λ²I: λ on every direction, none extra on v_min
+            return _svd_optimum(U, s, Vt, b, m.lam * m.lam, 0.0, d, 0.0), m.lam
+        floor = 0.0
         if isinstance(m, Sri):
-            return m.beta * m.beta + reg[0], lam
-        return reg[0], 0.0
+            lam = sri_damping(float(s[d - 1]), m)
+            floor = m.beta * m.beta
+        if floor == 0.0:  # none, or sri with β = 0
+            floor = EPS_REG * max((float(np.dot(s, s)) + lam * lam) / k, 1e-300)
+            if d < k:
+                eps2 = EPS_NULL * float(s[0]) ** 2
+        return _svd_optimum(U, s, Vt, b, floor, lam, d, eps2), lam
 
     def _work(self, key: int, k: int) -> _Work:
         w = self._H.get(key)
@@ -260,20 +268,21 @@ class QpController:
             U0, s, Vt = svd(A0)
         else:  # σ_min only (for the record): singular values alone are half the cost
             U0, s, Vt = None, singular_values(A0), None
+        single = Vt is not None and len(levels) == 1  # H = V diag(h) Vᵀ: the SVD gives −H⁻¹g
+        if self.config.shortcut and single:
+            x, lam = self._svd_shortcut(U0, s, Vt, b, d0, n)
+            if _inside(x, lb, ub):
+                return self._finish(x, A0, b0, lb, ub, float(s[d0 - 1]), lam, "ok", 0.0, 0, d0)
         w = self._work(0, n)
         np.dot(A.T, A, out=w.H)  # (BLAS syrk: exactly symmetric)
-        sigma_min, lam, reg, cond = self._damping(s, Vt, d0, w, null_reg=len(levels) == 1)
+        sigma_min, lam, _, cond = self._damping(s, Vt, d0, w, null_reg=len(levels) == 1)
         if len(levels) > 1:
             cond = math.inf  # the lower levels' rows are in H too: the SVD of A0 does not bound it
         g = np.dot(A.T, b)
         g *= -1.0  # g = −Aᵀb
-        if self.config.shortcut:
-            if Vt is not None and len(levels) == 1:  # H = V diag(h) Vᵀ: the SVD gives −H⁻¹g
-                x = _svd_optimum(U0, s, Vt, b, self._floor(lam, reg), d0, reg)
-            elif not needs_reg:  # (H ≥ λ²I or β²I: cond ≤ ≈1e8; with only ε₁, −H⁻¹g is round-off)
-                x = _cholesky_optimum(w.H, g)
-            else:
-                x = None
+        if self.config.shortcut and not single and not needs_reg:
+            # H ≥ λ²I or β²I: cond ≤ ≈1e8 (with ε₁ alone, −H⁻¹g would be round-off: left to the solver)
+            x = _cholesky_optimum(w.H, g)
             if x is not None and _inside(x, lb, ub):
                 return self._finish(x, A0, b0, lb, ub, sigma_min, lam, "ok", 0.0, 0, d0)
         res = self._run(0, w.H, g, lb, ub, cond=cond)
@@ -307,6 +316,12 @@ class QpController:
             k = M.shape[1]
             d = intrinsic_index(dof, M.shape[0], k)
             U, s, Vt = svd(M)
+            if ell == 0 and self.config.shortcut:
+                x, lam = self._svd_shortcut(U, s, Vt, r, d, k)
+                if _inside(x, lb, ub):  # level 0 solved without the solver
+                    sigma0, lam0, d0 = float(s[d - 1]), lam, d
+                    qdot, Z = x, Vt[d:].T
+                    continue
             w = self._work(ell, k)
             H = w.H
             np.dot(M.T, M, out=H)
@@ -315,12 +330,7 @@ class QpController:
             g *= -1.0  # g = −Mᵀr
             if ell == 0:
                 sigma0, lam0, d0 = sigma, lam, d
-                x = None
-                if self.config.shortcut:
-                    x = _svd_optimum(U, s, Vt, r, self._floor(lam, (eps1, eps2, W_reg)), d, (eps1, eps2, W_reg))
-                    if not _inside(x, lb, ub):
-                        x = None
-                res = QpResult(x, True, "ok", 0.0, 0) if x is not None else self._run(0, H, g, lb, ub, cond=cond)
+                res = self._run(0, H, g, lb, ub, cond=cond)
             else:
                 if eps1 > 0:  # gradient of the regulariser at y = 0: minimum-norm q̇ overall
                     zq = Z.T @ qdot

@@ -31,6 +31,10 @@ class Primitive:
     def jacobian(self, c: Cdts) -> np.ndarray:
         raise NotImplementedError
 
+    def value_and_jacobian(self, c: Cdts) -> tuple[np.ndarray, np.ndarray]:
+        """``(h, J_h)`` at once (what a task asks for each tick; subclasses share the work)."""
+        return self.value(c), self.jacobian(c)
+
 
 class RelativePose(Primitive):
     """``x_r = x2* x1`` (eq. 2) and ``J_r`` (eq. 5)."""
@@ -42,6 +46,9 @@ class RelativePose(Primitive):
 
     def jacobian(self, c: Cdts) -> np.ndarray:
         return c.J_r
+
+    def value_and_jacobian(self, c: Cdts) -> tuple[np.ndarray, np.ndarray]:
+        return c.x_r, c.J_r
 
 
 class AbsolutePose(Primitive):
@@ -55,6 +62,9 @@ class AbsolutePose(Primitive):
     def jacobian(self, c: Cdts) -> np.ndarray:
         return c.J_a
 
+    def value_and_jacobian(self, c: Cdts) -> tuple[np.ndarray, np.ndarray]:
+        return c.x_a, c.J_a
+
 
 class RelativeOrientation(Primitive):
     """Lemma 1: ``r_rel = P(x_r)`` with the upper four rows of ``J_r``."""
@@ -67,6 +77,9 @@ class RelativeOrientation(Primitive):
     def jacobian(self, c: Cdts) -> np.ndarray:
         return c.J_r[:4]
 
+    def value_and_jacobian(self, c: Cdts) -> tuple[np.ndarray, np.ndarray]:
+        return c.x_r[:4], c.J_r[:4]
+
 
 class RelativeTranslation(Primitive):
     """Lemma 2: ``p_rel = 2 D(x_r) P(x_r)*`` [m], expressed in hand 2's frame."""
@@ -78,6 +91,9 @@ class RelativeTranslation(Primitive):
 
     def jacobian(self, c: Cdts) -> np.ndarray:
         return c.relative_translation_jacobian
+
+    def value_and_jacobian(self, c: Cdts) -> tuple[np.ndarray, np.ndarray]:
+        return c.relative_translation, c.relative_translation_jacobian
 
 
 class RelativeDistance(Primitive):
@@ -92,6 +108,12 @@ class RelativeDistance(Primitive):
     def jacobian(self, c: Cdts) -> np.ndarray:
         return (2.0 * c.relative_translation)[None, :].dot(c.relative_translation_jacobian)
 
+    def value_and_jacobian(self, c: Cdts) -> tuple[np.ndarray, np.ndarray]:
+        p = c.relative_translation[None, :]
+        J = p.dot(c.relative_translation_jacobian)
+        J *= 2.0  # = (2 p)ᵀ J_pr exactly (a power of two)
+        return p.dot(p[0]), J
+
 
 class AbsoluteOrientation(Primitive):
     """Lemma 4: ``r_abs = P(x_a)`` with the upper four rows of ``J_a``."""
@@ -104,6 +126,9 @@ class AbsoluteOrientation(Primitive):
     def jacobian(self, c: Cdts) -> np.ndarray:
         return c.J_a[:4]
 
+    def value_and_jacobian(self, c: Cdts) -> tuple[np.ndarray, np.ndarray]:
+        return c.x_a[:4], c.J_a[:4]
+
 
 class AbsoluteTranslation(Primitive):
     """Lemma 5: ``p_abs = 2 D(x_a) P(x_a)*`` [m], in the world frame."""
@@ -115,6 +140,9 @@ class AbsoluteTranslation(Primitive):
 
     def jacobian(self, c: Cdts) -> np.ndarray:
         return c.absolute_translation_jacobian
+
+    def value_and_jacobian(self, c: Cdts) -> tuple[np.ndarray, np.ndarray]:
+        return c.absolute_translation, c.absolute_translation_jacobian
 
 
 PRIMITIVES: dict[str, type[Primitive]] = {

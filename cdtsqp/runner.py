@@ -8,9 +8,9 @@ simulator.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
+from math import sqrt
 from typing import NamedTuple
 
 import numpy as np
@@ -60,6 +60,8 @@ class ControlStep:
         self._grouping = [k > 0 and len({groups[scenario.tasks[i].name] for i in idx}) < len(idx)
                           for k, idx in enumerate(self._levels)]
         self._chi = None if isinstance(scenario.spec.chi, ChiSpec) else float(scenario.spec.chi)
+        # One level holding every task in the spec's order, ungrouped: the terms list is the level.
+        self._flat = self._levels == [list(range(len(scenario.tasks)))] and not self._grouping[0]
 
     def _grouped(self, terms: list[TaskTerms]) -> list[TaskTerms]:
         """Stack the tasks of each secondary group into one TaskTerms (√w-scaled, gains folded in)."""
@@ -85,10 +87,13 @@ class ControlStep:
         """Compute q̇ [rad/s] at measured Θ [rad]."""
         s = self.scenario
         c = self.tracker.update(arm_poses(s.robot, theta))
-        terms = [task.terms(c, theta) for task in s.tasks]
-        err = np.array([math.sqrt(float(t.e.dot(t.e))) for t in terms])
-        ordered = [self._grouped([terms[i] for i in idx]) if grouped else [terms[i] for i in idx]
-                   for idx, grouped in zip(self._levels, self._grouping)]
+        terms = [task.terms(c, theta) for task in s.tasks]  # the list object each tick (replaced in place)
+        err = np.array([sqrt(t.e.dot(t.e)) for t in terms])
+        if self._flat:
+            ordered = [terms]
+        else:
+            ordered = [self._grouped([terms[i] for i in idx]) if grouped else [terms[i] for i in idx]
+                       for idx, grouped in zip(self._levels, self._grouping)]
         chi = self._chi if self._chi is not None else s.chi(theta)
         lb, ub = self.box(theta)
         cmd = self.controller.compute(ControlProblem(ordered, lb, ub, chi))

@@ -56,19 +56,19 @@ class PrimitiveTask(Task):
         elif primitive.kind == "orientation":
             NC = dq.hminus4(self.target) @ dq.C4
             self._NC = (NC, -NC)
+        self._one = np.zeros(primitive.size)  # e = 1 − σ vec(h* h_des): the "1" as a vector
+        self._one[0] = 1.0
 
     def terms(self, c: Cdts, theta: np.ndarray) -> TaskTerms:
-        p = self.primitive
-        h, J = p.value(c), p.jacobian(c)
-        if self._NC is None:  # translation, distance: plain difference
+        h, J = self.primitive.value_and_jacobian(c)
+        NC = self._NC
+        if NC is None:  # translation, distance: plain difference
             return TaskTerms(self.name, self.target - h, J, self.gain, self.weight, self.dof)
-        NC, minus_NC = self._NC
-        he = NC.dot(h)  # vec(h* h_des)
+        he = NC[0].dot(h)  # vec(h* h_des)
         if he[0] >= 0.0:  # short way round: σ = +1
-            e, N = -he, NC.dot(J)
+            e, N = self._one - he, NC[0].dot(J)
         else:  # σ = −1
-            e, N = he, minus_NC.dot(J)
-        e[0] += 1.0
+            e, N = he + self._one, NC[1].dot(J)
         return TaskTerms(self.name, e, N, self.gain, self.weight, self.dof)
 
 

@@ -117,7 +117,7 @@ def _cholesky_optimum(H: np.ndarray, g: np.ndarray) -> np.ndarray | None:
 def _inside(x: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> bool:
     """lb + SHORTCUT_MARGIN ≤ x ≤ ub − SHORTCUT_MARGIN everywhere (False for NaN): then the box is
     inactive at the unconstrained optimum, which is the QP's solution (H positive definite)."""
-    return all_nonnegative(x - lb - SHORTCUT_MARGIN) and all_nonnegative(ub - x - SHORTCUT_MARGIN)
+    return float(np.minimum(x - lb, ub - x).min()) >= SHORTCUT_MARGIN  # (NaN propagates: False)
 
 
 class QpController:
@@ -271,8 +271,8 @@ class QpController:
         single = Vt is not None and len(levels) == 1  # H = V diag(h) Vᵀ: the SVD gives −H⁻¹g
         if self.config.shortcut and single:
             x, lam = self._svd_shortcut(U0, s, Vt, b, d0, n)
-            if _inside(x, lb, ub):
-                return self._finish(x, A0, b0, lb, ub, float(s[d0 - 1]), lam, "ok", 0.0, 0, d0)
+            if _inside(x, lb, ub):  # (finite and inside: _finish would return it as is)
+                return Command(x, float(s[d0 - 1]), lam, "ok", False, 0.0, 0)
         w = self._work(0, n)
         np.dot(A.T, A, out=w.H)  # (BLAS syrk: exactly symmetric)
         sigma_min, lam, _, cond = self._damping(s, Vt, d0, w, null_reg=len(levels) == 1)
@@ -284,7 +284,7 @@ class QpController:
             # H ≥ λ²I or β²I: cond ≤ ≈1e8 (with ε₁ alone, −H⁻¹g would be round-off: left to the solver)
             x = _cholesky_optimum(w.H, g)
             if x is not None and _inside(x, lb, ub):
-                return self._finish(x, A0, b0, lb, ub, sigma_min, lam, "ok", 0.0, 0, d0)
+                return Command(x, sigma_min, lam, "ok", False, 0.0, 0)
         res = self._run(0, w.H, g, lb, ub, cond=cond)
         if not res.ok:
             return self._finish_fallback(A0, b0, lb, ub, n, res.status, d0, res.solve_us)

@@ -79,9 +79,9 @@ def _translation(x: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return T[:, :4].dot(x[:4]), T.dot(J)
 
 
-def _absolute_inputs(x_r: list[float], x2: list[float]) -> list[float] | None:
-    """``u`` (40 floats: the 39 of :func:`_absolute_operators` and the table's padding 0) from
-    ``x_r`` and ``x2`` as floats; ``None`` when ``P(x_r) = −1`` (``x_r/2`` is not unique).
+def _absolute_tail(x_r: list[float]) -> list[float] | None:
+    """``[s (4), (I − v vᵀ)/s₀ (6), p_r (4), 1, x_r/2 (8)]`` (23 floats) from ``x_r`` as floats;
+    ``None`` when ``P(x_r) = −1`` (``x_r/2`` is not unique).
 
     ``s = (1 + r)/‖1 + r‖`` is ``r^½`` (``r = P(x_r)``) and ``x_r/2 = s + ε ¼ p_r s``.
     """
@@ -93,20 +93,21 @@ def _absolute_inputs(x_r: list[float], x2: list[float]) -> list[float] | None:
     w, a, b, c = s = [s0 / norm, r1 / norm, r2 / norm, r3 / norm]
     p_r = dq.translation_list(x_r)
     d = dq.qmul_list(p_r, s)
-    # [s, (I − v vᵀ)/s₀, x_r, p_r, 1, x2, x_r/2, 0]
-    u = [w, a, b, c, (1.0 - a * a) / w, -(a * b) / w, -(a * c) / w, (1.0 - b * b) / w,
-         -(b * c) / w, (1.0 - c * c) / w]
-    u += x_r
-    u += p_r
-    u.append(1.0)
-    u += x2
-    u += (w, a, b, c, 0.25 * d[0], 0.25 * d[1], 0.25 * d[2], 0.25 * d[3], 0.0)
-    return u
+    tail = [w, a, b, c, (1.0 - a * a) / w, -(a * b) / w, -(a * c) / w, (1.0 - b * b) / w,
+            -(b * c) / w, (1.0 - c * c) / w]
+    tail += p_r
+    tail += (1.0, w, a, b, c, 0.25 * d[0], 0.25 * d[1], 0.25 * d[2], 0.25 * d[3])
+    return tail
 
 
-# One fancy index for the whole tick (:meth:`CdtsTracker.update`): v = [x1, x2, 0, u] (57,),
+# The tick's inputs as one array v = [x1, x2, 0, x_r, tail] (48,): x1 0–7, x2 8–15, the padding 0
+# at 16, x_r 17–24, s 25–28, (I − v vᵀ)/s₀ 29–34, p_r 35–38, 1 at 39, x_r/2 40–47. _V_OF_U maps
+# the argument u of _absolute_operators (and its padding) into v; one fancy index gives
 # O = v[idx] * coef = ±[H⁺₈(x2*), H⁻₈(x1) C8] (the ± of the branch), B, A, H⁺₈(x2), H⁻₈(x_r/2).
-_TICK_IDX = np.concatenate([_REL.idx, _ABS.idx + 17])
+_V_OF_U = np.array([25, 26, 27, 28, 29, 30, 31, 32, 33, 34, *range(17, 25), 35, 36, 37, 38, 39,
+                    *range(8, 16), *range(40, 48), 16])
+_ABS_IN_V = _V_OF_U[_ABS.idx]
+_TICK_IDX = np.concatenate([_REL.idx, _ABS_IN_V])
 _TICK_COEF = np.concatenate([_REL.coef, _ABS.coef])
 _TICK_COEF_FLIPPED = np.concatenate([_REL_FLIPPED, _ABS.coef])
 
@@ -136,19 +137,20 @@ class Cdts:
         ``x_r/2 = s + ε ¼ p_r s``. Its Jacobian: ``J_s = K J_P`` (from ``s ṡ + ṡ s = ṙ``) and
         ``¼ (H⁺₄(p_r) J_s + H⁻₄(s) J_pr)``; ``J_pr`` comes out on the way and is kept.
         """
-        u = _absolute_inputs(self.x_r.tolist(), self.x2.tolist())
-        if u is None:
+        x_r = self.x_r.tolist()
+        tail = _absolute_tail(x_r)
+        if tail is None:
             raise ValueError("square root of the quaternion -1 is not unique")
-        u = np.array(u)
-        O = u[_ABS.idx] * _ABS.coef  # B, A, H⁺₈(x2), H⁻₈(x_r/2)
+        v = np.array(self.x1.tolist() + self.x2.tolist() + [0.0] + x_r + tail)
+        O = v[_ABS_IN_V] * _ABS.coef  # B, A, H⁺₈(x2), H⁻₈(x_r/2)
         J_s_pr = O[0].dot(self.J_r)  # [J_s; J_pr]
         self.J_r_half = J_h = O[1].dot(J_s_pr)
-        self.x_r_half = x_h = u[31:39]
+        self.x_r_half = x_h = v[40:48]
         self.x_a = O[2].dot(x_h)  # x2 x_r/2
         self.J_a = J_a = O[2].dot(J_h)
         J_a += O[3].dot(self.J2)
         if "relative_translation_jacobian" not in self.__dict__:
-            self.relative_translation, self.relative_translation_jacobian = u[18:22], J_s_pr[4:]
+            self.relative_translation, self.relative_translation_jacobian = v[35:39], J_s_pr[4:]
 
     @_cached
     def x_r_half(self) -> np.ndarray:
@@ -226,8 +228,8 @@ class CdtsTracker:
             x_r = [-v for v in x_r]
         self._prev = x_r
         J1, J2 = arms.J1, arms.J2
-        u = _absolute_inputs(x_r, x2)
-        if u is None:  # x_r/2 is not unique: J_r only (x_a raises if it is asked for)
+        tail = _absolute_tail(x_r)
+        if tail is None:  # x_r/2 is not unique: J_r only (x_a raises if it is asked for)
             z = np.array(x1 + x2 + [0.0] + x_r)  # the table reads z[:17]; x_r rides along
             H = z[_REL.idx] * (_REL_FLIPPED if flip else _REL.coef)  # ±[H⁺₈(x2*), H⁻₈(x1) C8]
             J_r = H[0].dot(J1)
@@ -235,14 +237,14 @@ class CdtsTracker:
             return Cdts(arms, z[17:], J_r)
         # The run log records x_a every tick, so the absolute quantities are computed here, with
         # the relative ones: one array, one table lookup (see _TICK_IDX), seven 8×8 products.
-        v = np.array(x1 + x2 + [0.0] + u)
+        v = np.array(x1 + x2 + [0.0] + x_r + tail)
         O = v[_TICK_IDX] * (_TICK_COEF_FLIPPED if flip else _TICK_COEF)
         J_r = O[0].dot(J1)
         J_r += O[1].dot(J2)
-        c = Cdts(arms, v[27:35], J_r)
+        c = Cdts(arms, v[17:25], J_r)
         J_s_pr = O[2].dot(J_r)  # [J_s; J_pr]
         c.J_r_half = J_h = O[3].dot(J_s_pr)
-        c.x_r_half = x_h = v[48:56]
+        c.x_r_half = x_h = v[40:48]
         H_x2 = O[4]
         c.x_a = H_x2.dot(x_h)  # x2 x_r/2
         c.J_a = J_a = H_x2.dot(J_h)

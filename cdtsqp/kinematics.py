@@ -127,13 +127,20 @@ def plan(robot: Robot) -> KinematicsPlan:
     return k
 
 
-def _features(oMf: pin.SE3) -> list[float]:
-    """``f = [r; p ⊗ r]`` (16 floats) of a placement with rotation ``r`` and translation ``p`` [m]."""
-    px, py, pz, qx, qy, qz, qw = pin.SE3ToXYZQUAT(oMf).tolist()
-    return [qw, qx, qy, qz,
-            px * qw, px * qx, px * qy, px * qz,
-            py * qw, py * qx, py * qy, py * qz,
-            pz * qw, pz * qx, pz * qy, pz * qz]
+def _feature_index() -> tuple[np.ndarray, np.ndarray]:
+    """``(a, b)`` (2×16 each) with ``F = v[a] * v[b]`` the features ``[r; p ⊗ r]`` of both arms.
+
+    ``v = [XYZQUAT of arm 1, XYZQUAT of arm 2, 1]`` (15,): Pinocchio's ``[p_x, p_y, p_z, q_x, q_y,
+    q_z, q_w]`` per arm; ``r = [q_w, q_x, q_y, q_z]`` pairs with the trailing 1, ``p_i r_j`` as is.
+    """
+    r = [6, 3, 4, 5]
+    a = [[7 * k + j for j in r] + [7 * k + i for i in range(3) for _ in r] for k in range(2)]
+    b = [[14] * 4 + [7 * k + j for _ in range(3) for j in r] for k in range(2)]
+    return np.array(a), np.array(b)
+
+
+_FA, _FB = _feature_index()
+_ONE = np.ones(1)
 
 
 def arm_poses(robot: Robot, theta: np.ndarray) -> ArmPoses:
@@ -147,7 +154,8 @@ def arm_poses(robot: Robot, theta: np.ndarray) -> ArmPoses:
     J6_2 = pin.getFrameJacobian(model, data, f2, _LWA)
     if k.v_map is not None:
         J6_1, J6_2 = J6_1[:, k.v_map], J6_2[:, k.v_map]
-    Mx = np.array(_features(k.frames[0]) + _features(k.frames[1])).reshape(2, 16).dot(k.LT)
+    v = np.concatenate((pin.SE3ToXYZQUAT(k.frames[0]), pin.SE3ToXYZQUAT(k.frames[1]), _ONE))
+    Mx = (v[_FA] * v[_FB]).dot(k.LT)  # [vec M(x), x] of both arms (2×56)
     J1 = Mx[0, :48].reshape(8, 6).dot(J6_1)  # M(x1) J6_1
     J2 = Mx[1, :48].reshape(8, 6).dot(J6_2)
     return ArmPoses(Mx[0, 48:], Mx[1, 48:], J1, J2)

@@ -30,6 +30,13 @@ A failed, non-finite or out-of-box (> BOUND_TOL) solution is never returned: the
 fallback is (dls: closed-form DLS clipped to the box; zero), flagged with the solver status.
 Violations ≤ BOUND_TOL (iterative solvers' tolerance) are clipped into the box.
 
+Shortcut (QpConfig.shortcut, on by default): H is positive definite, so when the unconstrained
+optimum −H⁻¹g lies inside the box (by SHORTCUT_MARGIN) it is the QP's solution and no solver is
+called (solve_us = 0, status "ok"). Where H is the level's own MᵀM + D (one soft level; strict
+level 0) the optimum comes from the SVD already made for D (``_svd_optimum``: the closed-form DLS /
+SRI law over every triplet); for a merged soft stack with λ²I or β²I in D, from a Cholesky solve
+with one refinement step. It agrees with the solvers to their own accuracy (tests/test_qp_shortcut.py).
+
 Per tick, only what changes is computed: buffers are kept per level, and where H is level 0's
 own ``AᵀA + D`` its spectrum is known from the SVD (``_cond``), so daqp may skip its refinement
 step (cdtsqp/solvers.py). Every other operation is the same as written above, bit for bit.

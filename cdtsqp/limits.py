@@ -22,7 +22,7 @@ import numpy as np
 from cdtsqp.errors import InputError
 
 
-_sum = np.add.reduce  # q.sum() without its Python wrapper (≈0.1 µs per tick)
+_sum = np.add.reduce  # q.sum() of one Θ without its Python wrapper
 
 
 class VelocityBox:
@@ -50,18 +50,16 @@ class VelocityBox:
     def __call__(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Bounds ``(lb, ub)`` on q̇ [rad/s] at joint positions ``q`` [rad] (finite; (n,), or (T, n)
         for a whole trajectory)."""
-        if not isfinite(_sum(q)):
-            raise InputError("velocity_box", "q", "finite joint positions [rad]", repr(q))
         if q.ndim == 1:  # one tick: the two rows as separate arrays (no broadcasting, ≈1 µs less)
+            if not isfinite(_sum(q)):
+                raise InputError("velocity_box", "q", "finite joint positions [rad]", repr(q))
             v, minus_v = self._v, self._minus_v
             kq = self.k * q
-            lb = np.subtract(self._kq_min, kq)
-            ub = np.subtract(self._kq_max, kq, out=kq)
-            np.maximum(lb, minus_v, out=lb)
-            np.minimum(lb, v, out=lb)
-            np.maximum(ub, minus_v, out=ub)
-            np.minimum(ub, v, out=ub)
+            lb = np.minimum(np.maximum(np.subtract(self._kq_min, kq), minus_v), v)
+            ub = np.minimum(np.maximum(np.subtract(self._kq_max, kq), minus_v), v)
             return lb, ub
+        if not np.isfinite(q.sum()):
+            raise InputError("velocity_box", "q", "finite joint positions [rad]", repr(q))
         box = self._kq[:, None, :] - self.k * q  # γ (q_lim − q)/dt, both rows at once
         np.maximum(box, self._minus_v, out=box)
         np.minimum(box, self._v, out=box)

@@ -72,7 +72,7 @@ def main() -> None:
     ap.add_argument("--warmup", type=int, default=200)
     args = ap.parse_args()
     problems = list(stream(args.ticks + args.warmup))
-    ref = make_controller("ref", {"type": "qp", "solver": "quadprog"})
+    ref = make_controller("ref", {"type": "qp", "solver": "quadprog", "shortcut": False})
     refs = [ref.compute(p).qdot for p in problems]
     active = np.mean([np.sum(np.isclose(q, p.lb) | np.isclose(q, p.ub)) for q, p in zip(refs, problems)])
 
@@ -92,7 +92,7 @@ def main() -> None:
     tot = tot[args.warmup:]
     rows.append(("closed_form sri", tot, np.zeros_like(tot), 0, float("nan")))
     for name in list(NATIVE) + ["qpsolvers:daqp", "qpsolvers:quadprog"]:
-        ctrl = make_controller(name, {"type": "qp", "damping": "sri", "solver": name})
+        ctrl = make_controller(name, {"type": "qp", "damping": "sri", "solver": name, "shortcut": False})
         tot, sol, fb = measure(ctrl, problems)
         err = max(np.max(np.abs(ctrl.compute(p).qdot - r)) for p, r in zip(problems[-200:], refs[-200:]))
         rows.append((f"qp sri {name}", tot[args.warmup:], sol[args.warmup:], fb, err))

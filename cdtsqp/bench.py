@@ -83,12 +83,14 @@ def machine() -> dict[str, Any]:
 
 
 def controller_cases(scenario: Scenario, solvers: tuple[str, ...] = QP_SOLVERS) -> dict[str, dict]:
-    """The configs timed on a scenario: closed-form SRI and DLS, QP-SRI on each of ``solvers``."""
+    """The configs timed on a scenario: closed-form SRI and DLS, QP-SRI as shipped (the solver is
+    skipped on ticks whose box is inactive), and QP-SRI with every tick solved on each of ``solvers``."""
     strict = "strict" if any(t.priority == 2 for t in scenario.tasks) else "soft"
     out = {"closed_form sri": {"type": "closed_form", "inversion": "sri"},
-           "closed_form dls": {"type": "closed_form", "inversion": "dls", "lambda": 1e-2}}
+           "closed_form dls": {"type": "closed_form", "inversion": "dls", "lambda": 1e-2},
+           "qp sri (default)": {"type": "qp", "damping": "sri", "priority": strict}}
     for s in solvers:
-        out[f"qp sri {s}"] = {"type": "qp", "damping": "sri", "solver": s, "priority": strict}
+        out[f"qp sri {s}"] = {"type": "qp", "damping": "sri", "solver": s, "priority": strict, "shortcut": False}
     return out
 
 

@@ -53,9 +53,10 @@ class Case:
     n: int
     controller: str
     stages: dict[str, dict[str, float]]
-    total: dict[str, float]
+    total: dict[str, float]  # sum of the stages (instrumented loop, logging included)
     ticks: int
     fallbacks: int
+    control_step: dict[str, float] = field(default_factory=dict)  # the real ControlStep call, Θ → q̇ [µs]
 
 
 @dataclass
@@ -139,7 +140,24 @@ def bench_case(scenario: Scenario, label: str, config: dict, ticks: int, warmup:
     scenario.spec.controllers[label] = parse_config(config)
     st, fb = time_ticks(scenario, label, ticks, warmup)
     stages = {s: _stat(st[:, i]) for i, s in enumerate(STAGES)}
-    return Case(robot, scenario.robot.n, label, stages, _stat(st.sum(axis=1)), ticks, fb)
+    return Case(robot, scenario.robot.n, label, stages, _stat(st.sum(axis=1)), ticks, fb,
+                _stat(time_control_step(scenario, label, ticks, warmup)))
+
+
+def time_control_step(scenario: Scenario, name: str, ticks: int, warmup: int) -> np.ndarray:
+    """µs of each ``ControlStep`` call (what ``run`` records as the tick), closed loop, no logging."""
+    step = ControlStep(scenario, name)
+    sim = make_simulator(scenario.robot, {"type": "kinematic"})
+    theta = sim.reset(scenario.theta0)
+    clock, dt = time.perf_counter_ns, scenario.dt
+    out = np.empty(warmup + ticks)
+    gc.collect()
+    for k in range(warmup + ticks):
+        t0 = clock()
+        res = step(theta)
+        out[k] = (clock() - t0) * 1e-3
+        theta = sim.step(res.command.qdot, dt)
+    return out[warmup:]
 
 
 # ------------------------------------------------------------------------------ synthetic chains

@@ -25,8 +25,9 @@ def _cell(d: dict[str, float]) -> str:
 
 
 def case_rows(cases: list[Case]) -> tuple[list[str], list[list[str]]]:
-    head = ["robot", "n", "controller"] + [f"{STAGE_LABELS[s]} [µs]" for s in STAGES] + ["total [µs]", "fallbacks"]
-    rows = [[c.robot, str(c.n), c.controller] + [_cell(c.stages[s]) for s in STAGES] + [_cell(c.total), str(c.fallbacks)]
+    head = ["robot", "n", "controller"] + [f"{STAGE_LABELS[s]} [µs]" for s in STAGES] + ["total [µs]", "ControlStep [µs]", "fallbacks"]
+    rows = [[c.robot, str(c.n), c.controller] + [_cell(c.stages[s]) for s in STAGES]
+            + [_cell(c.total), _cell(c.control_step) if c.control_step else "—", str(c.fallbacks)]
             for c in cases]
     return head, rows
 

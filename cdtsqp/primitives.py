@@ -17,7 +17,8 @@ from cdtsqp.cdts import Cdts
 
 
 class Primitive:
-    """A CDTS quantity and its Jacobian. Subclasses set the class attributes."""
+    """A CDTS quantity and its Jacobian. Subclasses set the class attributes and
+    :meth:`value_and_jacobian` (the one call a task makes per tick)."""
 
     name: ClassVar[str]
     kind: ClassVar[str]  # pose | orientation | translation | distance
@@ -25,27 +26,21 @@ class Primitive:
     dof: ClassVar[int]  # intrinsic rank of the Jacobian
     unit: ClassVar[str]
 
-    def value(self, c: Cdts) -> np.ndarray:
+    def value_and_jacobian(self, c: Cdts) -> tuple[np.ndarray, np.ndarray]:
+        """``(h, J_h)`` with ``vec(ḣ) = J_h Θ̇``."""
         raise NotImplementedError
+
+    def value(self, c: Cdts) -> np.ndarray:
+        return self.value_and_jacobian(c)[0]
 
     def jacobian(self, c: Cdts) -> np.ndarray:
-        raise NotImplementedError
-
-    def value_and_jacobian(self, c: Cdts) -> tuple[np.ndarray, np.ndarray]:
-        """``(h, J_h)`` at once (what a task asks for each tick; subclasses share the work)."""
-        return self.value(c), self.jacobian(c)
+        return self.value_and_jacobian(c)[1]
 
 
 class RelativePose(Primitive):
     """``x_r = x2* x1`` (eq. 2) and ``J_r`` (eq. 5)."""
 
     name, kind, size, dof, unit = "relative_pose", "pose", 8, 6, "1"
-
-    def value(self, c: Cdts) -> np.ndarray:
-        return c.x_r
-
-    def jacobian(self, c: Cdts) -> np.ndarray:
-        return c.J_r
 
     def value_and_jacobian(self, c: Cdts) -> tuple[np.ndarray, np.ndarray]:
         return c.x_r, c.J_r
@@ -56,12 +51,6 @@ class AbsolutePose(Primitive):
 
     name, kind, size, dof, unit = "absolute_pose", "pose", 8, 6, "1"
 
-    def value(self, c: Cdts) -> np.ndarray:
-        return c.x_a
-
-    def jacobian(self, c: Cdts) -> np.ndarray:
-        return c.J_a
-
     def value_and_jacobian(self, c: Cdts) -> tuple[np.ndarray, np.ndarray]:
         return c.x_a, c.J_a
 
@@ -70,12 +59,6 @@ class RelativeOrientation(Primitive):
     """Lemma 1: ``r_rel = P(x_r)`` with the upper four rows of ``J_r``."""
 
     name, kind, size, dof, unit = "relative_orientation", "orientation", 4, 3, "1"
-
-    def value(self, c: Cdts) -> np.ndarray:
-        return c.x_r[:4]
-
-    def jacobian(self, c: Cdts) -> np.ndarray:
-        return c.J_r[:4]
 
     def value_and_jacobian(self, c: Cdts) -> tuple[np.ndarray, np.ndarray]:
         return c.x_r[:4], c.J_r[:4]
@@ -86,12 +69,6 @@ class RelativeTranslation(Primitive):
 
     name, kind, size, dof, unit = "relative_translation", "translation", 4, 3, "m"
 
-    def value(self, c: Cdts) -> np.ndarray:
-        return c.relative_translation
-
-    def jacobian(self, c: Cdts) -> np.ndarray:
-        return c.relative_translation_jacobian
-
     def value_and_jacobian(self, c: Cdts) -> tuple[np.ndarray, np.ndarray]:
         return c.relative_translation, c.relative_translation_jacobian
 
@@ -100,13 +77,6 @@ class RelativeDistance(Primitive):
     """Lemma 3: squared distance ``c = ‖p_rel‖²`` [m²] and ``J_d = 2 vec4(p_rel)ᵀ J_pr``."""
 
     name, kind, size, dof, unit = "relative_distance", "distance", 1, 1, "m²"
-
-    def value(self, c: Cdts) -> np.ndarray:
-        p = c.relative_translation
-        return p[None, :].dot(p)  # (1,)
-
-    def jacobian(self, c: Cdts) -> np.ndarray:
-        return (2.0 * c.relative_translation)[None, :].dot(c.relative_translation_jacobian)
 
     def value_and_jacobian(self, c: Cdts) -> tuple[np.ndarray, np.ndarray]:
         p = c.relative_translation[None, :]
@@ -120,12 +90,6 @@ class AbsoluteOrientation(Primitive):
 
     name, kind, size, dof, unit = "absolute_orientation", "orientation", 4, 3, "1"
 
-    def value(self, c: Cdts) -> np.ndarray:
-        return c.x_a[:4]
-
-    def jacobian(self, c: Cdts) -> np.ndarray:
-        return c.J_a[:4]
-
     def value_and_jacobian(self, c: Cdts) -> tuple[np.ndarray, np.ndarray]:
         return c.x_a[:4], c.J_a[:4]
 
@@ -134,12 +98,6 @@ class AbsoluteTranslation(Primitive):
     """Lemma 5: ``p_abs = 2 D(x_a) P(x_a)*`` [m], in the world frame."""
 
     name, kind, size, dof, unit = "absolute_translation", "translation", 4, 3, "m"
-
-    def value(self, c: Cdts) -> np.ndarray:
-        return c.absolute_translation
-
-    def jacobian(self, c: Cdts) -> np.ndarray:
-        return c.absolute_translation_jacobian
 
     def value_and_jacobian(self, c: Cdts) -> tuple[np.ndarray, np.ndarray]:
         return c.absolute_translation, c.absolute_translation_jacobian

@@ -25,7 +25,7 @@ from typing import Any, Callable
 import numpy as np
 import yaml
 
-from cdtsqp.controller import ControlProblem, parse_config
+from cdtsqp.controller import parse_config
 from cdtsqp.errors import InputError
 from cdtsqp.kinematics import arm_poses
 from cdtsqp.runlog import RunLog
@@ -100,12 +100,11 @@ def time_ticks(scenario: Scenario, name: str, ticks: int, warmup: int) -> tuple[
     step = ControlStep(scenario, name)
     sim = make_simulator(scenario.robot, {"type": "kinematic"})
     log = RunLog(run_meta(scenario, name, sim.name), warmup + ticks)
-    robot, tasks, dt = scenario.robot, scenario.tasks, scenario.dt
+    robot, dt = scenario.robot, scenario.dt
     clock = time.perf_counter_ns
     out = np.empty((warmup + ticks, len(STAGES)))
     theta = sim.reset(scenario.theta0)
     fallbacks = 0
-    err = np.empty(len(tasks))
     gc.collect()
     for k in range(warmup + ticks):
         t0 = clock()
@@ -114,14 +113,7 @@ def time_ticks(scenario: Scenario, name: str, ticks: int, warmup: int) -> tuple[
         c = step.tracker.update(poses)
         c.x_a, c.J_a
         t2 = clock()
-        levels: dict[int, list] = {}
-        for i, task in enumerate(tasks):
-            terms = task.terms(c, theta)
-            levels.setdefault(task.priority, []).append(terms)
-            err[i] = np.sqrt(terms.e @ terms.e)
-        ordered = [levels[p] if p == 1 else step._grouped(levels[p]) for p in sorted(levels)]
-        lb, ub = step.box(theta)
-        problem = ControlProblem(ordered, lb, ub, scenario.chi(theta))
+        problem, err = step.problem(c, theta)
         t3 = clock()
         cmd = step.controller.compute(problem)
         t4 = clock()

@@ -142,7 +142,7 @@ def tsvd_worst(runs: dict[str, RunLog], tsvd: str = "cf-tsvd", others: tuple[str
     crossings = np.flatnonzero(np.diff(np.sign(sig - threshold)) != 0) + 1
     near = crossings.size > 0 and int(np.min(np.abs(crossings - kt))) <= 2
     discontinuous = crossings.size > 0 and jt >= JUMP_FACTOR * max(ref, 1e-12)
-    ev = (f"∫Σ‖e‖/tol dt of the main task: " + ", ".join(f"{n} {_s(v)} s" for n, v in scores.items())
+    ev = ("∫Σ‖e‖/tol dt of the main task: " + ", ".join(f"{n} {_s(v)} s" for n, v in scores.items())
           + f"; largest command jump {_s(jt, 'rad/s')} for tsvd (tick {kt}, {'at' if near else 'not at'} a "
           f"σ_min crossing of {threshold:g}; {crossings.size} crossings) vs {_s(ref, 'rad/s')} for SRI")
     reasons = []

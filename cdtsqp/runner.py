@@ -83,10 +83,9 @@ class ControlStep:
         self.tracker.reset()
         self.controller.reset()
 
-    def __call__(self, theta: np.ndarray) -> StepResult:
-        """Compute q̇ [rad/s] at measured Θ [rad]."""
+    def problem(self, c: Cdts, theta: np.ndarray) -> tuple[ControlProblem, np.ndarray]:
+        """The tick's ControlProblem from the CDTS ``c`` at Θ [rad], and ‖e‖ per task (spec order)."""
         s = self.scenario
-        c = self.tracker.update(arm_poses(s.robot, theta))
         terms = [task.terms(c, theta) for task in s.tasks]  # the list object each tick (replaced in place)
         err = np.array([sqrt(t.e.dot(t.e)) for t in terms])
         if self._flat:
@@ -96,8 +95,14 @@ class ControlStep:
                        for idx, grouped in zip(self._levels, self._grouping)]
         chi = self._chi if self._chi is not None else s.chi(theta)
         lb, ub = self.box(theta)
-        cmd = self.controller.compute(ControlProblem(ordered, lb, ub, chi))
-        return StepResult(cmd, c, ordered, chi, err)
+        return ControlProblem(ordered, lb, ub, chi), err
+
+    def __call__(self, theta: np.ndarray) -> StepResult:
+        """Compute q̇ [rad/s] at measured Θ [rad]."""
+        c = self.tracker.update(arm_poses(self.scenario.robot, theta))
+        problem, err = self.problem(c, theta)
+        cmd = self.controller.compute(problem)
+        return StepResult(cmd, c, problem.levels, problem.chi, err)
 
 
 class RunResult(NamedTuple):

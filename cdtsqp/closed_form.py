@@ -34,6 +34,7 @@ from cdtsqp.assembly import LevelStack, all_finite
 from cdtsqp.controller import ClosedFormConfig, Command, ControlProblem
 from cdtsqp.errors import InputError
 from cdtsqp.inversions import Inversion, Method, Pinv, apply_inverse, filter_gains, invert
+from cdtsqp.jacobi import WarmSvd
 
 # rank tolerance of (N_s P)⁺: singular values below SECONDARY_RCOND·‖N_s‖_F count as zero  [1]
 SECONDARY_RCOND = 1e-10
@@ -114,14 +115,18 @@ def zero_command(n: int, why: str) -> Command:
 class ClosedFormController:
     """Laws (7), (8) or (9–10) depending on how many secondary tasks level 1 holds (0, 1, 2)."""
 
+    uses_bounds = False  # the paper's laws ignore the velocity box (ControlProblem.lb/ub may be None)
+
     def __init__(self, name: str, config: ClosedFormConfig):
         self.name = name
         self.config = config
         self.method: Method = config.method()
         self._main = LevelStack()
+        self._svd = WarmSvd()  # the main level's SVD, seeded by the previous tick's
 
     def reset(self) -> None:
         self._main = LevelStack()
+        self._svd.reset()
 
     def compute(self, problem: ControlProblem) -> Command:
         check_levels(problem)
@@ -131,9 +136,9 @@ class ClosedFormController:
             return zero_command(n, "non-finite task terms")
         sec = problem.levels[1] if len(problem.levels) > 1 else []
         if not sec:  # law (7): N⁺ K e straight from the SVD, no Inversion built
-            qdot, sigma_min, damping = apply_inverse(N, dof, self.method, Ke)
+            qdot, sigma_min, damping = apply_inverse(N, dof, self.method, Ke, self._svd(N))
         else:
-            inv = invert(N, dof, self.method)
+            inv = invert(N, dof, self.method, self._svd(N))
             sigma_min, damping = inv.sigma_min, inv.damping
             if len(sec) == 1:
                 t = sec[0]

@@ -22,8 +22,8 @@ class ControlProblem(NamedTuple):
     """What a controller sees at one tick."""
 
     levels: list[list[TaskTerms]]  # levels[0] = main task(s); levels[1] = secondary tasks
-    lb: np.ndarray  # lower joint-velocity bounds from velocity_box  [rad/s]
-    ub: np.ndarray  # upper joint-velocity bounds from velocity_box  [rad/s]
+    lb: np.ndarray | None  # lower joint-velocity bounds from velocity_box  [rad/s] (None: not needed)
+    ub: np.ndarray | None  # upper joint-velocity bounds  [rad/s] (None for controllers without uses_bounds)
     chi: float = 1.0  # χ ∈ [0, 1], blend of the two secondary tasks, eq. (9)  [1]
 
 
@@ -43,6 +43,7 @@ class Controller(Protocol):
     """Anything that turns a ControlProblem into a Command."""
 
     name: str
+    uses_bounds: bool  # whether compute() reads problem.lb/ub (if not, they may be None)
 
     def compute(self, problem: ControlProblem) -> Command: ...
 

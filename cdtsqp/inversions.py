@@ -204,12 +204,15 @@ class Applied(NamedTuple):
     damping: float  # λ on the v_min direction  [unit of N]
 
 
-def apply_inverse(N: np.ndarray, dof: int, method: Method, b: np.ndarray) -> Applied:
+def apply_inverse(N: np.ndarray, dof: int, method: Method, b: np.ndarray, factors: Svd | None = None) -> Applied:
     """``N⁺ b`` for the (m, n) task matrix N of intrinsic rank ``dof``: ``invert(N, dof,
-    method).apply(b)`` without building the Inversion (the per-tick path of law (7))."""
+    method).apply(b)`` without building the Inversion (the per-tick path of law (7)).
+
+    ``factors`` reuses an SVD already computed for N (e.g. by :class:`cdtsqp.jacobi.WarmSvd`).
+    """
     m, n = N.shape
     d = intrinsic_index(dof, m, n)
-    U, s, Vt = svd(N)
+    U, s, Vt = factors if factors is not None else svd(N)
     gains, r, damping = filter_gains(s, d, method)
     if r < U.shape[1]:  # (no views to make when every triplet is used, as for the tray task)
         U, Vt = U[:, :r], Vt[:r]

@@ -54,6 +54,7 @@ from cdtsqp.assembly import LevelStack, all_finite, all_nonnegative
 from cdtsqp.closed_form import check_levels, zero_command
 from cdtsqp.controller import Command, ControlProblem, QpConfig
 from cdtsqp.inversions import Dls, Sri, intrinsic_index, invert, singular_values, sri_damping, svd
+from cdtsqp.jacobi import WarmSvd
 from cdtsqp.solvers import DaqpSolver, QpResult, QpSolver, make_solver
 from cdtsqp.terms import TaskTerms
 
@@ -130,6 +131,8 @@ def _inside(x: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> bool:
 class QpController:
     """Soft or strict prioritised QP on a stateful solver (one per level, warm-started)."""
 
+    uses_bounds = True  # reads ControlProblem.lb/ub
+
     def __init__(self, name: str, config: QpConfig, solver_factory: Callable[[], QpSolver] | None = None):
         self.name = name
         self.config = config
@@ -142,6 +145,7 @@ class QpController:
         self._solvers: dict[int, QpSolver] = {}
         self._stacks: dict[int, LevelStack] = {}
         self._H: dict[int, _Work] = {}
+        self._svd = WarmSvd()  # the first level's SVD, seeded by the previous tick's
 
     # -- pieces -------------------------------------------------------------------------------
     def _solver(self, level: int) -> QpSolver:
@@ -272,7 +276,7 @@ class QpController:
         d0 = intrinsic_index(dof0, A0.shape[0], n)
         needs_reg = self.method is None or (isinstance(self.method, Sri) and self.method.beta == 0)
         if isinstance(self.method, Sri) or (needs_reg and len(levels) == 1):
-            U0, s, Vt = svd(A0)
+            U0, s, Vt = self._svd(A0)
         else:  # σ_min only (for the record): singular values alone are half the cost
             U0, s, Vt = None, singular_values(A0), None
         single = Vt is not None and len(levels) == 1  # H = V diag(h) Vᵀ: the SVD gives −H⁻¹g

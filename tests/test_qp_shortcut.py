@@ -3,6 +3,8 @@ without a solve when it lies inside the box, is the QP's solution: same command 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -33,7 +35,9 @@ def test_shortcut_equals_the_solver(damping, priority, n_secondary):
             box = tight_box(rng, off.compute(p).qdot, share=0.3)
             p = p._replace(lb=box[0], ub=box[1])
         a, b = on.compute(p), off.compute(p)
-        assert a.sigma_min == b.sigma_min and a.damping == b.damping
+        # (each controller's SVD is warm-started from its own history: equal to rounding)
+        assert math.isclose(a.sigma_min, b.sigma_min, rel_tol=1e-12, abs_tol=1e-15)
+        assert math.isclose(a.damping, b.damping, rel_tol=1e-9, abs_tol=1e-15)
         assert np.all(p.lb <= a.qdot) and np.all(a.qdot <= p.ub)
         if a.fallback or b.fallback:  # (a degenerate lower level: not the shortcut's business)
             continue

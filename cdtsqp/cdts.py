@@ -5,16 +5,15 @@
 the paper's eq. (6) (and DQ Robotics) uses ``ṡ = ½ ṙ s*``, true only when ``ṙ`` commutes with
 ``s``; here ``s s = r`` gives ``(H⁺₄(s) + H⁻₄(s)) ṡ = ṙ``, solved in closed form.
 
-Speed: the (dual) quaternions are multiplied as Python floats and each operator that maps a
-Jacobian (``H⁺₈(x2*)``, ``H⁻₈(x1) C8``, …) comes out of one fancy index with a table built once
-from its definition here (:func:`cdtsqp.dq.linear_table`); a tick is a handful of 8×8 products.
+Speed: every operator (``H⁺₈(x2*)``, ``H⁻₈(x1) C8``, …) comes out of a table built once from its
+definition here (:func:`cdtsqp.dq.linear_table`), and a tick is one numba-compiled call
+(:func:`_tick`: three table lookups and seven 8×8 products, ≈2 µs instead of ≈17 in numpy).
 """
 
 from __future__ import annotations
 
-from math import sqrt
-
 import numpy as np
+from numba import njit
 
 from cdtsqp import dq
 from cdtsqp.kinematics import ArmPoses
@@ -65,7 +64,6 @@ def _translation_operator(x: np.ndarray) -> np.ndarray:
 
 
 _REL = dq.linear_table(_relative_operators, 16)
-_REL_FLIPPED = -_REL.coef  # the same operators for −x_r (the other branch)
 _TRA = dq.linear_table(_translation_operator, 8)
 _ABS = dq.linear_table(_absolute_operators, 39)
 
@@ -79,37 +77,102 @@ def _translation(x: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return T[:, :4].dot(x[:4]), T.dot(J)
 
 
-def _absolute_tail(x_r: list[float]) -> list[float] | None:
-    """``[s (4), (I − v vᵀ)/s₀ (6), p_r (4), 1, x_r/2 (8)]`` (23 floats) from ``x_r`` as floats;
-    ``None`` when ``P(x_r) = −1`` (``x_r/2`` is not unique).
+_QMUL = dq.linear_table(dq.hplus4, 4)  # a ↦ H⁺₄(a): vec(a b) = H⁺₄(a) vec(b)
 
-    ``s = (1 + r)/‖1 + r‖`` is ``r^½`` (``r = P(x_r)``) and ``x_r/2 = s + ε ¼ p_r s``.
-    """
-    r0, r1, r2, r3 = x_r[:4]
-    s0 = r0 + 1.0
-    norm = sqrt(s0 * s0 + r1 * r1 + r2 * r2 + r3 * r3)
-    if norm < 1e-12:
-        return None
-    w, a, b, c = s = [s0 / norm, r1 / norm, r2 / norm, r3 / norm]
-    p_r = dq.translation_list(x_r)
-    d = dq.qmul_list(p_r, s)
-    tail = [w, a, b, c, (1.0 - a * a) / w, -(a * b) / w, -(a * c) / w, (1.0 - b * b) / w,
-            -(b * c) / w, (1.0 - c * c) / w]
-    tail += p_r
-    tail += (1.0, w, a, b, c, 0.25 * d[0], 0.25 * d[1], 0.25 * d[2], 0.25 * d[3])
-    return tail
-
-
-# The tick's inputs as one array v = [x1, x2, 0, x_r, tail] (48,): x1 0–7, x2 8–15, the padding 0
-# at 16, x_r 17–24, s 25–28, (I − v vᵀ)/s₀ 29–34, p_r 35–38, 1 at 39, x_r/2 40–47. _V_OF_U maps
-# the argument u of _absolute_operators (and its padding) into v; one fancy index gives
-# O = v[idx] * coef = ±[H⁺₈(x2*), H⁻₈(x1) C8] (the ± of the branch), B, A, H⁺₈(x2), H⁻₈(x_r/2).
+# The tick's quantities as one array v = [x1, x2, 0, x_r, tail, x_a] (56,): x1 0–7, x2 8–15, the padding 0
+# at 16, x_r 17–24, s 25–28, (I − v vᵀ)/s₀ 29–34, p_r 35–38, 1 at 39, x_r/2 40–47. v[:17] is the
+# argument of the _REL table; _V_OF_U maps the argument u of _absolute_operators (and its padding)
+# into v, so one fancy index gives B, A, H⁺₈(x2), H⁻₈(x_r/2).
 _V_OF_U = np.array([25, 26, 27, 28, 29, 30, 31, 32, 33, 34, *range(17, 25), 35, 36, 37, 38, 39,
                     *range(8, 16), *range(40, 48), 16])
-_ABS_IN_V = _V_OF_U[_ABS.idx]
-_TICK_IDX = np.concatenate([_REL.idx, _ABS_IN_V])
-_TICK_COEF = np.concatenate([_REL.coef, _ABS.coef])
-_TICK_COEF_FLIPPED = np.concatenate([_REL_FLIPPED, _ABS.coef])
+_REL_IDX, _REL_COEF = _REL.idx.ravel(), _REL.coef.ravel()
+_ABS_IDX, _ABS_COEF = _V_OF_U[_ABS.idx].ravel(), _ABS.coef.ravel()
+_TRA_IDX, _TRA_COEF = _TRA.idx.ravel(), _TRA.coef.ravel()
+_QMUL_IDX, _QMUL_COEF = _QMUL.idx.ravel(), _QMUL.coef.ravel()
+
+
+@njit(cache=True, nogil=True)
+def _lookup(z: np.ndarray, idx: np.ndarray, coef: np.ndarray) -> np.ndarray:
+    """``z[idx] * coef`` (flat): the entries of a tabulated operator (see dq.linear_table)."""
+    out = np.empty(idx.size)
+    for i in range(idx.size):
+        out[i] = z[idx[i]] * coef[i]
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _mm_into(A: np.ndarray, B: np.ndarray, out: np.ndarray) -> None:
+    """``out += A B`` by plain loops (BLAS costs more than the ≈600 flops of an 8×8 · 8×n product)."""
+    m, k = A.shape
+    n = B.shape[1]
+    for i in range(m):
+        for p in range(k):
+            a = A[i, p]
+            if a != 0.0:  # the operators are sparse
+                for j in range(n):
+                    out[i, j] += a * B[p, j]
+
+
+@njit(cache=True, nogil=True)
+def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``A x`` by plain loops."""
+    m, k = A.shape
+    out = np.zeros(m)
+    for i in range(m):
+        acc = 0.0
+        for p in range(k):
+            acc += A[i, p] * x[p]
+        out[i] = acc
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _tick(x1, x2, J1, J2, ref, has_ref):
+    """The CDTS of one tick as ``(ok, v, Js)``: ``v`` (56,) laid out as above with ``x_a`` at 48–55,
+    ``Js = [J_r, [J_s; J_pr], J_{x_r/2}, J_a]`` (4, 8, n). ``ok`` is False, and only ``x_r`` and
+    ``J_r`` are set, when ``P(x_r) = −1`` (x_r/2 is not unique). Two arrays out, not seven: numba
+    spends ≈0.4 µs boxing each one.
+
+    ``x_r = x2* x1`` is kept on the branch with ``vec(x_r)·ref ≥ 0`` (or ``P(x_r)₀ ≥ 0``).
+    """
+    n = J1.shape[1]
+    v = np.zeros(56)
+    Js = np.zeros((4, 8, n))
+    v[0:8] = x1
+    v[8:16] = x2
+    H = _lookup(v, _REL_IDX, _REL_COEF).reshape(2, 8, 8)  # H⁺₈(x2*), H⁻₈(x1) C8
+    x_r = _mv(H[0], x1)  # eq. (2)
+    flip = (np.dot(x_r, ref) if has_ref else x_r[0]) < 0.0
+    if flip:  # the other branch: −x_r, −J_r
+        x_r = -x_r
+        H = -H
+    v[17:25] = x_r
+    J_r = Js[0]
+    _mm_into(H[0], J1, J_r)
+    _mm_into(H[1], J2, J_r)  # eq. (5)
+    # s = (1 + r)/‖1 + r‖ = r^½ (r = P(x_r)), and x_r/2 = s + ε ¼ p_r s
+    s0 = x_r[0] + 1.0
+    norm = np.sqrt(s0 * s0 + x_r[1] * x_r[1] + x_r[2] * x_r[2] + x_r[3] * x_r[3])
+    if norm < 1e-12:
+        return False, v, Js
+    w, a, b, c = s0 / norm, x_r[1] / norm, x_r[2] / norm, x_r[3] / norm
+    v[25:29] = (w, a, b, c)
+    v[29:35] = ((1.0 - a * a) / w, -(a * b) / w, -(a * c) / w, (1.0 - b * b) / w,
+                -(b * c) / w, (1.0 - c * c) / w)  # the upper triangle of (I − v vᵀ)/s₀
+    T = _lookup(np.append(x_r, 0.0), _TRA_IDX, _TRA_COEF).reshape(4, 8)  # T(x_r) of Lemma 2
+    p_r = _mv(T[:, :4], x_r[:4])  # Lemma 2: p_r = 2 D P*
+    v[35:39] = p_r
+    v[39] = 1.0
+    d = _mv(_lookup(np.append(p_r, 0.0), _QMUL_IDX, _QMUL_COEF).reshape(4, 4), v[25:29])  # p_r s
+    v[40:44] = v[25:29]
+    v[44:48] = 0.25 * d
+    O = _lookup(v, _ABS_IDX, _ABS_COEF).reshape(4, 8, 8)  # B, A, H⁺₈(x2), H⁻₈(x_r/2)
+    _mm_into(O[0], J_r, Js[1])  # [J_s; J_pr]
+    _mm_into(O[1], Js[1], Js[2])  # exact Jacobian of x_r/2
+    v[48:56] = _mv(O[2], v[40:48])  # eq. (3): x_a = x2 x_r/2
+    _mm_into(O[2], Js[2], Js[3])
+    _mm_into(O[3], J2, Js[3])  # J_a
+    return True, v, Js
 
 
 # ---------------------------------------------------------------- the CDTS at one tick
@@ -131,26 +194,8 @@ class Cdts:
 
     # --- x_r/2 and x_a -------------------------------------------------------------
     def _absolute(self) -> None:
-        """Set ``x_r/2``, its exact Jacobian, ``x_a`` and ``J_a`` at once (and Lemma 2's ``J_pr``).
-
-        ``s = (1 + r)/‖1 + r‖`` is ``r^½`` (``r = P(x_r)``, ``s₀ > 0`` on the tracked branch), and
-        ``x_r/2 = s + ε ¼ p_r s``. Its Jacobian: ``J_s = K J_P`` (from ``s ṡ + ṡ s = ṙ``) and
-        ``¼ (H⁺₄(p_r) J_s + H⁻₄(s) J_pr)``; ``J_pr`` comes out on the way and is kept.
-        """
-        x_r = self.x_r.tolist()
-        tail = _absolute_tail(x_r)
-        if tail is None:
-            raise ValueError("square root of the quaternion -1 is not unique")
-        v = np.array(self.x1.tolist() + self.x2.tolist() + [0.0] + x_r + tail)
-        O = v[_ABS_IN_V] * _ABS.coef  # B, A, H⁺₈(x2), H⁻₈(x_r/2)
-        J_s_pr = O[0].dot(self.J_r)  # [J_s; J_pr]
-        self.J_r_half = J_h = O[1].dot(J_s_pr)
-        self.x_r_half = x_h = v[40:48]
-        self.x_a = O[2].dot(x_h)  # x2 x_r/2
-        self.J_a = J_a = O[2].dot(J_h)
-        J_a += O[3].dot(self.J2)
-        if "relative_translation_jacobian" not in self.__dict__:
-            self.relative_translation, self.relative_translation_jacobian = v[35:39], J_s_pr[4:]
+        """Only reached when :meth:`CdtsTracker.update` could not set ``x_r/2`` & co."""
+        raise ValueError("square root of the quaternion -1 is not unique: x_r/2 (and x_a) are undefined")
 
     @_cached
     def x_r_half(self) -> np.ndarray:
@@ -212,45 +257,25 @@ class CdtsTracker:
     """
 
     def __init__(self) -> None:
-        self._prev: list[float] | None = None
+        self._prev: np.ndarray | None = None
 
     def reset(self, x_r_prev: np.ndarray | None = None) -> None:
         """Forget the branch (or seed it with a known ``x_r``)."""
-        self._prev = None if x_r_prev is None else np.asarray(x_r_prev, dtype=float).tolist()
+        self._prev = None if x_r_prev is None else np.array(x_r_prev, dtype=np.float64).reshape(8)
 
     def update(self, arms: ArmPoses) -> Cdts:
-        """The CDTS of ``arms``, with ``x_r`` on the tracked branch."""
-        x1, x2 = arms.x1.tolist(), arms.x2.tolist()
-        x_r = dq.mul_list(dq.conj_list(x2), x1)
+        """The CDTS of ``arms``, with ``x_r`` on the tracked branch (one compiled call, :func:`_tick`)."""
         ref = self._prev
-        flip = (x_r[0] if ref is None else dq.dot_list(x_r, ref)) < 0.0
-        if flip:
-            x_r = [-v for v in x_r]
-        self._prev = x_r
-        J1, J2 = arms.J1, arms.J2
-        tail = _absolute_tail(x_r)
-        if tail is None:  # x_r/2 is not unique: J_r only (x_a raises if it is asked for)
-            z = np.array(x1 + x2 + [0.0] + x_r)  # the table reads z[:17]; x_r rides along
-            H = z[_REL.idx] * (_REL_FLIPPED if flip else _REL.coef)  # ±[H⁺₈(x2*), H⁻₈(x1) C8]
-            J_r = H[0].dot(J1)
-            J_r += H[1].dot(J2)
-            return Cdts(arms, z[17:], J_r)
-        # The run log records x_a every tick, so the absolute quantities are computed here, with
-        # the relative ones: one array, one table lookup (see _TICK_IDX), seven 8×8 products.
-        v = np.array(x1 + x2 + [0.0] + x_r + tail)
-        O = v[_TICK_IDX] * (_TICK_COEF_FLIPPED if flip else _TICK_COEF)
-        J_r = O[0].dot(J1)
-        J_r += O[1].dot(J2)
-        c = Cdts(arms, v[17:25], J_r)
-        J_s_pr = O[2].dot(J_r)  # [J_s; J_pr]
-        c.J_r_half = J_h = O[3].dot(J_s_pr)
-        c.x_r_half = x_h = v[40:48]
-        H_x2 = O[4]
-        c.x_a = H_x2.dot(x_h)  # x2 x_r/2
-        c.J_a = J_a = H_x2.dot(J_h)
-        J_a += O[5].dot(J2)
-        c.relative_translation, c.relative_translation_jacobian = v[35:39], J_s_pr[4:]
+        ok, v, Js = _tick(arms.x1, arms.x2, arms.J1, arms.J2, _NO_REF if ref is None else ref, ref is not None)
+        self._prev = x_r = v[17:25]
+        c = Cdts(arms, x_r, Js[0])
+        if ok:  # (else x_r/2 is not unique: J_r only, and x_a raises if it is asked for)
+            c.x_r_half, c.J_r_half, c.x_a, c.J_a = v[40:48], Js[2], v[48:56], Js[3]
+            c.relative_translation, c.relative_translation_jacobian = v[35:39], Js[1, 4:]
         return c
+
+
+_NO_REF = np.zeros(8)
 
 
 def cdts(arms: ArmPoses, x_r_ref: np.ndarray | None = None) -> Cdts:

@@ -136,7 +136,7 @@ class ClosedFormController:
             return zero_command(n, "non-finite task terms")
         sec = problem.levels[1] if len(problem.levels) > 1 else []
         if not sec:  # law (7): N⁺ K e straight from the SVD, no Inversion built
-            qdot, sigma_min, damping = apply_inverse(N, dof, self.method, Ke, self._svd(N))
+            qdot, sigma_min, damping = self._svd.apply(N, dof, self.method, Ke)
         else:
             inv = invert(N, dof, self.method, self._svd(N))
             sigma_min, damping = inv.sigma_min, inv.damping

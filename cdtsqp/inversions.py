@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from typing import NamedTuple, Union
 
 import numpy as np
+from numba import njit
 from scipy.linalg import lapack
 
 from cdtsqp.errors import InputError, NumericalError
@@ -166,34 +167,57 @@ def intrinsic_index(dof: int, m: int, n: int) -> int:
     return min(int(dof), m, n)
 
 
+# The methods as numbers, for the compiled filter: (kind, p0, p1, p2)
+PINV, TSVD, DLS, SRI = 0, 1, 2, 3
+
+
+def method_code(method: Method) -> tuple[int, float, float, float]:
+    """``(kind, p0, p1, p2)`` of ``method``: pinv (rcond), tsvd (threshold), DLS (λ), SRI (λ_Max, μ, β)."""
+    if isinstance(method, Sri):
+        return SRI, method.lambda_max, method.mu, method.beta
+    if isinstance(method, Dls):
+        return DLS, method.lam, 0.0, 0.0
+    if isinstance(method, Pinv):
+        return PINV, method.rcond, 0.0, 0.0
+    if isinstance(method, Tsvd):
+        return TSVD, method.threshold, 0.0, 0.0
+    raise TypeError(f"unknown inversion method {method!r}")  # pragma: no cover - typed union
+
+
+@njit(cache=True, nogil=True)
+def filter_code(s: np.ndarray, d: int, kind: int, p0: float, p1: float, p2: float):
+    """:func:`filter_gains` for a method given by :func:`method_code` (compiled)."""
+    sd = s[:d]
+    if kind == DLS:
+        return sd / (sd * sd + p0 * p0), d, p0
+    if kind == SRI:  # λ_SRI of eq. (11) on σ_min = σ_d; λ_min² = β² + λ_SRI², β² elsewhere
+        s_min = s[d - 1]
+        lam = 0.0 if s_min >= p1 else (1.0 - (s_min / p1) ** 2) * p0
+        den = sd * sd + p2 * p2
+        den[d - 1] = s_min * s_min + (p2 * p2 + lam * lam)
+        gains = np.zeros(d)
+        for i in range(d):  # (σ = 0 with β = 0 outside the singular region cannot happen; guard anyway)
+            if den[i] > 0.0:
+                gains[i] = sd[i] / den[i]
+        return gains, d, lam
+    r = 0
+    if kind == PINV:
+        if s[0] > 0.0:
+            for i in range(d):
+                r += sd[i] > p0 * s[0]
+    else:  # TSVD: descending, so the kept ones are a prefix
+        for i in range(d):
+            r += sd[i] >= p0
+    return 1.0 / sd[:r], r, 0.0
+
+
 def filter_gains(s: np.ndarray, d: int, method: Method) -> tuple[np.ndarray, int, float]:
     """The filter factors of ``method`` on the intrinsic singular values ``s[:d]``.
 
     Returns ``(gains, r, damping)``: φ_1..φ_r (the triplets the inverse acts on, a prefix),
     r, and λ on the v_min direction (λ_DLS, λ_SRI without β, 0)  [1/unit of N], [1], [unit of N].
     """
-    sd = s[:d] if d < s.shape[0] else s
-    if isinstance(method, Dls):
-        lam = method.lam
-        return sd / (sd * sd + lam * lam), d, lam
-    if isinstance(method, Sri):
-        lam = sri_damping(float(s[d - 1]), method)
-        beta2 = method.beta * method.beta
-        den = sd * sd
-        den += beta2
-        s_min = float(sd[-1])
-        den[-1] = s_min * s_min + (beta2 + lam * lam)  # λ_min² = β² + λ_SRI²
-        if beta2 > 0:  # den ≥ β² > 0
-            return sd / den, d, lam
-        # σ = 0 with β = 0 outside the singular region cannot happen (σ_min < μ there); guard anyway
-        return np.divide(sd, den, out=np.zeros(d), where=den > 0), d, lam
-    if isinstance(method, Pinv):
-        r = int(np.count_nonzero(sd > method.rcond * s[0])) if s[0] > 0 else 0
-    elif isinstance(method, Tsvd):
-        r = int(np.count_nonzero(sd >= method.threshold))  # descending: a prefix
-    else:  # pragma: no cover - typed union
-        raise TypeError(f"unknown inversion method {method!r}")
-    return 1.0 / sd[:r], r, 0.0
+    return filter_code(np.ascontiguousarray(s, dtype=np.float64), d, *method_code(method))
 
 
 class Applied(NamedTuple):

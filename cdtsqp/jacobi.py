@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-from cdtsqp.inversions import Svd, svd
+from cdtsqp.inversions import Applied, Method, Svd, apply_inverse, filter_code, intrinsic_index, method_code, svd
 
 # A pair of columns counts as orthogonal when |bᵢ·bⱼ| ≤ TOL·‖bᵢ‖‖bⱼ‖ (≈ LAPACK dgesvj's m·ε)  [1]
 TOL = 1e-14
@@ -118,6 +118,26 @@ def _warm_svd(N: np.ndarray, Vt_prev: np.ndarray, tol: float, max_sweeps: int):
     return U, s_sorted, Vt_sorted, ok
 
 
+@njit(cache=True, nogil=True)
+def _warm_apply(N, Vt_prev, tol, max_sweeps, d, kind, p0, p1, p2, rhs):
+    """Law (7) in one call: ``(N⁺ rhs, Vt, ok, σ_min, damping)`` with N⁺ by the method
+    ``(kind, p0, p1, p2)`` (:func:`cdtsqp.inversions.method_code`) on the warm SVD."""
+    U, s, Vt, ok = _warm_svd(N, Vt_prev, tol, max_sweeps)
+    n = N.shape[1]
+    x = np.zeros(n)
+    if not ok:
+        return x, Vt, False, 0.0, 0.0
+    gains, r, damping = filter_code(s, d, kind, p0, p1, p2)
+    for i in range(r):  # x = V diag(φ) Uᵀ rhs
+        c = 0.0
+        for k in range(U.shape[0]):
+            c += U[k, i] * rhs[k]
+        c *= gains[i]
+        for k in range(n):
+            x[k] += c * Vt[i, k]
+    return x, Vt, True, s[d - 1], damping
+
+
 class WarmSvd:
     """``svd(N)`` for a sequence of slowly changing N, seeded by the previous call's V.
 
@@ -135,22 +155,46 @@ class WarmSvd:
     def reset(self) -> None:
         self._Vt, self._age = None, 0
 
-    def __call__(self, N: np.ndarray) -> Svd:
+    def _seed(self, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(N as float64, the seed Vt)``; the seed is I at the start and every reseed_every calls."""
         self.calls += 1
+        Vt = self._Vt
+        if Vt is None or Vt.shape[0] != N.shape[1] or self._age >= self.reseed_every:
+            Vt, self._age = np.eye(N.shape[1]), 0
+        return (N if N.dtype == np.float64 else N.astype(np.float64)), Vt
+
+    def _fallback(self, N: np.ndarray) -> Svd:
+        """LAPACK's SVD (raises NumericalError if it fails too), which also re-seeds V."""
+        self.fallbacks += 1
+        U, s, Vt = svd(N)
+        self._Vt, self._age = (np.ascontiguousarray(Vt) if math.isfinite(s.sum()) else None), 0
+        return Svd(U, s, Vt)
+
+    def apply(self, N: np.ndarray, dof: int, method: Method, b: np.ndarray) -> Applied:
+        """``N⁺ b`` as :func:`cdtsqp.inversions.apply_inverse`, on the warm SVD (one compiled call)."""
+        m, n = N.shape
+        d = intrinsic_index(dof, m, n)
+        if m >= n:
+            N, Vt = self._seed(N)
+            x, Vt, ok, sigma_min, damping = _warm_apply(N, Vt, self.tol, self.max_sweeps, d, *method_code(method),
+                                                         np.ascontiguousarray(b, dtype=np.float64))
+            if ok:
+                self._Vt = Vt
+                self._age += 1
+                return Applied(x, sigma_min, damping)
+            return apply_inverse(N, dof, method, b, self._fallback(N))
+        self.calls += 1
+        return apply_inverse(N, dof, method, b)  # wide: LAPACK
+
+    def __call__(self, N: np.ndarray) -> Svd:
         m, n = N.shape
         if m < n:
+            self.calls += 1
             return svd(N)
-        Vt = self._Vt
-        if Vt is None or Vt.shape[0] != n or self._age >= self.reseed_every:
-            Vt, self._age = np.eye(n), 0
-        if N.dtype != np.float64:
-            N = N.astype(np.float64)
+        N, Vt = self._seed(N)
         U, s, Vt, ok = _warm_svd(N, Vt, self.tol, self.max_sweeps)
         if not ok:
-            self.fallbacks += 1
-            U, s, Vt = svd(N)
-            self._Vt, self._age = (np.ascontiguousarray(Vt) if math.isfinite(s.sum()) else None), 0
-            return Svd(U, s, Vt)
+            return self._fallback(N)
         self._Vt = Vt
         self._age += 1
         return Svd(U, s, Vt)

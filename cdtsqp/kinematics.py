@@ -11,8 +11,9 @@ Both ``M`` and the pose ``x = [r; ½ p r]`` are linear in ``r`` plus bilinear in
 tabulated once from :func:`pose_jacobian_map` and :func:`cdtsqp.dq.from_rt`. A robot placed at
 ``x_b`` (``x = x_b x_model``, ``J = H⁺₈(x_b) J_model``) folds ``H⁺₈(x_b)`` into ``L``. The
 per-robot constants (index maps as slices, frame references, ``L``) live in a
-:class:`KinematicsPlan` built on first use, so a tick is the Pinocchio calls, one 2×16·16×56
-product for both arms and two 8×6·6×n products (``benchmarks/bench_kinematics.py``).
+:class:`KinematicsPlan` built on first use, so a tick is the Pinocchio calls and one compiled
+call (:func:`_dq_poses`: the 2×16·16×56 product and the two 8×6·6×n ones;
+``benchmarks/bench_kinematics.py``).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
 from cdtsqp import dq
 
@@ -140,7 +142,38 @@ def _feature_index() -> tuple[np.ndarray, np.ndarray]:
 
 
 _FA, _FB = _feature_index()
-_ONE = np.ones(1)
+
+
+@njit(cache=True, nogil=True)
+def _dq_poses(xq1, xq2, J6_1, J6_2, LT, FA, FB):
+    """``(X, J)``: both poses (2, 8) and their Jacobians (2, 8, n) from Pinocchio's XYZQUAT (7,)
+    and 6×n world-aligned Jacobians: ``[vec M(x), x] = F LT`` with ``F = v[FA] v[FB]``, then
+    ``J = M(x) J6``. Compiled: one call instead of seven numpy ones (two arrays out)."""
+    v = np.empty(15)
+    v[0:7] = xq1
+    v[7:14] = xq2
+    v[14] = 1.0
+    n = J6_1.shape[1]
+    X = np.empty((2, 8))
+    J = np.zeros((2, 8, n))
+    for arm in range(2):
+        J6 = J6_1 if arm == 0 else J6_2
+        F = np.empty(16)
+        for f in range(16):
+            F[f] = v[FA[arm, f]] * v[FB[arm, f]]
+        Mx = np.zeros(56)
+        for f in range(16):
+            if F[f] != 0.0:
+                for c in range(56):
+                    Mx[c] += F[f] * LT[f, c]
+        X[arm] = Mx[48:]
+        for i in range(8):
+            for k in range(6):
+                a = Mx[6 * i + k]
+                if a != 0.0:
+                    for j in range(n):
+                        J[arm, i, j] += a * J6[k, j]
+    return X, J
 
 
 def arm_poses(robot: Robot, theta: np.ndarray) -> ArmPoses:
@@ -154,8 +187,5 @@ def arm_poses(robot: Robot, theta: np.ndarray) -> ArmPoses:
     J6_2 = pin.getFrameJacobian(model, data, f2, _LWA)
     if k.v_map is not None:
         J6_1, J6_2 = J6_1[:, k.v_map], J6_2[:, k.v_map]
-    v = np.concatenate((pin.SE3ToXYZQUAT(k.frames[0]), pin.SE3ToXYZQUAT(k.frames[1]), _ONE))
-    Mx = (v[_FA] * v[_FB]).dot(k.LT)  # [vec M(x), x] of both arms (2×56)
-    J1 = Mx[0, :48].reshape(8, 6).dot(J6_1)  # M(x1) J6_1
-    J2 = Mx[1, :48].reshape(8, 6).dot(J6_2)
-    return ArmPoses(Mx[0, 48:], Mx[1, 48:], J1, J2)
+    X, J = _dq_poses(pin.SE3ToXYZQUAT(k.frames[0]), pin.SE3ToXYZQUAT(k.frames[1]), J6_1, J6_2, k.LT, _FA, _FB)
+    return ArmPoses(X[0], X[1], J[0], J[1])

@@ -82,7 +82,9 @@ def test_no_null_space_means_no_secondary_motion():
             p = make_problem(rng, n=10, n_secondary=2)
             c = ctrl(inversion).compute(p)
             c0 = ctrl(inversion).compute(ControlProblem(p.levels[:1], p.lb, p.ub))
-            assert np.array_equal(c.qdot, c0.qdot)
+            # (law (7) is one compiled call, law (9) goes through the Inversion: the same sums,
+            # rounded in another order)
+            assert rel(c.qdot, c0.qdot) < 1e-14
 
 
 def test_law9_blends_linearly_in_chi():

@@ -3,11 +3,13 @@ and its fallbacks."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from cdtsqp.errors import NumericalError
-from cdtsqp.inversions import svd
+from cdtsqp.inversions import Dls, Pinv, Sri, Tsvd, apply_inverse, svd
 from cdtsqp.jacobi import WarmSvd
 from taskgen import tray_matrix
 
@@ -96,3 +98,20 @@ def test_reset_forgets_the_seed():
     a(tray_matrix(rng, 10))
     a.reset()
     assert np.array_equal(a(N).s, WarmSvd()(N).s)  # after reset: the same as a fresh one
+
+
+@pytest.mark.parametrize("method", [Pinv(), Tsvd(3e-2), Dls(1e-3), Sri(1e-2, 1e-2, 1e-4), Sri(1e-2, 1e-2, 0.0)])
+def test_apply_is_apply_inverse(method):
+    """Law (7) in one compiled call equals the LAPACK path, tall and wide, near singularities too."""
+    rng = np.random.default_rng(9)
+    w = WarmSvd()
+    for i in range(100):
+        n = 10 if i % 4 else 14  # 13×14: wide, LAPACK path
+        N = tray_matrix(rng, n, sigma_min=10 ** rng.uniform(-5, -1) if i % 3 == 0 else None)
+        b = rng.standard_normal(N.shape[0])
+        ref = apply_inverse(N, 10, method, b)
+        out = w.apply(N, 10, method, b)
+        assert np.linalg.norm(out.x - ref.x) <= 1e-9 * max(np.linalg.norm(ref.x), 1.0)
+        assert math.isclose(out.sigma_min, ref.sigma_min, rel_tol=1e-9, abs_tol=1e-14)
+        assert math.isclose(out.damping, ref.damping, rel_tol=1e-9, abs_tol=1e-14)
+    assert w.fallbacks == 0

@@ -275,6 +275,12 @@ class QpController:
             A0, b0, dof0 = A[:m0], b[:m0], sum(t.dof for t in levels[0])
         d0 = intrinsic_index(dof0, A0.shape[0], n)
         needs_reg = self.method is None or (isinstance(self.method, Sri) and self.method.beta == 0)
+        if self.config.shortcut and len(levels) == 1 and isinstance(self.method, Sri) and not needs_reg:
+            # H = AᵀA + β²I + λ_SRI² v_min v_minᵀ: its unconstrained optimum is the closed-form SRI
+            # step on A, one compiled call (cdtsqp.jacobi); inside the box it is the QP's solution
+            x, sigma_min, lam = self._svd.apply(A0, dof0, self.method, b)
+            if _inside(x, lb, ub):
+                return Command(x, sigma_min, lam, "ok", False, 0.0, 0)
         if isinstance(self.method, Sri) or (needs_reg and len(levels) == 1):
             U0, s, Vt = self._svd(A0)
         else:  # σ_min only (for the record): singular values alone are half the cost

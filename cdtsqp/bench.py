@@ -75,12 +75,41 @@ class BenchResult:
                 "memory": self.memory, "machine": self.machine}
 
 
-def machine() -> dict[str, Any]:
-    """What the numbers depend on: CPUs, load average (other processes share them), versions."""
+def cpu_model() -> str:
+    """The CPU's model name (Linux), or the platform's processor string."""
     import platform
 
-    return {"cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0], "python": platform.python_version(),
-            "numpy": np.__version__, "platform": platform.platform()}
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "?"
+
+
+def yardstick_us(reps: int = 2000) -> float:
+    """Median time [µs] of LAPACK's SVD (``inversions.svd``) of one fixed 13×10 matrix: a fixed
+    workload that says how fast this machine is, so ticks from different machines compare as ratios."""
+    from cdtsqp.inversions import svd
+
+    N = np.random.default_rng(0).standard_normal((13, 10))
+    ts = np.empty(reps)
+    for i in range(reps):
+        t = time.perf_counter_ns()
+        svd(N)
+        ts[i] = time.perf_counter_ns() - t
+    return float(np.median(ts)) * 1e-3
+
+
+def machine() -> dict[str, Any]:
+    """What the numbers depend on: CPU, load average (other processes share it), versions, and
+    the yardstick (:func:`yardstick_us`)."""
+    import platform
+
+    return {"cpus": os.cpu_count(), "cpu": cpu_model(), "load_average_1min": os.getloadavg()[0],
+            "python": platform.python_version(), "numpy": np.__version__, "platform": platform.platform(),
+            "yardstick_svd_13x10_us": yardstick_us()}
 
 
 def controller_cases(scenario: Scenario, solvers: tuple[str, ...] = QP_SOLVERS) -> dict[str, dict]:

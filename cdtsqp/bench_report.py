@@ -91,7 +91,8 @@ def _machine_note(res: BenchResult) -> str:
     return (f"{m.get('cpus', '?')} CPUs, 1-min load average {m.get('load_average_1min', float('nan')):.2f} "
             f"before and {res.machine.get('load_average_1min_after', float('nan')):.2f} after (a load near the "
             f"CPU count means other processes shared the cores: p99 then shows their time slices); "
-            f"Python {m.get('python', '?')}, numpy {m.get('numpy', '?')}.")
+            f"Python {m.get('python', '?')}, numpy {m.get('numpy', '?')}; CPU {m.get('cpu', '?')}; yardstick "
+            f"(LAPACK SVD of a fixed 13×10 matrix, median) {m.get('yardstick_svd_13x10_us', float('nan')):.1f} µs.")
 
 
 def write_bench(res: BenchResult, out: Path) -> dict[str, Path]:

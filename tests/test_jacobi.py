@@ -4,6 +4,7 @@ and its fallbacks."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,9 +12,12 @@ import pytest
 from cdtsqp.errors import NumericalError
 from cdtsqp.inversions import Dls, Pinv, Sri, Tsvd, apply_inverse, svd
 from cdtsqp.jacobi import WarmSvd
+from cdtsqp.kinematics import arm_poses
+from cdtsqp.runner import ControlStep, run
+from cdtsqp.scenario import load_scenario
 from taskgen import tray_matrix
 
-ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def check_factors(N: np.ndarray, f, ref, tol: float = 1e-13) -> None:
@@ -41,15 +45,13 @@ def test_cold_start_equals_lapack_on_random_task_matrices():
 
 def test_warm_start_along_a_real_run_stays_exact():
     """The NAO tray run (fig. 2 of the paper): 2000 ticks, each SVD seeded by the previous one."""
-    from cdtsqp.runner import ControlStep, run
-    from cdtsqp.scenario import load_scenario
 
     sc = load_scenario(ROOT / "tasks/paper/fig2_dls_vs_sri.yaml")
     log = run(sc, "cf-dls").log
     step = ControlStep(sc, "cf-dls")
     w = WarmSvd()
     for theta in log.q[::2]:
-        c = step.tracker.update(__import__("cdtsqp.kinematics").kinematics.arm_poses(sc.robot, theta))
+        c = step.tracker.update(arm_poses(sc.robot, theta))
         N = np.vstack([t.N for t in step.problem(c, theta)[0].levels[0]])
         check_factors(N, w(N), svd(N), tol=1e-14)
     assert w.fallbacks == 0 and w.calls == len(log.q[::2])

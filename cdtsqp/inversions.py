@@ -127,11 +127,17 @@ def singular_values(N: np.ndarray) -> np.ndarray:
     return s
 
 
-def sri_damping(sigma_min: float, params: Sri) -> float:
-    """λ_SRI of eq. (11)  [unit of N]."""
-    if sigma_min >= params.mu:
+@njit(cache=True, nogil=True)
+def sri_lambda(sigma_min: float, lambda_max: float, mu: float) -> float:
+    """λ_SRI of eq. (11): 0 outside the singular region σ_min ≥ μ, else (1 − (σ_min/μ)²) λ_Max  [unit of N]."""
+    if sigma_min >= mu:
         return 0.0
-    return (1.0 - (sigma_min / params.mu) ** 2) * params.lambda_max
+    return (1.0 - (sigma_min / mu) ** 2) * lambda_max
+
+
+def sri_damping(sigma_min: float, params: Sri) -> float:
+    """λ_SRI of eq. (11) for ``params``  [unit of N]."""
+    return sri_lambda(float(sigma_min), params.lambda_max, params.mu)
 
 
 class Inversion(NamedTuple):
@@ -192,7 +198,7 @@ def filter_code(s: np.ndarray, d: int, kind: int, p0: float, p1: float, p2: floa
         return sd / (sd * sd + p0 * p0), d, p0
     if kind == SRI:  # λ_SRI of eq. (11) on σ_min = σ_d; λ_min² = β² + λ_SRI², β² elsewhere
         s_min = s[d - 1]
-        lam = 0.0 if s_min >= p1 else (1.0 - (s_min / p1) ** 2) * p0
+        lam = sri_lambda(s_min, p0, p1)
         den = sd * sd + p2 * p2
         den[d - 1] = s_min * s_min + (p2 * p2 + lam * lam)
         gains = np.zeros(d)

@@ -275,9 +275,10 @@ class QpController:
             A0, b0, dof0 = A[:m0], b[:m0], sum(t.dof for t in levels[0])
         d0 = intrinsic_index(dof0, A0.shape[0], n)
         needs_reg = self.method is None or (isinstance(self.method, Sri) and self.method.beta == 0)
-        if self.config.shortcut and len(levels) == 1 and isinstance(self.method, Sri) and not needs_reg:
-            # H = AᵀA + β²I + λ_SRI² v_min v_minᵀ: its unconstrained optimum is the closed-form SRI
-            # step on A, one compiled call (cdtsqp.jacobi); inside the box it is the QP's solution
+        # H = AᵀA + β²I + λ_SRI² v_min v_minᵀ: its unconstrained optimum is the closed-form SRI step
+        # on A, one compiled call (cdtsqp.jacobi); inside the box it is the QP's solution
+        fused = self.config.shortcut and len(levels) == 1 and isinstance(self.method, Sri) and not needs_reg
+        if fused:
             x, sigma_min, lam = self._svd.apply(A0, dof0, self.method, b)
             if _inside(x, lb, ub):
                 return Command(x, sigma_min, lam, "ok", False, 0.0, 0)
@@ -286,7 +287,7 @@ class QpController:
         else:  # σ_min only (for the record): singular values alone are half the cost
             U0, s, Vt = None, singular_values(A0), None
         single = Vt is not None and len(levels) == 1  # H = V diag(h) Vᵀ: the SVD gives −H⁻¹g
-        if self.config.shortcut and single:
+        if self.config.shortcut and single and not fused:  # (the fused call already tried this optimum)
             x, lam = self._svd_shortcut(U0, s, Vt, b, d0, n)
             if _inside(x, lb, ub):  # (finite and inside: _finish would return it as is)
                 return Command(x, float(s[d0 - 1]), lam, "ok", False, 0.0, 0)

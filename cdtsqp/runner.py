@@ -52,7 +52,6 @@ class ControlStep:
         self.tracker = CdtsTracker()
         r = scenario.robot
         self.box = VelocityBox(r.q_min, r.q_max, r.v_max, scenario.dt, float(getattr(self.config, "limit_gain", 0.5)))
-        self._needs_box = self.controller.uses_bounds  # the closed form ignores the box
         # Per priority level, the positions of its tasks in the spec's order (fixed for a scenario:
         # new targets replace tasks in place, keeping their priorities).
         prios = sorted({t.priority for t in scenario.tasks})
@@ -95,7 +94,7 @@ class ControlStep:
             ordered = [self._grouped([terms[i] for i in idx]) if grouped else [terms[i] for i in idx]
                        for idx, grouped in zip(self._levels, self._grouping)]
         chi = self._chi if self._chi is not None else s.chi(theta)
-        lb, ub = self.box(theta) if self._needs_box else (None, None)
+        lb, ub = self.box(theta) if self.controller.uses_bounds else (None, None)  # (the closed form ignores it)
         return ControlProblem(ordered, lb, ub, chi), err
 
     def __call__(self, theta: np.ndarray) -> StepResult:

@@ -12,32 +12,56 @@ import math
 from typing import NamedTuple, Sequence
 
 import numpy as np
+from numba import njit
 
 from cdtsqp.terms import TaskTerms
 
 
-_ONES: dict[int, np.ndarray] = {}
+@njit(cache=True, nogil=True)
+def _all_finite(x: np.ndarray) -> bool:
+    acc = 0.0
+    for i in range(x.shape[0]):
+        acc += x[i] * 0.0  # 0 for a finite entry, NaN for NaN or ±inf
+    return acc == 0.0
+
+
+@njit(cache=True, nogil=True)
+def _terms_finite(e: np.ndarray, N: np.ndarray) -> bool:
+    """No NaN or ±inf in e (m,) and N (m, n)."""
+    acc = 0.0
+    for i in range(N.shape[0]):
+        acc += e[i] * 0.0
+        for j in range(N.shape[1]):
+            acc += N[i, j] * 0.0
+    return acc == 0.0
 
 
 def all_finite(x: np.ndarray) -> bool:
-    """True when the 1-D array x holds no NaN or ±inf.
-
-    One dot product with ones (a BLAS call, ≈0.3 µs) instead of ``np.isfinite(x).all()`` (two
-    passes, ≈2 µs) or ``x.sum()`` (≈1 µs): NaN or ±inf anywhere makes the sum non-finite.
-    """
-    ones = _ONES.get(x.shape[0])
-    if ones is None:
-        ones = _ONES[x.shape[0]] = np.ones(x.shape[0])
-    return math.isfinite(x.dot(ones))
+    """True when the 1-D array x holds no NaN or ±inf (one compiled pass, ≈0.3 µs with the call)."""
+    return _all_finite(x)
 
 
-def all_nonnegative(x: np.ndarray) -> bool:
-    """True when every entry of the 1-D array x is ≥ 0 (and none is NaN), in one ufunc and one
-    dot product: the entries of min(x, 0) are ≤ 0, so their sum is 0 only if all of them are."""
-    ones = _ONES.get(x.shape[0])
-    if ones is None:
-        ones = _ONES[x.shape[0]] = np.ones(x.shape[0])
-    return np.minimum(x, 0.0).dot(ones) == 0.0
+@njit(cache=True, nogil=True)
+def valid_box(lb: np.ndarray, ub: np.ndarray) -> bool:
+    """``lb ≤ ub`` entry by entry, no NaN (1-D arrays of one length)."""
+    if lb.shape[0] != ub.shape[0]:
+        return False
+    for i in range(lb.shape[0]):
+        if not ub[i] - lb[i] >= 0.0:
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def inside(x: np.ndarray, lb: np.ndarray, ub: np.ndarray, margin: float) -> bool:
+    """``lb + margin ≤ x ≤ ub − margin`` everywhere (False for NaN)."""
+    for i in range(x.shape[0]):
+        if not (x[i] - lb[i] >= margin and ub[i] - x[i] >= margin):
+            return False
+    return True
+
+
+_F64 = np.float64  # (dtype objects need not be unique: numba builds its own)
 
 
 class StackedView(NamedTuple):
@@ -57,8 +81,9 @@ class LevelStack:
         self._view = StackedView(np.empty((0, 0)), np.empty(0), 0)
         self._row_N: np.ndarray | None = None  # (m, 1) row scales √(w_k·scale_k) of N; None: all 1
         self._row_Ke = np.empty(0)  # (m,) row scales √(w_k·scale_k)·K_k of e  [1/s]
-        self.raw_dof = 0  # sum of the tasks' dof whatever their weights, uncapped
+        self.raw_dof = 0  # sum of the tasks' dof (of those with weight > 0 if weighted), uncapped
         self._rows: list[int] = []  # rows of each task
+        self._single: TaskTerms | None = None  # the last fill's one pre-scaled task, used as it is
 
     def fill(
         self,
@@ -66,7 +91,20 @@ class LevelStack:
         weighted: bool = False,
         scale: Sequence[float] | None = None,
     ) -> StackedView:
-        """Copy the tasks in; row block k is multiplied by √(w_k·scale_k) if weighted, else 1."""
+        """Copy the tasks in; row block k is multiplied by √(w_k·scale_k) if weighted, else 1.
+
+        One task with gain 1 (and weight 1 if weighted) is already in stacked form (a level merged
+        by the caller, cdtsqp/level_kernel.py): its own arrays are returned, not copied.
+        """
+        if len(terms) == 1 and scale is None:
+            t = terms[0]
+            N, e = t.N, t.e
+            if (t.gain == 1.0 and (t.weight == 1.0 or not weighted) and N.dtype.type is _F64 and e.dtype.type is _F64
+                    and N.ndim == 2 and e.shape[0] == N.shape[0] and e.ndim == 1):
+                self._single = t
+                self.raw_dof = t.dof
+                return StackedView(N, e, min(t.dof, N.shape[1]))
+        self._single = None
         # what the buffers and row scales depend on
         key = (weighted, None if scale is None else list(scale),
                [(t.N.shape, t.e.shape, t.gain, t.weight, t.dof) for t in terms])
@@ -85,6 +123,9 @@ class LevelStack:
 
     def finite(self) -> bool:
         """True when the last ``fill`` holds no NaN or ±inf (in N or Ke)."""
+        t = self._single
+        if t is not None:
+            return _terms_finite(t.e, t.N)
         return all_finite(self._data)
 
     def _layout(self, terms: Sequence[TaskTerms]) -> None:
@@ -102,7 +143,6 @@ class LevelStack:
         if self._view.N.shape != (m, n):
             self._data = np.empty(m * n + m)
             self._view = StackedView(self._data[: m * n].reshape(m, n), self._data[m * n:], 0)
-        self.raw_dof = sum(t.dof for t in terms)
 
     def _row_scales(self, terms: Sequence[TaskTerms], weighted: bool, scale: Sequence[float] | None) -> None:
         """Row scales √(w_k·scale_k) of N and √(w_k·scale_k)·K_k of e, and the level's dof."""
@@ -119,4 +159,5 @@ class LevelStack:
             row_Ke.append(sw * t.gain)
         self._row_N = None if all(s == 1.0 for s in row_N) else np.repeat(row_N, self._rows)[:, None]
         self._row_Ke = np.repeat(row_Ke, self._rows)
+        self.raw_dof = dof
         self._view = self._view._replace(dof=min(dof, self._view.N.shape[1]))

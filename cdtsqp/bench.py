@@ -1,10 +1,10 @@
 """`cdtsqp bench`: where the time of a control tick goes, per controller and per robot size.
 
 One tick of :class:`~cdtsqp.runner.ControlStep`, taken apart with a timer between its stages:
-``kinematics`` (Pinocchio + DQ Jacobians: ``arm_poses``), ``cdts`` (x_r, x_a, J_r, J_a),
-``tasks`` (every task's e and N, secondary groups, the velocity box), ``inversion`` (the closed
-form's SVD and law, or the QP's stacking, SVD and H / g), ``solver`` (inside the QP solver) and
-``logging`` (RunLog.append). The loop is closed through the kinematic simulator on the robot's
+``kinematics`` (Pinocchio: joint Jacobians and frame placements), ``cdts`` (the DQ poses and
+Jacobians, x_r, x_a, J_r, J_a: one compiled call), ``tasks`` (every task's e and N, stacked for the
+main level, secondary groups, the velocity box), ``inversion`` (the closed form's SVD and law, or
+the QP's SVD, H / g and box checks), ``solver`` (inside the QP solver) and ``logging`` (RunLog.append). The loop is closed through the kinematic simulator on the robot's
 shipped spec, so configurations and active sets are those of a real run. Median and p99 [µs]
 over ``ticks`` ticks after ``warmup`` ticks. Sizes: NAO (10 joints, tasks/nao_tray.yaml), the
 dual Panda (14, tasks/panda_box.yaml) and synthetic dual chains of 2×5 … 2×25 joints.
@@ -27,7 +27,7 @@ import yaml
 
 from cdtsqp.controller import parse_config
 from cdtsqp.errors import InputError
-from cdtsqp.kinematics import arm_poses
+from cdtsqp.kinematics import pinocchio_terms
 from cdtsqp.runlog import RunLog
 from cdtsqp.runner import ControlStep, run_meta
 from cdtsqp.scenario import Scenario, build_scenario, load_scenario
@@ -137,10 +137,9 @@ def time_ticks(scenario: Scenario, name: str, ticks: int, warmup: int) -> tuple[
     gc.collect()
     for k in range(warmup + ticks):
         t0 = clock()
-        poses = arm_poses(robot, theta)
+        pin_out = pinocchio_terms(robot, theta)
         t1 = clock()
-        c = step.tracker.update(poses)
-        c.x_a, c.J_a
+        c = step.tracker.from_pinocchio(*pin_out)  # (ControlStep: tracker.track = these two calls)
         t2 = clock()
         problem, err = step.problem(c, theta)
         t3 = clock()

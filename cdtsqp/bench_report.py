@@ -16,7 +16,7 @@ from cdtsqp.bench import STAGES, BenchResult, Case  # noqa: E402
 from cdtsqp.plots import color  # noqa: E402
 from cdtsqp.report import Bullets, Figure, Heading, Para, Table as DocTable, write_report  # noqa: E402
 
-STAGE_LABELS = {"kinematics": "kinematics", "cdts": "CDTS", "tasks": "task assembly",
+STAGE_LABELS = {"kinematics": "Pinocchio", "cdts": "DQ + CDTS", "tasks": "task assembly",
                 "inversion": "inversion / QP build", "solver": "QP solver", "logging": "logging"}
 
 

@@ -7,16 +7,22 @@ the paper's eq. (6) (and DQ Robotics) uses ``ṡ = ½ ṙ s*``, true only when `
 
 Speed: every operator (``H⁺₈(x2*)``, ``H⁻₈(x1) C8``, …) comes out of a table built once from its
 definition here (:func:`cdtsqp.dq.linear_table`), and a tick is one numba-compiled call
-(:func:`_tick`: three table lookups and seven 8×8 products, ≈2 µs instead of ≈17 in numpy).
+(:func:`_tick_into`: four table lookups and eight 8×8 products, ≈3 µs instead of ≈17 in numpy);
+:meth:`CdtsTracker.track` runs it in the same compiled call as the DQ kinematics.
 """
 
 from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
 
 from cdtsqp import dq
-from cdtsqp.kinematics import ArmPoses
+from cdtsqp.kinematics import FA, FB, ArmPoses, KinematicsPlan, dq_poses_into, pinocchio_terms
+
+if TYPE_CHECKING:
+    from cdtsqp.robot import Robot
 
 
 class _cached:
@@ -79,8 +85,8 @@ def _translation(x: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 _QMUL = dq.linear_table(dq.hplus4, 4)  # a ↦ H⁺₄(a): vec(a b) = H⁺₄(a) vec(b)
 
-# The tick's quantities as one array v = [x1, x2, 0, x_r, tail, x_a] (56,): x1 0–7, x2 8–15, the padding 0
-# at 16, x_r 17–24, s 25–28, (I − v vᵀ)/s₀ 29–34, p_r 35–38, 1 at 39, x_r/2 40–47. v[:17] is the
+# The tick's quantities as one array v = [x1, x2, 0, x_r, tail, x_a, p_a] (60,): x1 0–7, x2 8–15, the padding
+# 0 at 16, x_r 17–24, s 25–28, (I − v vᵀ)/s₀ 29–34, p_r 35–38, 1 at 39, x_r/2 40–47, x_a 48–55, p_a 56–59. v[:17] is the
 # argument of the _REL table; _V_OF_U maps the argument u of _absolute_operators (and its padding)
 # into v, so one fancy index gives B, A, H⁺₈(x2), H⁻₈(x_r/2).
 _V_OF_U = np.array([25, 26, 27, 28, 29, 30, 31, 32, 33, 34, *range(17, 25), 35, 36, 37, 38, 39,
@@ -89,6 +95,16 @@ _REL_IDX, _REL_COEF = _REL.idx.ravel(), _REL.coef.ravel()
 _ABS_IDX, _ABS_COEF = _V_OF_U[_ABS.idx].ravel(), _ABS.coef.ravel()
 _TRA_IDX, _TRA_COEF = _TRA.idx.ravel(), _TRA.coef.ravel()
 _QMUL_IDX, _QMUL_COEF = _QMUL.idx.ravel(), _QMUL.coef.ravel()
+
+# Where each primitive's quantity lives in the tick arrays ``(v, Js)`` of :func:`_tick`:
+# name -> (offset in v, slot in Js, first row of its Jacobian in that slot); 8 rows for poses, 4 for
+# translations (an orientation reads the first 4 rows of its pose). cdtsqp/level_kernel.py reads them.
+TICK_LAYOUT: dict[str, tuple[int, int, int]] = {
+    "x_r": (17, 0, 0),  # relative pose, J_r (eq. 5)
+    "p_r": (35, 1, 4),  # relative translation, J_pr (Lemma 2)
+    "x_a": (48, 3, 0),  # absolute pose, exact J_a
+    "p_a": (56, 4, 0),  # absolute translation, J_pa (Lemma 5)
+}
 
 
 @njit(cache=True, nogil=True)
@@ -127,17 +143,13 @@ def _mv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
-def _tick(x1, x2, J1, J2, ref, has_ref):
-    """The CDTS of one tick as ``(ok, v, Js)``: ``v`` (56,) laid out as above with ``x_a`` at 48–55,
-    ``Js = [J_r, [J_s; J_pr], J_{x_r/2}, J_a]`` (4, 8, n). ``ok`` is False, and only ``x_r`` and
-    ``J_r`` are set, when ``P(x_r) = −1`` (x_r/2 is not unique). Two arrays out, not seven: numba
-    spends ≈0.4 µs boxing each one.
+def _tick_into(x1, x2, J1, J2, ref, has_ref, v, Js):
+    """The CDTS of one tick into ``v`` (60,) and ``Js`` (≥ 5, 8, n), both zero on entry: ``v`` laid
+    out as above, ``Js[:5] = [J_r, [J_s; J_pr], J_{x_r/2}, J_a, [J_pa; 0]]``. Returns False, with
+    only ``x_r`` and ``J_r`` set, when ``P(x_r) = −1`` (x_r/2 is not unique).
 
     ``x_r = x2* x1`` is kept on the branch with ``vec(x_r)·ref ≥ 0`` (or ``P(x_r)₀ ≥ 0``).
     """
-    n = J1.shape[1]
-    v = np.zeros(56)
-    Js = np.zeros((4, 8, n))
     v[0:8] = x1
     v[8:16] = x2
     H = _lookup(v, _REL_IDX, _REL_COEF).reshape(2, 8, 8)  # H⁺₈(x2*), H⁻₈(x1) C8
@@ -154,7 +166,7 @@ def _tick(x1, x2, J1, J2, ref, has_ref):
     s0 = x_r[0] + 1.0
     norm = np.sqrt(s0 * s0 + x_r[1] * x_r[1] + x_r[2] * x_r[2] + x_r[3] * x_r[3])
     if norm < 1e-12:
-        return False, v, Js
+        return False
     w, a, b, c = s0 / norm, x_r[1] / norm, x_r[2] / norm, x_r[3] / norm
     v[25:29] = (w, a, b, c)
     v[29:35] = ((1.0 - a * a) / w, -(a * b) / w, -(a * c) / w, (1.0 - b * b) / w,
@@ -172,79 +184,135 @@ def _tick(x1, x2, J1, J2, ref, has_ref):
     v[48:56] = _mv(O[2], v[40:48])  # eq. (3): x_a = x2 x_r/2
     _mm_into(O[2], Js[2], Js[3])
     _mm_into(O[3], J2, Js[3])  # J_a
-    return True, v, Js
+    T = _lookup(np.append(v[48:56], 0.0), _TRA_IDX, _TRA_COEF).reshape(4, 8)  # T(x_a) of Lemma 5
+    v[56:60] = _mv(T[:, :4], v[48:52])  # p_a = 2 D(x_a) P(x_a)*
+    _mm_into(T, Js[3], Js[4, :4])  # J_pa
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _tick(x1, x2, J1, J2, ref, has_ref):
+    """``(ok, v, Js)`` of :func:`_tick_into` for given arm poses (two arrays out, not nine: numba
+    spends ≈0.4 µs boxing each one)."""
+    v = np.zeros(60)
+    Js = np.zeros((5, 8, J1.shape[1]))
+    ok = _tick_into(x1, x2, J1, J2, ref, has_ref, v, Js)
+    return ok, v, Js
+
+
+@njit(cache=True, nogil=True)
+def _track(xq1, xq2, J6_1, J6_2, LT, FA, FB, ref, has_ref):
+    """Kinematics and CDTS in one call: ``(ok, v, Js)`` with the arm poses at ``v[0:16]`` and their
+    Jacobians J1, J2 at ``Js[5], Js[6]`` (kinematics.dq_poses_into on Pinocchio's output)."""
+    v = np.zeros(60)
+    Js = np.zeros((7, 8, J6_1.shape[1]))
+    dq_poses_into(xq1, xq2, J6_1, J6_2, LT, FA, FB, v[0:16].reshape(2, 8), Js[5:7])
+    ok = _tick_into(v[0:8], v[8:16], Js[5], Js[6], ref, has_ref, v, Js)
+    return ok, v, Js
 
 
 # ---------------------------------------------------------------- the CDTS at one tick
-class Cdts:
-    """The CDTS at one configuration. Quantities are computed on first use and cached
-    (:meth:`CdtsTracker.update` fills in ``x_a`` & co. at once, which is cheaper).
+def _tick_value(name: str, doc: str):
+    """A Cdts attribute read (once, then cached) from its tick arrays by ``pick(v, Js)``."""
+    pick = _PICK[name]
 
-    Attributes ending in ``J_`` are Jacobians over the full Θ (8×n or 4×n or 1×n).
+    def get(self: Cdts) -> np.ndarray:
+        if self.tick is None:
+            if name in ("x1", "x2", "J1", "J2", "x_r", "J_r"):  # (set by __init__ when there is no tick)
+                raise AttributeError(name)
+            raise ValueError("square root of the quaternion -1 is not unique: x_r/2 (and x_a) are undefined")
+        return pick(*self.tick)
+
+    get.__name__, get.__doc__ = name, doc
+    return _cached(get)
+
+
+_PICK = {
+    "x1": lambda v, Js: v[0:8], "x2": lambda v, Js: v[8:16], "J1": lambda v, Js: Js[5], "J2": lambda v, Js: Js[6],
+    "x_r": lambda v, Js: v[17:25], "J_r": lambda v, Js: Js[0],
+    "x_r_half": lambda v, Js: v[40:48], "J_r_half": lambda v, Js: Js[2],
+    "x_a": lambda v, Js: v[48:56], "J_a": lambda v, Js: Js[3],
+}
+
+
+class Cdts:
+    """The CDTS at one configuration, in the world frame; Jacobians are over the full Θ (8×n,
+    4×n). A tick of :class:`CdtsTracker` keeps its compiled arrays in ``tick`` and every quantity
+    is a view into them, made on first use; translations of a Cdts without them are computed on
+    first use.
     """
 
-    def __init__(self, arms: ArmPoses, x_r: np.ndarray, J_r: np.ndarray):
+    def __init__(self, arms: ArmPoses, x_r: np.ndarray, J_r: np.ndarray,
+                 tick: tuple[np.ndarray, np.ndarray] | None = None):
         self.x1, self.x2, self.J1, self.J2 = arms
         self.x_r = x_r  # (8,) relative pose, on the tracked branch
         self.J_r = J_r  # (8, n) eq. (5), sign-matched to x_r
+        self.tick = tick  # (v, Js) of _tick when complete (TICK_LAYOUT says where what is), else None
+
+    @classmethod
+    def from_tick(cls, v: np.ndarray, Js: np.ndarray) -> Cdts:
+        """The Cdts of a complete tick of :func:`_track` (arm poses in v[0:16], J1, J2 in Js[5:7])."""
+        c = cls.__new__(cls)
+        c.tick = (v, Js)
+        return c
 
     @property
     def n(self) -> int:
         return self.J1.shape[1]
 
-    # --- x_r/2 and x_a -------------------------------------------------------------
-    def _absolute(self) -> None:
-        """Only reached when :meth:`CdtsTracker.update` could not set ``x_r/2`` & co."""
-        raise ValueError("square root of the quaternion -1 is not unique: x_r/2 (and x_a) are undefined")
+    @property
+    def arms(self) -> ArmPoses:
+        return ArmPoses(self.x1, self.x2, self.J1, self.J2)
 
-    @_cached
-    def x_r_half(self) -> np.ndarray:
-        """``x_r/2`` (8,): half the relative rotation and half the relative translation."""
-        self._absolute()
-        return self.x_r_half
-
-    @_cached
-    def J_r_half(self) -> np.ndarray:
-        """Exact Jacobian of ``x_r/2`` (8×n)."""
-        self._absolute()
-        return self.J_r_half
-
-    @_cached
-    def x_a(self) -> np.ndarray:
-        """Absolute pose ``x_a = x2 x_r/2`` (8,)."""
-        self._absolute()
-        return self.x_a
-
-    @_cached
-    def J_a(self) -> np.ndarray:
-        """Exact absolute-pose Jacobian ``H⁺₈(x2) J_{x_r/2} + H⁻₈(x_r/2) J2`` (8×n)."""
-        self._absolute()
-        return self.J_a
+    x1 = _tick_value("x1", "Pose of end-effector 1 (8,).")
+    x2 = _tick_value("x2", "Pose of end-effector 2 (8,).")
+    J1 = _tick_value("J1", "Jacobian of x1 (8×n).")
+    J2 = _tick_value("J2", "Jacobian of x2 (8×n).")
+    x_r = _tick_value("x_r", "Relative pose ``x_r = x2* x1`` (8,), eq. (2), on the tracked branch.")
+    J_r = _tick_value("J_r", "Eq. (5): ``J_r = H⁺₈(x2*) J1 + H⁻₈(x1) C8 J2`` (8×n), sign-matched to x_r.")
+    x_r_half = _tick_value("x_r_half", "``x_r/2`` (8,): half the relative rotation and half the relative translation.")
+    J_r_half = _tick_value("J_r_half", "Exact Jacobian of ``x_r/2`` (8×n).")
+    x_a = _tick_value("x_a", "Absolute pose ``x_a = x2 x_r/2`` (8,), eq. (3).")
+    J_a = _tick_value("J_a", "Exact absolute-pose Jacobian ``H⁺₈(x2) J_{x_r/2} + H⁻₈(x_r/2) J2`` (8×n).")
 
     # --- primitives' raw quantities (Lemmas 1–5) ----------------------------------
     # (each pair is computed together, whichever of the two is asked for first)
+    def _relative(self) -> None:
+        if self.tick is not None:
+            v, Js = self.tick
+            self.relative_translation, self.relative_translation_jacobian = v[35:39], Js[1, 4:]
+        else:
+            self.relative_translation, self.relative_translation_jacobian = _translation(self.x_r, self.J_r)
+
+    def _absolute(self) -> None:
+        if self.tick is not None:
+            v, Js = self.tick
+            self.absolute_translation, self.absolute_translation_jacobian = v[56:60], Js[4, :4]
+        else:  # x_a raises: x_r/2 is not unique
+            self.absolute_translation, self.absolute_translation_jacobian = _translation(self.x_a, self.J_a)
+
     @_cached
     def relative_translation(self) -> np.ndarray:
         """``p_r = 2 D(x_r) P(x_r)*`` as a pure quaternion (4,) [m], in hand-2's frame."""
-        self.relative_translation, self.relative_translation_jacobian = _translation(self.x_r, self.J_r)
+        self._relative()
         return self.relative_translation
 
     @_cached
     def relative_translation_jacobian(self) -> np.ndarray:
         """Lemma 2: ``J_pr = 2 H⁻₄(P(x_r)*) J_D + 2 H⁺₄(D(x_r)) C4 J_P`` (4×n)."""
-        self.relative_translation, self.relative_translation_jacobian = _translation(self.x_r, self.J_r)
+        self._relative()
         return self.relative_translation_jacobian
 
     @_cached
     def absolute_translation(self) -> np.ndarray:
         """``p_a = 2 D(x_a) P(x_a)*`` (4,) [m], in the world frame."""
-        self.absolute_translation, self.absolute_translation_jacobian = _translation(self.x_a, self.J_a)
+        self._absolute()
         return self.absolute_translation
 
     @_cached
     def absolute_translation_jacobian(self) -> np.ndarray:
         """Lemma 5 (4×n), on the exact ``J_a``."""
-        self.absolute_translation, self.absolute_translation_jacobian = _translation(self.x_a, self.J_a)
+        self._absolute()
         return self.absolute_translation_jacobian
 
 
@@ -264,15 +332,29 @@ class CdtsTracker:
         self._prev = None if x_r_prev is None else np.array(x_r_prev, dtype=np.float64).reshape(8)
 
     def update(self, arms: ArmPoses) -> Cdts:
-        """The CDTS of ``arms``, with ``x_r`` on the tracked branch (one compiled call, :func:`_tick`)."""
+        """The CDTS of given arm poses, with ``x_r`` on the tracked branch (one compiled call)."""
         ref = self._prev
         ok, v, Js = _tick(arms.x1, arms.x2, arms.J1, arms.J2, _NO_REF if ref is None else ref, ref is not None)
         self._prev = x_r = v[17:25]
-        c = Cdts(arms, x_r, Js[0])
-        if ok:  # (else x_r/2 is not unique: J_r only, and x_a raises if it is asked for)
-            c.x_r_half, c.J_r_half, c.x_a, c.J_a = v[40:48], Js[2], v[48:56], Js[3]
-            c.relative_translation, c.relative_translation_jacobian = v[35:39], Js[1, 4:]
+        if not ok:  # x_r/2 is not unique: J_r only, and x_a raises if it is asked for
+            return Cdts(arms, x_r, Js[0])
+        c = Cdts(arms, x_r, Js[0], (v, Js))
         return c
+
+    def track(self, robot: Robot, theta: np.ndarray) -> Cdts:
+        """The CDTS at Θ [rad]: ``update(arm_poses(robot, theta))`` with the DQ kinematics and the
+        CDTS in one compiled call after Pinocchio's (same numbers)."""
+        return self.from_pinocchio(*pinocchio_terms(robot, theta))
+
+    def from_pinocchio(self, k: KinematicsPlan, xq1: np.ndarray, xq2: np.ndarray, J6_1: np.ndarray,
+                       J6_2: np.ndarray) -> Cdts:
+        """:meth:`track` after Pinocchio: from :func:`cdtsqp.kinematics.pinocchio_terms`' output."""
+        ref = self._prev
+        ok, v, Js = _track(xq1, xq2, J6_1, J6_2, k.LT, FA, FB, _NO_REF if ref is None else ref, ref is not None)
+        self._prev = x_r = v[17:25]
+        if not ok:
+            return Cdts(ArmPoses(v[0:8], v[8:16], Js[5], Js[6]), x_r, Js[0])
+        return Cdts.from_tick(v, Js)
 
 
 _NO_REF = np.zeros(8)

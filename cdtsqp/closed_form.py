@@ -116,6 +116,7 @@ class ClosedFormController:
     """Laws (7), (8) or (9–10) depending on how many secondary tasks level 1 holds (0, 1, 2)."""
 
     uses_bounds = False  # the paper's laws ignore the velocity box (ControlProblem.lb/ub may be None)
+    weighted = False  # the laws stack tasks as they are (weights are the QP's)
 
     def __init__(self, name: str, config: ClosedFormConfig):
         self.name = name

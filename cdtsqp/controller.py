@@ -44,6 +44,7 @@ class Controller(Protocol):
 
     name: str
     uses_bounds: bool  # whether compute() reads problem.lb/ub (if not, they may be None)
+    weighted: bool  # whether it scales task rows by √w (the QP) or not (the closed form)
 
     def compute(self, problem: ControlProblem) -> Command: ...
 

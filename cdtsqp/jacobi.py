@@ -119,14 +119,16 @@ def _warm_svd(N: np.ndarray, Vt_prev: np.ndarray, tol: float, max_sweeps: int):
 
 
 @njit(cache=True, nogil=True)
-def _warm_apply(N, Vt_prev, tol, max_sweeps, d, kind, p0, p1, p2, rhs):
-    """Law (7) in one call: ``(N⁺ rhs, Vt, ok, σ_min, damping)`` with N⁺ by the method
-    ``(kind, p0, p1, p2)`` (:func:`cdtsqp.inversions.method_code`) on the warm SVD."""
-    U, s, Vt, ok = _warm_svd(N, Vt_prev, tol, max_sweeps)
+def _warm_apply(N, Vt_state, tol, max_sweeps, d, kind, p0, p1, p2, rhs):
+    """Law (7) in one call: ``(N⁺ rhs, ok, σ_min, damping)`` with N⁺ by the method
+    ``(kind, p0, p1, p2)`` (:func:`cdtsqp.inversions.method_code`) on the warm SVD seeded by
+    ``Vt_state``, which is overwritten by the new V when ok (one array less to hand back)."""
+    U, s, Vt, ok = _warm_svd(N, Vt_state, tol, max_sweeps)
     n = N.shape[1]
     x = np.zeros(n)
     if not ok:
-        return x, Vt, False, 0.0, 0.0
+        return x, False, 0.0, 0.0
+    Vt_state[:, :] = Vt
     gains, r, damping = filter_code(s, d, kind, p0, p1, p2)
     for i in range(r):  # x = V diag(φ) Uᵀ rhs
         c = 0.0
@@ -135,7 +137,7 @@ def _warm_apply(N, Vt_prev, tol, max_sweeps, d, kind, p0, p1, p2, rhs):
         c *= gains[i]
         for k in range(n):
             x[k] += c * Vt[i, k]
-    return x, Vt, True, s[d - 1], damping
+    return x, True, s[d - 1], damping
 
 
 class WarmSvd:
@@ -147,8 +149,10 @@ class WarmSvd:
 
     def __init__(self, tol: float = TOL, max_sweeps: int = MAX_SWEEPS, reseed_every: int = RESEED_EVERY):
         self.tol, self.max_sweeps, self.reseed_every = tol, max_sweeps, reseed_every
-        self._Vt: np.ndarray | None = None  # the previous call's right singular vectors (rows)
+        self._Vt: np.ndarray | None = None  # the previous call's right singular vectors (rows), owned here
         self._age = 0
+        self._method: Method | None = None  # the last method and its method_code
+        self._code = (0, 0.0, 0.0, 0.0)
         self.calls = 0
         self.fallbacks = 0
 
@@ -161,13 +165,13 @@ class WarmSvd:
         Vt = self._Vt
         if Vt is None or Vt.shape[0] != N.shape[1] or self._age >= self.reseed_every:
             Vt, self._age = np.eye(N.shape[1]), 0
-        return (N if N.dtype == np.float64 else N.astype(np.float64)), Vt
+        return (N if N.dtype.type is np.float64 else N.astype(np.float64)), Vt
 
     def _fallback(self, N: np.ndarray) -> Svd:
         """LAPACK's SVD (raises NumericalError if it fails too), which also re-seeds V."""
         self.fallbacks += 1
         U, s, Vt = svd(N)
-        self._Vt, self._age = (np.ascontiguousarray(Vt) if math.isfinite(s.sum()) else None), 0
+        self._Vt, self._age = (np.array(Vt, order="C") if math.isfinite(s.sum()) else None), 0  # (own copy)
         return Svd(U, s, Vt)
 
     def apply(self, N: np.ndarray, dof: int, method: Method, b: np.ndarray) -> Applied:
@@ -176,9 +180,11 @@ class WarmSvd:
         d = intrinsic_index(dof, m, n)
         if m >= n:
             N, Vt = self._seed(N)
-            x, Vt, ok, sigma_min, damping = _warm_apply(N, Vt, self.tol, self.max_sweeps, d, *method_code(method),
-                                                         np.ascontiguousarray(b, dtype=np.float64))
-            if ok:
+            if method is not self._method:
+                self._method, self._code = method, method_code(method)
+            x, ok, sigma_min, damping = _warm_apply(N, Vt, self.tol, self.max_sweeps, d, *self._code,
+                                                    np.ascontiguousarray(b, dtype=np.float64))
+            if ok:  # (Vt now holds this call's V)
                 self._Vt = Vt
                 self._age += 1
                 return Applied(x, sigma_min, damping)
@@ -195,6 +201,6 @@ class WarmSvd:
         U, s, Vt, ok = _warm_svd(N, Vt, self.tol, self.max_sweeps)
         if not ok:
             return self._fallback(N)
-        self._Vt = Vt
+        self._Vt = Vt.copy()  # (apply overwrites the state in place; the caller keeps this Vt)
         self._age += 1
         return Svd(U, s, Vt)

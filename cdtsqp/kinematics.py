@@ -12,7 +12,7 @@ tabulated once from :func:`pose_jacobian_map` and :func:`cdtsqp.dq.from_rt`. A r
 ``x_b`` (``x = x_b x_model``, ``J = H⁺₈(x_b) J_model``) folds ``H⁺₈(x_b)`` into ``L``. The
 per-robot constants (index maps as slices, frame references, ``L``) live in a
 :class:`KinematicsPlan` built on first use, so a tick is the Pinocchio calls and one compiled
-call (:func:`_dq_poses`: the 2×16·16×56 product and the two 8×6·6×n ones;
+call (:func:`dq_poses_into`: the 2×16·16×56 product and the two 8×6·6×n ones;
 ``benchmarks/bench_kinematics.py``).
 """
 
@@ -141,21 +141,20 @@ def _feature_index() -> tuple[np.ndarray, np.ndarray]:
     return np.array(a), np.array(b)
 
 
-_FA, _FB = _feature_index()
+FA, FB = _feature_index()  # (for dq_poses_into)
 
 
 @njit(cache=True, nogil=True)
-def _dq_poses(xq1, xq2, J6_1, J6_2, LT, FA, FB):
-    """``(X, J)``: both poses (2, 8) and their Jacobians (2, 8, n) from Pinocchio's XYZQUAT (7,)
-    and 6×n world-aligned Jacobians: ``[vec M(x), x] = F LT`` with ``F = v[FA] v[FB]``, then
-    ``J = M(x) J6``. Compiled: one call instead of seven numpy ones (two arrays out)."""
+def dq_poses_into(xq1, xq2, J6_1, J6_2, LT, FA, FB, X, J):
+    """Both poses into ``X`` (2, 8) and their Jacobians into ``J`` (2, 8, n, zero on entry) from
+    Pinocchio's XYZQUAT (7,) and 6×n world-aligned Jacobians: ``[vec M(x), x] = F LT`` with
+    ``F = v[FA] v[FB]``, then ``J = M(x) J6``. Compiled, and callable from other kernels
+    (cdtsqp/cdts.py runs it and the CDTS in one call)."""
     v = np.empty(15)
     v[0:7] = xq1
     v[7:14] = xq2
     v[14] = 1.0
     n = J6_1.shape[1]
-    X = np.empty((2, 8))
-    J = np.zeros((2, 8, n))
     for arm in range(2):
         J6 = J6_1 if arm == 0 else J6_2
         F = np.empty(16)
@@ -173,11 +172,19 @@ def _dq_poses(xq1, xq2, J6_1, J6_2, LT, FA, FB):
                 if a != 0.0:
                     for j in range(n):
                         J[arm, i, j] += a * J6[k, j]
+
+
+@njit(cache=True, nogil=True)
+def _dq_poses(xq1, xq2, J6_1, J6_2, LT, FA, FB):
+    """``(X, J)``: both poses (2, 8) and Jacobians (2, 8, n) (:func:`dq_poses_into`; two arrays out)."""
+    X = np.empty((2, 8))
+    J = np.zeros((2, 8, J6_1.shape[1]))
+    dq_poses_into(xq1, xq2, J6_1, J6_2, LT, FA, FB, X, J)
     return X, J
 
 
-def arm_poses(robot: Robot, theta: np.ndarray) -> ArmPoses:
-    """Poses and Jacobians of both end-effectors at joint vector ``theta`` (Θ order) [rad]."""
+def pinocchio_terms(robot: Robot, theta: np.ndarray) -> tuple[KinematicsPlan, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Pinocchio's part of a tick: ``(plan, XYZQUAT₁, XYZQUAT₂, J6₁, J6₂)`` at Θ [rad] (Θ columns only)."""
     k = plan(robot)
     model, data = k.model, k.data
     pin.computeJointJacobians(model, data, k.full_q(theta))  # also runs forward kinematics
@@ -187,5 +194,11 @@ def arm_poses(robot: Robot, theta: np.ndarray) -> ArmPoses:
     J6_2 = pin.getFrameJacobian(model, data, f2, _LWA)
     if k.v_map is not None:
         J6_1, J6_2 = J6_1[:, k.v_map], J6_2[:, k.v_map]
-    X, J = _dq_poses(pin.SE3ToXYZQUAT(k.frames[0]), pin.SE3ToXYZQUAT(k.frames[1]), J6_1, J6_2, k.LT, _FA, _FB)
+    return k, pin.SE3ToXYZQUAT(k.frames[0]), pin.SE3ToXYZQUAT(k.frames[1]), J6_1, J6_2
+
+
+def arm_poses(robot: Robot, theta: np.ndarray) -> ArmPoses:
+    """Poses and Jacobians of both end-effectors at joint vector ``theta`` (Θ order) [rad]."""
+    k, xq1, xq2, J6_1, J6_2 = pinocchio_terms(robot, theta)
+    X, J = _dq_poses(xq1, xq2, J6_1, J6_2, k.LT, FA, FB)
     return ArmPoses(X[0], X[1], J[0], J[1])

@@ -15,14 +15,24 @@ the QP infeasible (pink #206).
 
 from __future__ import annotations
 
-from math import isfinite
-
 import numpy as np
+from numba import njit
 
 from cdtsqp.errors import InputError
 
 
-_sum = np.add.reduce  # q.sum() of one Θ without its Python wrapper
+@njit(cache=True, nogil=True)
+def _tick_box(q, kq_min, kq_max, k, v):
+    """``[lb; ub]`` (2, n) at one Θ, or None if Θ is not finite (shapes as in VelocityBox)."""
+    n = q.shape[0]
+    box = np.empty((2, n))
+    for i in range(n):
+        if not np.isfinite(q[i]):
+            return None
+        kq = k * q[i]
+        box[0, i] = min(max(kq_min[i] - kq, -v[i]), v[i])
+        box[1, i] = min(max(kq_max[i] - kq, -v[i]), v[i])
+    return box
 
 
 class VelocityBox:
@@ -50,14 +60,13 @@ class VelocityBox:
     def __call__(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Bounds ``(lb, ub)`` on q̇ [rad/s] at joint positions ``q`` [rad] (finite; (n,), or (T, n)
         for a whole trajectory)."""
-        if q.ndim == 1:  # one tick: the two rows as separate arrays (no broadcasting, ≈1 µs less)
-            if not isfinite(_sum(q)):
+        if q.ndim == 1:  # one tick: one compiled call (≈1 µs instead of ≈8 in numpy)
+            if q.shape[0] != self._v.shape[0]:
+                raise InputError("velocity_box", "q", f"{self._v.shape[0]} joint positions [rad]", f"{q.shape[0]}")
+            box = _tick_box(np.asarray(q, dtype=np.float64), self._kq_min, self._kq_max, self.k, self._v)
+            if box is None:
                 raise InputError("velocity_box", "q", "finite joint positions [rad]", repr(q))
-            v, minus_v = self._v, self._minus_v
-            kq = self.k * q
-            lb = np.minimum(np.maximum(np.subtract(self._kq_min, kq), minus_v), v)
-            ub = np.minimum(np.maximum(np.subtract(self._kq_max, kq), minus_v), v)
-            return lb, ub
+            return box[0], box[1]
         if not np.isfinite(q.sum()):
             raise InputError("velocity_box", "q", "finite joint positions [rad]", repr(q))
         box = self._kq[:, None, :] - self.k * q  # γ (q_lim − q)/dt, both rows at once

@@ -50,7 +50,7 @@ from typing import Callable, NamedTuple
 import numpy as np
 from scipy.linalg import lapack
 
-from cdtsqp.assembly import LevelStack, all_finite, all_nonnegative
+from cdtsqp.assembly import LevelStack, all_finite, inside, valid_box
 from cdtsqp.closed_form import check_levels, zero_command
 from cdtsqp.controller import Command, ControlProblem, QpConfig
 from cdtsqp.inversions import Dls, Sri, intrinsic_index, invert, singular_values, sri_damping, svd
@@ -125,13 +125,14 @@ def _cholesky_optimum(H: np.ndarray, g: np.ndarray) -> np.ndarray | None:
 def _inside(x: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> bool:
     """lb + SHORTCUT_MARGIN ≤ x ≤ ub − SHORTCUT_MARGIN everywhere (False for NaN): then the box is
     inactive at the unconstrained optimum, which is the QP's solution (H positive definite)."""
-    return float(np.minimum(x - lb, ub - x).min()) >= SHORTCUT_MARGIN  # (NaN propagates: False)
+    return inside(x, lb, ub, SHORTCUT_MARGIN)
 
 
 class QpController:
     """Soft or strict prioritised QP on a stateful solver (one per level, warm-started)."""
 
     uses_bounds = True  # reads ControlProblem.lb/ub
+    weighted = True  # rows scaled by √w: the least-squares form of Σ w‖N q̇ − K e‖²
 
     def __init__(self, name: str, config: QpConfig, solver_factory: Callable[[], QpSolver] | None = None):
         self.name = name
@@ -139,6 +140,11 @@ class QpController:
         self.method = config.method()  # None, Dls or Sri
         self._factory = solver_factory or (lambda: make_solver(config.solver, config.tolerance))
         self._fallback = Dls(config.lambda_)
+        m = self.method
+        # H is singular on a redundant level without damping, or with SRI's β = 0: regularised
+        self._needs_reg = m is None or (isinstance(m, Sri) and m.beta == 0)
+        # one SRI level: its unconstrained optimum is one compiled call (WarmSvd.apply)
+        self._fused = config.shortcut and isinstance(m, Sri) and not self._needs_reg
         self.reset()
 
     def reset(self) -> None:
@@ -249,7 +255,7 @@ class QpController:
         lb, ub = problem.lb, problem.ub
         levels = [lv for lv in problem.levels if lv]
         n = levels[0][0].N.shape[1]
-        if not (lb.shape == ub.shape == (n,) and all_nonnegative(ub - lb)):  # (NaN bounds fail too)
+        if not (lb.ndim == ub.ndim == 1 and lb.shape[0] == n and valid_box(lb, ub)):  # (NaN bounds fail too)
             return self._finish_fallback(None, None, lb, ub, n, BAD_BOX)
         if self.config.priority == "soft" or len(levels) == 1:
             return self._soft(levels, problem, lb, ub, n)
@@ -272,16 +278,16 @@ class QpController:
             A0, b0, dof0 = A, b, stack.raw_dof
         else:
             m0 = sum(t.N.shape[0] for t in levels[0])
-            A0, b0, dof0 = A[:m0], b[:m0], sum(t.dof for t in levels[0])
-        d0 = intrinsic_index(dof0, A0.shape[0], n)
-        needs_reg = self.method is None or (isinstance(self.method, Sri) and self.method.beta == 0)
+            A0, b0, dof0 = A[:m0], b[:m0], sum(t.dof for t in levels[0] if t.weight > 0)
         # H = AᵀA + β²I + λ_SRI² v_min v_minᵀ: its unconstrained optimum is the closed-form SRI step
         # on A, one compiled call (cdtsqp.jacobi); inside the box it is the QP's solution
-        fused = self.config.shortcut and len(levels) == 1 and isinstance(self.method, Sri) and not needs_reg
+        fused = self._fused and len(levels) == 1
         if fused:
             x, sigma_min, lam = self._svd.apply(A0, dof0, self.method, b)
-            if _inside(x, lb, ub):
+            if inside(x, lb, ub, SHORTCUT_MARGIN):
                 return Command(x, sigma_min, lam, "ok", False, 0.0, 0)
+        d0 = intrinsic_index(dof0, A0.shape[0], n)
+        needs_reg = self._needs_reg
         if isinstance(self.method, Sri) or (needs_reg and len(levels) == 1):
             U0, s, Vt = self._svd(A0)
         else:  # σ_min only (for the record): singular values alone are half the cost

@@ -56,6 +56,7 @@ class PrimitiveTask(Task):
         elif primitive.kind == "orientation":
             NC = dq.hminus4(self.target) @ dq.C4
             self._NC = (NC, -NC)
+        self.invariant_map = None if self._NC is None else self._NC[0]  # H⁻(h_des) C, or None
         self._one = np.zeros(primitive.size)  # e = 1 − σ vec(h* h_des): the "1" as a vector
         self._one[0] = 1.0
 

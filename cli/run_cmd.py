@@ -144,13 +144,14 @@ def tick(
         theta = parse_q(q, s.robot, "--q") if q else s.theta0
         res = ControlStep(s, name)(theta)
     cmd = res.command
+    terms = {t.name: t.terms(res.cdts, theta) for t in s.tasks}
     levels = []
-    for k, level in enumerate(res.levels, start=1):
+    for k, prio in enumerate(sorted({t.priority for t in s.tasks}), start=1):
+        level = [terms[t.name] for t in s.tasks if t.priority == prio]
         N = np.vstack([t.N for t in level])
         levels.append({"priority": k, "tasks": [t.name for t in level],
                        "singular_values": np.linalg.svd(N, compute_uv=False),
                        "intrinsic_rank": min(sum(t.dof for t in level), s.robot.n)})
-    terms = {t.name: t.terms(res.cdts, theta) for t in s.tasks}
     doc = {"spec": str(spec), "controller": name, "q": theta,
            "tasks": [{"name": t.name, "error": terms[t.name].e, "error_norm": float(np.linalg.norm(terms[t.name].e)),
                       "singular_values": np.linalg.svd(terms[t.name].N, compute_uv=False)} for t in s.tasks],

@@ -3,21 +3,25 @@
 Run: ``python benchmarks/bench_kinematics.py [--ticks 5000] [--warmup 500] [--robots nao_h25 panda_dual]
 [--json]``. From code: ``bench_kinematics(...) -> dict`` (what ``cdtsqp bench`` reports).
 
-One tick is what every control tick computes before its tasks: ``arm_poses`` (x1, x2, J1, J2
-from Pinocchio), ``CdtsTracker.update`` (x_r, J_r) and ``x_a``, ``J_a``. The configurations
-follow a seeded random walk inside the joint limits (``--step`` rad per joint and tick), so the
-branch tracking and the per-tick caches see new data at every tick. After ``--warmup`` ticks,
-three measurements take turns at every configuration (each with its own ``CdtsTracker``, so a
-burst of load on the machine hits them alike) and give, as median and p99 [µs]:
+One tick is what every control tick computes before its tasks: x1, x2, J1, J2 from Pinocchio,
+x_r, J_r, x_a and the exact J_a. ``ControlStep`` runs it as ``CdtsTracker.track`` (Pinocchio, then
+one compiled call for the DQ poses and the CDTS); the modular API is ``arm_poses`` followed by
+``CdtsTracker.update`` (two compiled calls, the same numbers). The configurations follow a seeded
+random walk inside the joint limits (``--step`` rad per joint and tick), so the branch tracking
+sees new data at every tick. After ``--warmup`` ticks, the measurements take turns at every
+configuration (each with its own ``CdtsTracker``, so a burst of load on the machine hits them
+alike) and give, as median and p99 [µs]:
 
-- ``tick``: the tick alone (the issue's bound: ≤ 40 µs median on NAO);
-- ``tick_with_tasks``: the tick plus the four tray tasks' ``terms`` (absolute translation,
-  relative orientation, absolute orientation, relative distance);
-- ``split``: a timer between the stages of one tick: ``pinocchio`` (computeJointJacobians,
-  updateFramePlacements, 2 × getFrameJacobian, run on their own just before ``arm_poses``),
-  ``dq_jacobians`` (``arm_poses`` minus that Pinocchio time, per tick: poses, the 8×6 maps and
-  the DQ Jacobians), ``cdts`` (update + x_a + J_a), ``tasks`` (all four), and each task alone
-  (in that order, so a task pays for the CDTS quantities it is the first to ask for).
+- ``tick``: ``track`` alone (the issue's bound: ≤ 40 µs median on NAO);
+- ``tick_modular``: ``update(arm_poses(...))``;
+- ``tick_with_tasks``: ``track`` plus the four tray tasks' ``terms`` (absolute translation,
+  relative orientation, absolute orientation, relative distance), one by one in Python;
+- ``tick_with_level``: ``track`` plus the same four tasks as one compiled level
+  (``cdtsqp.level_kernel.LevelKernel``, what ``ControlStep`` runs);
+- ``split``: a timer between the stages of one ``track``: ``pinocchio``
+  (``kinematics.pinocchio_terms``: computeJointJacobians, updateFramePlacements, 2 ×
+  getFrameJacobian, 2 × SE3ToXYZQUAT), ``dq_cdts`` (``CdtsTracker.from_pinocchio``: the DQ poses
+  and Jacobians and the CDTS), then each task's ``terms`` alone.
 """
 
 from __future__ import annotations
@@ -28,12 +32,12 @@ import time
 from collections.abc import Sequence
 
 import numpy as np
-import pinocchio as pin
 from rich.console import Console
 from rich.table import Table
 
 from cdtsqp.cdts import CdtsTracker, cdts
-from cdtsqp.kinematics import arm_poses
+from cdtsqp.kinematics import arm_poses, pinocchio_terms
+from cdtsqp.level_kernel import LevelKernel
 from cdtsqp.primitives import PRIMITIVES
 from cdtsqp.robot import load_robot
 from cdtsqp.tasks import PrimitiveTask
@@ -41,7 +45,6 @@ from cdtsqp.tasks import PrimitiveTask
 ROBOTS = ("nao_h25", "panda_dual")
 TRAY = ("absolute_translation", "relative_orientation", "absolute_orientation", "relative_distance")
 TARGET_US = 40.0  # [µs] median tick on NAO (issue 2, "Speed")
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 def random_walk(robot, count: int, step: float, seed: int) -> np.ndarray:
@@ -67,35 +70,30 @@ def _stats(ns: np.ndarray) -> dict:
 
 
 def _walk(robot, walk: np.ndarray, tasks) -> np.ndarray:
-    """Per tick [ns]: [tick, tick with tasks, pinocchio, arm_poses, cdts, task 1, …, task m].
-
-    The three measurements take turns at every configuration (each with its own tracker), so a
-    burst of load on the machine hits them alike.
-    """
+    """Per tick [ns]: [tick, tick modular, tick with tasks, tick with level, pinocchio, dq_cdts,
+    task 1, …, task m] (each measurement with its own tracker, taking turns at every configuration)."""
     clock = time.perf_counter_ns
-    plain, full, split = CdtsTracker(), CdtsTracker(), CdtsTracker()
-    model, data = robot.model, robot.data
-    f1, f2 = robot.ee_frame_ids
-    out = np.empty((len(walk), 5 + len(tasks)), dtype=np.int64)
+    fused, modular, full, level, split = (CdtsTracker() for _ in range(5))
+    kernel = LevelKernel.build(tasks, robot.n, weighted=False)
+    out = np.empty((len(walk), 6 + len(tasks)), dtype=np.int64)
     for k, theta in enumerate(walk):
-        t0 = clock()  # the tick
-        c = plain.update(arm_poses(robot, theta))
+        t = [clock()]
+        c = fused.track(robot, theta)
         c.x_a, c.J_a
-        t1 = clock()  # the tick and the tasks
-        c = full.update(arm_poses(robot, theta))
+        t.append(clock())
+        c = modular.update(arm_poses(robot, theta))
         c.x_a, c.J_a
+        t.append(clock())
+        c = full.track(robot, theta)
         for task in tasks:
             task.terms(c, theta)
-        t = [t0, t1, clock()]  # the split
-        pin.computeJointJacobians(model, data, robot.full_q(theta))
-        pin.updateFramePlacements(model, data)
-        pin.getFrameJacobian(model, data, f1, _LWA)
-        pin.getFrameJacobian(model, data, f2, _LWA)
         t.append(clock())
-        arms = arm_poses(robot, theta)
+        c = level.track(robot, theta)
+        kernel(c.tick, theta)
         t.append(clock())
-        c = split.update(arms)
-        c.x_a, c.J_a
+        pin_out = pinocchio_terms(robot, theta)
+        t.append(clock())
+        c = split.from_pinocchio(*pin_out)
         t.append(clock())
         for task in tasks:
             task.terms(c, theta)
@@ -114,14 +112,15 @@ def bench_robot(name: str, ticks: int = 5000, warmup: int = 500, step: float = 0
     return {
         "n": robot.n,
         "tick": _stats(s[:, 0]),
-        "tick_with_tasks": _stats(s[:, 1]),
+        "tick_modular": _stats(s[:, 1]),
+        "tick_with_tasks": _stats(s[:, 2]),
+        "tick_with_level": _stats(s[:, 3]),
         "split": {
-            "pinocchio": _stats(s[:, 2]),
-            "dq_jacobians": _stats(s[:, 3] - s[:, 2]),
-            "cdts": _stats(s[:, 4]),
-            "tasks": _stats(s[:, 5:].sum(axis=1)),
+            "pinocchio": _stats(s[:, 4]),
+            "dq_cdts": _stats(s[:, 5]),
+            "tasks": _stats(s[:, 6:].sum(axis=1)),
         },
-        "tasks": {task.name: _stats(s[:, 5 + i]) for i, task in enumerate(tasks)},
+        "tasks": {task.name: _stats(s[:, 6 + i]) for i, task in enumerate(tasks)},
     }
 
 
@@ -130,8 +129,8 @@ def bench_kinematics(robots: Sequence[str] = ROBOTS, ticks: int = 5000, warmup: 
     """Per-tick timings of kinematics + CDTS (+ tray tasks) for each robot, as a JSON-ready dict.
 
     ``{"ticks", "warmup", "step_rad", "seed", "target_us", "robots": {name: {"n", "tick",
-    "tick_with_tasks", "split": {"pinocchio", "dq_jacobians", "cdts", "tasks"}, "tasks": {task:
-    …}}}}``, every leaf ``{"median": µs, "p99": µs}``.
+    "tick_modular", "tick_with_tasks", "tick_with_level", "split": {"pinocchio", "dq_cdts", "tasks"},
+    "tasks": {task: …}}}}``, every leaf ``{"median": µs, "p99": µs}``.
     """
     if ticks < 1 or warmup < 0:
         raise ValueError("bench_kinematics: ticks ≥ 1 and warmup ≥ 0")
@@ -147,9 +146,11 @@ def table(result: dict) -> Table:
     for col, just in (("robot", "left"), ("stage", "left"), ("median [µs]", "right"), ("p99 [µs]", "right")):
         t.add_column(col, justify=just)
     for name, r in result["robots"].items():
-        rows = [("tick", r["tick"]), ("tick + tray tasks", r["tick_with_tasks"]),
-                ("  Pinocchio", r["split"]["pinocchio"]), ("  DQ Jacobians", r["split"]["dq_jacobians"]),
-                ("  CDTS", r["split"]["cdts"]), ("  tasks", r["split"]["tasks"])]
+        rows = [("tick (CdtsTracker.track)", r["tick"]), ("tick (arm_poses + update)", r["tick_modular"]),
+                ("tick + tray tasks (Python terms)", r["tick_with_tasks"]),
+                ("tick + tray level (compiled)", r["tick_with_level"]),
+                ("  Pinocchio", r["split"]["pinocchio"]), ("  DQ + CDTS", r["split"]["dq_cdts"]),
+                ("  tasks (Python terms)", r["split"]["tasks"])]
         rows += [(f"    {task}", v) for task, v in r["tasks"].items()]
         for i, (stage, v) in enumerate(rows):
             t.add_row(f"{name} (n={r['n']})" if i == 0 else "", stage, f"{v['median']:.1f}", f"{v['p99']:.1f}",

@@ -28,6 +28,7 @@ from cdtsqp.inversions import Applied, Method, Svd, apply_inverse, filter_code, 
 TOL = 1e-14
 MAX_SWEEPS = 12  # a warm start needs 2–4; a cold one (V = I) about 7
 RESEED_EVERY = 4096  # calls between restarts from V = I (bounds the drift of Vᵀ V from I)
+REORTH_EVERY = 8  # calls between Newton–Schulz steps on the seed (drift of VᵀV from I stays < 1e-14)
 
 
 # fastmath: reassociation and FMA only (lets the dot products vectorise); NaN/inf checks still hold.
@@ -87,12 +88,13 @@ def _sweeps(Bt: np.ndarray, Vt: np.ndarray, tol: float, max_sweeps: int) -> int:
 
 
 @njit(cache=True, nogil=True)
-def _warm_svd(N: np.ndarray, Vt_prev: np.ndarray, tol: float, max_sweeps: int):
+def _warm_svd(N: np.ndarray, Vt_prev: np.ndarray, tol: float, max_sweeps: int, reorth: bool):
     """``(U, s, Vt, ok)`` of N (m ≥ n) by Jacobi from the rows of ``Vt_prev``; sorted descending."""
     m, n = N.shape
-    # One Newton–Schulz step, V ← V (3I − VᵀV)/2, pulls the seed back to orthogonal: the rounding
-    # of a tick's rotations would otherwise add up over ticks (≈1e-12 in σ after 2000 ticks).
-    Vt = 1.5 * Vt_prev - 0.5 * ((Vt_prev @ Vt_prev.T) @ Vt_prev)
+    # A Newton–Schulz step, V ← V (3I − VᵀV)/2, pulls the seed back to orthogonal: the rounding
+    # of each tick's rotations would otherwise add up over ticks (≈1e-12 in σ after 2000 ticks;
+    # with a step every REORTH_EVERY ticks it stays below 1e-14).
+    Vt = 1.5 * Vt_prev - 0.5 * ((Vt_prev @ Vt_prev.T) @ Vt_prev) if reorth else Vt_prev.copy()
     Bt = Vt @ N.T  # (N V)ᵀ
     ok = _sweeps(Bt, Vt, tol, max_sweeps) > 0
     s = np.empty(n)
@@ -119,11 +121,11 @@ def _warm_svd(N: np.ndarray, Vt_prev: np.ndarray, tol: float, max_sweeps: int):
 
 
 @njit(cache=True, nogil=True)
-def _warm_apply(N, Vt_state, tol, max_sweeps, d, kind, p0, p1, p2, rhs):
+def _warm_apply(N, Vt_state, tol, max_sweeps, reorth, d, kind, p0, p1, p2, rhs):
     """Law (7) in one call: ``(N⁺ rhs, ok, σ_min, damping)`` with N⁺ by the method
     ``(kind, p0, p1, p2)`` (:func:`cdtsqp.inversions.method_code`) on the warm SVD seeded by
     ``Vt_state``, which is overwritten by the new V when ok (one array less to hand back)."""
-    U, s, Vt, ok = _warm_svd(N, Vt_state, tol, max_sweeps)
+    U, s, Vt, ok = _warm_svd(N, Vt_state, tol, max_sweeps, reorth)
     n = N.shape[1]
     x = np.zeros(n)
     if not ok:
@@ -182,8 +184,8 @@ class WarmSvd:
             N, Vt = self._seed(N)
             if method is not self._method:
                 self._method, self._code = method, method_code(method)
-            x, ok, sigma_min, damping = _warm_apply(N, Vt, self.tol, self.max_sweeps, d, *self._code,
-                                                    np.ascontiguousarray(b, dtype=np.float64))
+            x, ok, sigma_min, damping = _warm_apply(N, Vt, self.tol, self.max_sweeps, self._age % REORTH_EVERY == 0,
+                                                    d, *self._code, np.ascontiguousarray(b, dtype=np.float64))
             if ok:  # (Vt now holds this call's V)
                 self._Vt = Vt
                 self._age += 1
@@ -198,7 +200,7 @@ class WarmSvd:
             self.calls += 1
             return svd(N)
         N, Vt = self._seed(N)
-        U, s, Vt, ok = _warm_svd(N, Vt, self.tol, self.max_sweeps)
+        U, s, Vt, ok = _warm_svd(N, Vt, self.tol, self.max_sweeps, self._age % REORTH_EVERY == 0)
         if not ok:
             return self._fallback(N)
         self._Vt = Vt.copy()  # (apply overwrites the state in place; the caller keeps this Vt)

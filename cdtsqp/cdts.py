@@ -212,27 +212,23 @@ def _track(xq1, xq2, J6_1, J6_2, LT, FA, FB, ref, has_ref):
 
 
 # ---------------------------------------------------------------- the CDTS at one tick
-def _tick_value(name: str, doc: str):
-    """A Cdts attribute read (once, then cached) from its tick arrays by ``pick(v, Js)``."""
-    pick = _PICK[name]
+class _TickView:
+    """A Cdts quantity read from its tick arrays ``(v, Js)`` by ``pick`` on first use, then cached.
+    (``x1`` … ``J_r`` of a Cdts without tick arrays are set by its ``__init__``.)"""
 
-    def get(self: Cdts) -> np.ndarray:
-        if self.tick is None:
-            if name in ("x1", "x2", "J1", "J2", "x_r", "J_r"):  # (set by __init__ when there is no tick)
-                raise AttributeError(name)
+    def __init__(self, pick, doc: str):
+        self.pick, self.__doc__ = pick, doc
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        if obj.tick is None:
             raise ValueError("square root of the quaternion -1 is not unique: x_r/2 (and x_a) are undefined")
-        return pick(*self.tick)
-
-    get.__name__, get.__doc__ = name, doc
-    return _cached(get)
-
-
-_PICK = {
-    "x1": lambda v, Js: v[0:8], "x2": lambda v, Js: v[8:16], "J1": lambda v, Js: Js[5], "J2": lambda v, Js: Js[6],
-    "x_r": lambda v, Js: v[17:25], "J_r": lambda v, Js: Js[0],
-    "x_r_half": lambda v, Js: v[40:48], "J_r_half": lambda v, Js: Js[2],
-    "x_a": lambda v, Js: v[48:56], "J_a": lambda v, Js: Js[3],
-}
+        value = obj.__dict__[self.name] = self.pick(*obj.tick)
+        return value
 
 
 class Cdts:
@@ -264,16 +260,16 @@ class Cdts:
     def arms(self) -> ArmPoses:
         return ArmPoses(self.x1, self.x2, self.J1, self.J2)
 
-    x1 = _tick_value("x1", "Pose of end-effector 1 (8,).")
-    x2 = _tick_value("x2", "Pose of end-effector 2 (8,).")
-    J1 = _tick_value("J1", "Jacobian of x1 (8×n).")
-    J2 = _tick_value("J2", "Jacobian of x2 (8×n).")
-    x_r = _tick_value("x_r", "Relative pose ``x_r = x2* x1`` (8,), eq. (2), on the tracked branch.")
-    J_r = _tick_value("J_r", "Eq. (5): ``J_r = H⁺₈(x2*) J1 + H⁻₈(x1) C8 J2`` (8×n), sign-matched to x_r.")
-    x_r_half = _tick_value("x_r_half", "``x_r/2`` (8,): half the relative rotation and half the relative translation.")
-    J_r_half = _tick_value("J_r_half", "Exact Jacobian of ``x_r/2`` (8×n).")
-    x_a = _tick_value("x_a", "Absolute pose ``x_a = x2 x_r/2`` (8,), eq. (3).")
-    J_a = _tick_value("J_a", "Exact absolute-pose Jacobian ``H⁺₈(x2) J_{x_r/2} + H⁻₈(x_r/2) J2`` (8×n).")
+    x1 = _TickView(lambda v, Js: v[0:8], "Pose of end-effector 1 (8,).")
+    x2 = _TickView(lambda v, Js: v[8:16], "Pose of end-effector 2 (8,).")
+    J1 = _TickView(lambda v, Js: Js[5], "Jacobian of x1 (8×n).")
+    J2 = _TickView(lambda v, Js: Js[6], "Jacobian of x2 (8×n).")
+    x_r = _TickView(lambda v, Js: v[17:25], "Relative pose ``x_r = x2* x1`` (8,), eq. (2), on the tracked branch.")
+    J_r = _TickView(lambda v, Js: Js[0], "Eq. (5): ``J_r = H⁺₈(x2*) J1 + H⁻₈(x1) C8 J2`` (8×n), sign-matched to x_r.")
+    x_r_half = _TickView(lambda v, Js: v[40:48], "``x_r/2`` (8,): half the relative rotation and translation.")
+    J_r_half = _TickView(lambda v, Js: Js[2], "Exact Jacobian of ``x_r/2`` (8×n).")
+    x_a = _TickView(lambda v, Js: v[48:56], "Absolute pose ``x_a = x2 x_r/2`` (8,), eq. (3).")
+    J_a = _TickView(lambda v, Js: Js[3], "Exact absolute-pose Jacobian ``H⁺₈(x2) J_{x_r/2} + H⁻₈(x_r/2) J2`` (8×n).")
 
     # --- primitives' raw quantities (Lemmas 1–5) ----------------------------------
     # (each pair is computed together, whichever of the two is asked for first)

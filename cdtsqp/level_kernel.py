@@ -30,8 +30,8 @@ from cdtsqp.terms import TaskTerms
 # task kinds of the kernel
 INVARIANT, DIFFERENCE, DISTANCE, POSTURE, CENTERING = 0, 1, 2, 3, 4
 _KIND = {"pose": INVARIANT, "orientation": INVARIANT, "translation": DIFFERENCE, "distance": DISTANCE}
-# columns of the integer plan: kind, rows, first stacked row, v offset, Js slot, Js row, target offset
-_KIND_C, _ROWS, _R0, _VOFF, _SLOT, _JROW, _TOFF = range(7)
+# The plan of task k: P[k] = (kind, rows, first stacked row, offset in v, slot in Js, first row in
+# that slot, offset in tgt), G[k] = (gain K_k [1/s], row scale s_k), NC[k] = H⁻(h_des) C (invariant).
 
 
 @njit(cache=True, nogil=True)
@@ -159,7 +159,7 @@ class LevelKernel:
         self._tgt = np.concatenate(tgt) if tgt else np.zeros(0)
         self._NC = NC
         self._scaled = bool(weighted and any(g[1] != 1.0 for g in G))
-        self._rows = [(int(p[_R0]), int(p[_R0] + p[_ROWS])) for p in P]
+        self._rows = [(int(p[2]), int(p[2] + p[1])) for p in P]
         self._meta = [(t.name, float(t.gain), float(t.weight), int(t.dof)) for t in tasks]
         # the merged level's rank: a zero-weight task adds rows of zeros, no rank
         self.dof = sum(int(t.dof) for t in tasks if t.weight > 0 or not weighted)
@@ -174,8 +174,9 @@ class LevelKernel:
         """The kernel of a level, or None when a task is not one it evaluates (see the module doc)."""
         if not tasks or not all(_compilable(t) for t in tasks):
             return None
-        if any(isinstance(t, PostureTask) and t.target.shape != (n,) for t in tasks):
-            return None
+        if any((t.target if isinstance(t, PostureTask) else t.center).shape != (n,)
+               for t in tasks if not isinstance(t, PrimitiveTask)):
+            return None  # (the Python path reports the mismatch)
         return cls(tasks, n, weighted)
 
     def __call__(self, tick: tuple[np.ndarray, np.ndarray], theta: np.ndarray) -> LevelOut | None:
@@ -183,8 +184,8 @@ class LevelKernel:
         finite, buf = _level(tick[0], tick[1], theta, self._P, self._G, self._tgt, self._NC, self.M, self._scaled)
         if not finite:
             return None
-        sl_e, sl_A, sl_err = self._slices
-        merged = TaskTerms(self.name, buf[sl_e], buf[sl_A].reshape(self._shape), 1.0, 1.0, self.dof)
+        sl_ke, sl_A, sl_err = self._slices
+        merged = TaskTerms(self.name, buf[sl_ke], buf[sl_A].reshape(self._shape), 1.0, 1.0, self.dof)
         return LevelOut(merged, buf[sl_err], buf)
 
     def split(self, out: LevelOut) -> list[TaskTerms]:

@@ -151,3 +151,22 @@ def test_control_step_rebuilds_kernels_for_new_tasks():
     assert after[1] != before[1]
     ref = [task.terms(step.tracker.track(s.robot, theta), theta) for task in s.tasks]
     close(after, [np.linalg.norm(x.e) for x in ref])
+
+
+def test_half_turn_tick_has_no_arrays_and_the_python_path_reports_it():
+    """x_r on the branch P(x_r) = −1: x_r/2 is not unique, so the tick keeps no arrays, the
+    kernels are skipped and the Python path raises for the tasks that need x_a."""
+    from cdtsqp.kinematics import ArmPoses
+
+    s = load_scenario(TASKS / "nao_tray.yaml")
+    step = ControlStep(s, "cf-sri")
+    arms = arm_poses(s.robot, s.theta0)
+    same = ArmPoses(arms.x1, arms.x1, arms.J1, arms.J2)  # x2* x1 = 1
+    tracker = CdtsTracker()
+    tracker.reset(-np.eye(8)[0])  # the branch x_r = −1
+    c = tracker.update(same)
+    assert c.tick is None and c.x_r[0] == pytest.approx(-1.0)
+    with pytest.raises(ValueError, match="not unique"):
+        c.x_a
+    with pytest.raises(ValueError, match="not unique"):
+        step.problem(c, s.theta0)

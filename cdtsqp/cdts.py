@@ -96,7 +96,7 @@ _ABS_IDX, _ABS_COEF = _V_OF_U[_ABS.idx].ravel(), _ABS.coef.ravel()
 _TRA_IDX, _TRA_COEF = _TRA.idx.ravel(), _TRA.coef.ravel()
 _QMUL_IDX, _QMUL_COEF = _QMUL.idx.ravel(), _QMUL.coef.ravel()
 
-# Where each primitive's quantity lives in the tick arrays ``(v, Js)`` of :func:`_tick`:
+# Where each primitive's quantity lives in the tick arrays ``(v, Js)`` of :func:`_tick_into`:
 # name -> (offset in v, slot in Js, first row of its Jacobian in that slot); 8 rows for poses, 4 for
 # translations (an orientation reads the first 4 rows of its pose). cdtsqp/level_kernel.py reads them.
 TICK_LAYOUT: dict[str, tuple[int, int, int]] = {
@@ -192,18 +192,21 @@ def _tick_into(x1, x2, J1, J2, ref, has_ref, v, Js):
 
 @njit(cache=True, nogil=True)
 def _tick(x1, x2, J1, J2, ref, has_ref):
-    """``(ok, v, Js)`` of :func:`_tick_into` for given arm poses (two arrays out, not nine: numba
-    spends ≈0.4 µs boxing each one)."""
+    """``(ok, v, Js)`` of :func:`_tick_into` for given arm poses, with J1, J2 copied to ``Js[5:7]``
+    as in :func:`_track` (two arrays out, not nine: numba spends ≈0.4 µs boxing each one)."""
     v = np.zeros(60)
-    Js = np.zeros((5, 8, J1.shape[1]))
-    ok = _tick_into(x1, x2, J1, J2, ref, has_ref, v, Js)
+    Js = np.zeros((7, 8, J1.shape[1]))
+    Js[5] = J1
+    Js[6] = J2
+    ok = _tick_into(x1, x2, Js[5], Js[6], ref, has_ref, v, Js)
     return ok, v, Js
 
 
 @njit(cache=True, nogil=True)
 def _track(xq1, xq2, J6_1, J6_2, LT, FA, FB, ref, has_ref):
-    """Kinematics and CDTS in one call: ``(ok, v, Js)`` with the arm poses at ``v[0:16]`` and their
-    Jacobians J1, J2 at ``Js[5], Js[6]`` (kinematics.dq_poses_into on Pinocchio's output)."""
+    """Kinematics and CDTS in one call: ``(ok, v, Js)`` of :func:`_tick_into` with the arm poses at
+    ``v[0:16]`` and their Jacobians J1, J2 at ``Js[5:7]`` (kinematics.dq_poses_into on Pinocchio's
+    output)."""
     v = np.zeros(60)
     Js = np.zeros((7, 8, J6_1.shape[1]))
     dq_poses_into(xq1, xq2, J6_1, J6_2, LT, FA, FB, v[0:16].reshape(2, 8), Js[5:7])
@@ -238,27 +241,23 @@ class Cdts:
     first use.
     """
 
-    def __init__(self, arms: ArmPoses, x_r: np.ndarray, J_r: np.ndarray,
-                 tick: tuple[np.ndarray, np.ndarray] | None = None):
+    def __init__(self, arms: ArmPoses, x_r: np.ndarray, J_r: np.ndarray):
+        """A CDTS known only up to ``x_r`` and ``J_r`` (x_r/2 and x_a raise when asked for)."""
         self.x1, self.x2, self.J1, self.J2 = arms
         self.x_r = x_r  # (8,) relative pose, on the tracked branch
         self.J_r = J_r  # (8, n) eq. (5), sign-matched to x_r
-        self.tick = tick  # (v, Js) of _tick when complete (TICK_LAYOUT says where what is), else None
+        self.tick: tuple[np.ndarray, np.ndarray] | None = None
 
     @classmethod
     def from_tick(cls, v: np.ndarray, Js: np.ndarray) -> Cdts:
-        """The Cdts of a complete tick of :func:`_track` (arm poses in v[0:16], J1, J2 in Js[5:7])."""
+        """The Cdts of a complete tick (``_tick_into``'s layout, arm poses in v[0:16], J1, J2 in Js[5:7])."""
         c = cls.__new__(cls)
-        c.tick = (v, Js)
+        c.tick = (v, Js)  # (TICK_LAYOUT says where what is)
         return c
 
     @property
     def n(self) -> int:
         return self.J1.shape[1]
-
-    @property
-    def arms(self) -> ArmPoses:
-        return ArmPoses(self.x1, self.x2, self.J1, self.J2)
 
     x1 = _TickView(lambda v, Js: v[0:8], "Pose of end-effector 1 (8,).")
     x2 = _TickView(lambda v, Js: v[8:16], "Pose of end-effector 2 (8,).")
@@ -329,13 +328,7 @@ class CdtsTracker:
 
     def update(self, arms: ArmPoses) -> Cdts:
         """The CDTS of given arm poses, with ``x_r`` on the tracked branch (one compiled call)."""
-        ref = self._prev
-        ok, v, Js = _tick(arms.x1, arms.x2, arms.J1, arms.J2, _NO_REF if ref is None else ref, ref is not None)
-        self._prev = x_r = v[17:25]
-        if not ok:  # x_r/2 is not unique: J_r only, and x_a raises if it is asked for
-            return Cdts(arms, x_r, Js[0])
-        c = Cdts(arms, x_r, Js[0], (v, Js))
-        return c
+        return self._cdts(*_tick(arms.x1, arms.x2, arms.J1, arms.J2, *self._reference()))
 
     def track(self, robot: Robot, theta: np.ndarray) -> Cdts:
         """The CDTS at Θ [rad]: ``update(arm_poses(robot, theta))`` with the DQ kinematics and the
@@ -345,12 +338,17 @@ class CdtsTracker:
     def from_pinocchio(self, k: KinematicsPlan, xq1: np.ndarray, xq2: np.ndarray, J6_1: np.ndarray,
                        J6_2: np.ndarray) -> Cdts:
         """:meth:`track` after Pinocchio: from :func:`cdtsqp.kinematics.pinocchio_terms`' output."""
+        return self._cdts(*_track(xq1, xq2, J6_1, J6_2, k.LT, FA, FB, *self._reference()))
+
+    def _reference(self) -> tuple[np.ndarray, bool]:
         ref = self._prev
-        ok, v, Js = _track(xq1, xq2, J6_1, J6_2, k.LT, FA, FB, _NO_REF if ref is None else ref, ref is not None)
+        return (_NO_REF, False) if ref is None else (ref, True)
+
+    def _cdts(self, ok: bool, v: np.ndarray, Js: np.ndarray) -> Cdts:
         self._prev = x_r = v[17:25]
-        if not ok:
-            return Cdts(ArmPoses(v[0:8], v[8:16], Js[5], Js[6]), x_r, Js[0])
-        return Cdts.from_tick(v, Js)
+        if ok:
+            return Cdts.from_tick(v, Js)
+        return Cdts(ArmPoses(v[0:8], v[8:16], Js[5], Js[6]), x_r, Js[0])  # x_r/2 is not unique
 
 
 _NO_REF = np.zeros(8)

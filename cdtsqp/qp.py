@@ -284,7 +284,7 @@ class QpController:
         fused = self._fused and len(levels) == 1
         if fused:
             x, sigma_min, lam = self._svd.apply(A0, dof0, self.method, b)
-            if inside(x, lb, ub, SHORTCUT_MARGIN):
+            if _inside(x, lb, ub):
                 return Command(x, sigma_min, lam, "ok", False, 0.0, 0)
         d0 = intrinsic_index(dof0, A0.shape[0], n)
         needs_reg = self._needs_reg

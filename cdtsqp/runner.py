@@ -18,13 +18,13 @@ import numpy as np
 from cdtsqp.cdts import Cdts, CdtsTracker
 from cdtsqp.controller import Command, ControlProblem, make_controller
 from cdtsqp.errors import NumericalError, SpecError
+from cdtsqp.level_kernel import LevelKernel
 from cdtsqp.limits import VelocityBox
 from cdtsqp.runlog import RunLog, RunMeta
 from cdtsqp.scenario import Scenario
 from cdtsqp.spec import ChiSpec
 from cdtsqp.sim import Simulator, make_simulator
 from cdtsqp.summary import Summary, summarize
-from cdtsqp.level_kernel import LevelKernel
 from cdtsqp.tasks import PrimitiveTask, Task
 from cdtsqp.terms import TaskTerms, stack
 

@@ -32,10 +32,10 @@ Violations ≤ BOUND_TOL (iterative solvers' tolerance) are clipped into the box
 
 Shortcut (QpConfig.shortcut, on by default): H is positive definite, so when the unconstrained
 optimum −H⁻¹g lies inside the box (by SHORTCUT_MARGIN) it is the QP's solution and no solver is
-called (solve_us = 0, status "ok"). Where H is the level's own MᵀM + D (one soft level; strict
-level 0) the optimum comes from the SVD already made for D (``_svd_optimum``: the closed-form DLS /
-SRI law over every triplet); for a merged soft stack with λ²I or β²I in D, from a Cholesky solve
-with one refinement step. It agrees with the solvers to their own accuracy (tests/test_qp_shortcut.py).
+called (solve_us = 0, status "ok"). For one soft DLS or SRI level it is the closed-form DLS / SRI
+law on the level's warm SVD, in one compiled call (``WarmSvd.apply``); on strict level 0 it comes
+from the SVD made for D (``_svd_optimum``: the same law over every triplet); for a merged soft
+stack with λ²I or β²I in D, from a Cholesky solve with one refinement step. It agrees with the solvers to their own accuracy (tests/test_qp_shortcut.py).
 
 Per tick, only what changes is computed: buffers are kept per level, and where H is level 0's
 own ``AᵀA + D`` its spectrum is known from the SVD (``_cond``), so daqp may skip its refinement
@@ -143,8 +143,8 @@ class QpController:
         m = self.method
         # H is singular on a redundant level without damping, or with SRI's β = 0: regularised
         self._needs_reg = m is None or (isinstance(m, Sri) and m.beta == 0)
-        # one SRI level: its unconstrained optimum is one compiled call (WarmSvd.apply)
-        self._fused = config.shortcut and isinstance(m, Sri) and not self._needs_reg
+        # one DLS or SRI level: its unconstrained optimum is one compiled call (WarmSvd.apply)
+        self._fused = config.shortcut and isinstance(m, (Dls, Sri)) and not self._needs_reg
         self.reset()
 
     def reset(self) -> None:
@@ -279,8 +279,10 @@ class QpController:
         else:
             m0 = sum(t.N.shape[0] for t in levels[0])
             A0, b0, dof0 = A[:m0], b[:m0], sum(t.dof for t in levels[0] if t.weight > 0)
-        # H = AᵀA + β²I + λ_SRI² v_min v_minᵀ: its unconstrained optimum is the closed-form SRI step
-        # on A, one compiled call (cdtsqp.jacobi); inside the box it is the QP's solution
+        # H = AᵀA + λ²I (dls) or AᵀA + β²I + λ_SRI² v_min v_minᵀ (sri): its unconstrained optimum is
+        # the closed-form DLS / SRI step on A, one compiled call (cdtsqp.jacobi), on the intrinsic
+        # triplets (past them σ is a structural zero: exactly 0 in exact arithmetic); inside the box
+        # it is the QP's solution
         fused = self._fused and len(levels) == 1
         if fused:
             x, sigma_min, lam = self._svd.apply(A0, dof0, self.method, b)

@@ -57,6 +57,7 @@ class Case:
     ticks: int
     fallbacks: int
     control_step: dict[str, float] = field(default_factory=dict)  # the real ControlStep call, Θ → q̇ [µs]
+    solver_share: float = 0.0  # time inside the QP solver / time of the tick (logging excluded), all ticks  [1]
 
 
 @dataclass
@@ -160,8 +161,10 @@ def bench_case(scenario: Scenario, label: str, config: dict, ticks: int, warmup:
     scenario.spec.controllers[label] = parse_config(config)
     st, fb = time_ticks(scenario, label, ticks, warmup)
     stages = {s: _stat(st[:, i]) for i, s in enumerate(STAGES)}
+    tick = st[:, :STAGES.index("logging")]  # Pinocchio … solver: the tick without logging
+    share = float(st[:, STAGES.index("solver")].sum() / tick.sum())
     return Case(robot, scenario.robot.n, label, stages, _stat(st.sum(axis=1)), ticks, fb,
-                _stat(time_control_step(scenario, label, ticks, warmup)))
+                _stat(time_control_step(scenario, label, ticks, warmup)), share)
 
 
 def time_control_step(scenario: Scenario, name: str, ticks: int, warmup: int) -> np.ndarray:

@@ -25,9 +25,11 @@ def _cell(d: dict[str, float]) -> str:
 
 
 def case_rows(cases: list[Case]) -> tuple[list[str], list[list[str]]]:
-    head = ["robot", "n", "controller"] + [f"{STAGE_LABELS[s]} [µs]" for s in STAGES] + ["total [µs]", "ControlStep [µs]", "fallbacks"]
+    head = (["robot", "n", "controller"] + [f"{STAGE_LABELS[s]} [µs]" for s in STAGES]
+            + ["total [µs]", "ControlStep [µs]", "assembly / solver [%]", "fallbacks"])
     rows = [[c.robot, str(c.n), c.controller] + [_cell(c.stages[s]) for s in STAGES]
-            + [_cell(c.total), _cell(c.control_step) if c.control_step else "—", str(c.fallbacks)]
+            + [_cell(c.total), _cell(c.control_step) if c.control_step else "—",
+               f"{100 * (1 - c.solver_share):.0f} / {100 * c.solver_share:.0f}", str(c.fallbacks)]
             for c in cases]
     return head, rows
 
@@ -102,7 +104,8 @@ def write_bench(res: BenchResult, out: Path) -> dict[str, Path]:
     files["bench.json"].write_text(json.dumps(res.to_dict(), indent=2, allow_nan=False), encoding="utf-8")
     blocks = [Heading("cdtsqp bench", 1), Para(
         f"Median / p99 [µs] over {res.ticks} closed-loop ticks after {res.warmup} warm-up ticks (kinematic "
-        "simulator), per stage of ControlStep. NAO: tasks/nao_tray.yaml (13 rows, 10 joints); dual Panda: "
+        "simulator), per stage of ControlStep; 'assembly / solver' splits the tick without logging between "
+        "everything outside the QP solver and the solver itself. NAO: tasks/nao_tray.yaml (13 rows, 10 joints); dual Panda: "
         "tasks/panda_box.yaml (relative + absolute pose, posture in the null space, 14 joints). QP cases use "
         f"SRI damping on the solver named. Took {res.seconds:.0f} s."),
         Para(_machine_note(res), "note")]

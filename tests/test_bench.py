@@ -30,6 +30,11 @@ def test_bench_json_and_bad_robot():
     for c in doc["cases"]:
         assert c["n"] == 10 and set(c["stages"]) == set(STAGES)
         assert sum(v["median"] for v in c["stages"].values()) > 0.5 * c["total"]["median"]
+        # the solver's share of the tick: none for the closed form, some (not all) when every tick is solved
+        if c["controller"].startswith("closed_form"):
+            assert c["solver_share"] == 0.0
+        elif c["controller"] == "qp sri daqp":
+            assert 0.0 < c["solver_share"] < 1.0
     r = CliRunner().invoke(app, ["bench", "--robot", "atlas"])
     assert r.exit_code == 2 and "nao" in r.output
     r = CliRunner().invoke(app, ["bench", "--robot", "nao", "--solver", "gurobi"])

@@ -61,9 +61,6 @@ def inside(x: np.ndarray, lb: np.ndarray, ub: np.ndarray, margin: float) -> bool
     return True
 
 
-_F64 = np.float64  # (dtype objects need not be unique: numba builds its own)
-
-
 class StackedView(NamedTuple):
     """``N = [s_1 N_1; …]`` (m, n) and ``Ke = [s_1 K_1 e_1; …]`` (m,), views into the buffers."""
 
@@ -94,12 +91,13 @@ class LevelStack:
         """Copy the tasks in; row block k is multiplied by √(w_k·scale_k) if weighted, else 1.
 
         One task with gain 1 (and weight 1 if weighted) is already in stacked form (a level merged
-        by the caller, cdtsqp/level_kernel.py): its own arrays are returned, not copied.
+        by the caller, cdtsqp/level_kernel.py): its own arrays are returned, not copied. (The dtype
+        is checked by its type: numba's arrays carry their own dtype objects.)
         """
         if len(terms) == 1 and scale is None:
             t = terms[0]
             N, e = t.N, t.e
-            if (t.gain == 1.0 and (t.weight == 1.0 or not weighted) and N.dtype.type is _F64 and e.dtype.type is _F64
+            if (t.gain == 1.0 and (t.weight == 1.0 or not weighted) and N.dtype.type is np.float64 and e.dtype.type is np.float64
                     and N.ndim == 2 and e.shape[0] == N.shape[0] and e.ndim == 1):
                 self._single = t
                 self.raw_dof = t.dof

@@ -49,7 +49,7 @@ def _level(v, Js, theta, P, G, tgt, NC, M, scaled):
     err = buf[2 * M + MN:2 * M + MN + K]
     for k in range(K):
         kind, m, r0, vo, slot, jr, to = P[k, 0], P[k, 1], P[k, 2], P[k, 3], P[k, 4], P[k, 5], P[k, 6]
-        if kind == 0:  # invariant error: he = NC h, e = 1 − σ he, N = σ NC J (σ = −1 when he₀ < 0)
+        if kind == INVARIANT:  # invariant error: he = NC h, e = 1 − σ he, N = σ NC J (σ = −1 when he₀ < 0)
             he0 = 0.0
             for j in range(m):
                 he0 += NC[k, 0, j] * v[vo + j]
@@ -64,12 +64,12 @@ def _level(v, Js, theta, P, G, tgt, NC, M, scaled):
                     if a != 0.0:
                         for c in range(n):
                             N[r0 + i, c] += a * Js[slot, jr + j, c]
-        elif kind == 1:  # translation: e = p_des − p, N = J_p
+        elif kind == DIFFERENCE:  # translation: e = p_des − p, N = J_p
             for i in range(m):
                 e[r0 + i] = tgt[to + i] - v[vo + i]
                 for c in range(n):
                     N[r0 + i, c] = Js[slot, jr + i, c]
-        elif kind == 2:  # squared distance: e = d²_des − ‖p‖², N = 2 pᵀ J_p
+        elif kind == DISTANCE:  # squared distance: e = d²_des − ‖p‖², N = 2 pᵀ J_p
             d2 = 0.0
             for j in range(4):
                 p = v[vo + j]
@@ -80,11 +80,11 @@ def _level(v, Js, theta, P, G, tgt, NC, M, scaled):
             for c in range(n):
                 N[r0, c] *= 2.0
             e[r0] = tgt[to] - d2
-        elif kind == 3:  # posture: e = Θ_des − Θ, N = I
+        elif kind == POSTURE:  # posture: e = Θ_des − Θ, N = I
             for i in range(n):
                 e[r0 + i] = tgt[to + i] - theta[i]
                 N[r0 + i, i] = 1.0
-        else:  # joint-limit centring: d = Θ − Θ̄, e = −½ d·d, N = dᵀ
+        else:  # CENTERING: joint-limit centring: d = Θ − Θ̄, e = −½ d·d, N = dᵀ
             s = 0.0
             for c in range(n):
                 d = theta[c] - tgt[to + c]
@@ -131,7 +131,6 @@ class LevelKernel:
     scaled by √w (the QP's least-squares form) instead of 1 (the closed form)."""
 
     def __init__(self, tasks: Sequence[Task], n: int, weighted: bool):
-        self.tasks = tuple(tasks)
         self.n = n
         P, G, NC, tgt = [], [], np.zeros((len(tasks), 8, 8)), []
         r0 = 0

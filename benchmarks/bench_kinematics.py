@@ -17,7 +17,7 @@ alike) and give, as median and p99 [µs]:
 - ``tick_with_tasks``: ``track`` plus the four tray tasks' ``terms`` (absolute translation,
   relative orientation, absolute orientation, relative distance), one by one in Python;
 - ``tick_with_level``: ``track`` plus the same four tasks as one compiled level
-  (``cdtsqp.level_kernel.LevelKernel``, what ``ControlStep`` runs);
+  (``cdtsqp.tasks.kernel.LevelKernel``, what ``ControlStep`` runs);
 - ``split``: a timer between the stages of one ``track``: ``pinocchio``
   (``kinematics.pinocchio_terms``: computeJointJacobians, updateFramePlacements, 2 ×
   getFrameJacobian, 2 × SE3ToXYZQUAT), ``dq_cdts`` (``CdtsTracker.from_pinocchio``: the DQ poses
@@ -35,12 +35,12 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from cdtsqp.cdts import CdtsTracker, cdts
-from cdtsqp.kinematics import arm_poses, pinocchio_terms
-from cdtsqp.level_kernel import LevelKernel
-from cdtsqp.primitives import PRIMITIVES
-from cdtsqp.robot import load_robot
-from cdtsqp.tasks import PrimitiveTask
+from cdtsqp.cdts.primitives import PRIMITIVES
+from cdtsqp.cdts.space import CdtsTracker, cdts
+from cdtsqp.robot.kinematics import arm_poses, pinocchio_terms
+from cdtsqp.robot.model import load_robot
+from cdtsqp.tasks.kernel import LevelKernel
+from cdtsqp.tasks.primitive import PrimitiveTask
 
 ROBOTS = ("nao_h25", "panda_dual")
 TRAY = ("absolute_translation", "relative_orientation", "absolute_orientation", "relative_distance")

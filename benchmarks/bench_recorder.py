@@ -21,10 +21,11 @@ import rerun as rr
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))  # the synthetic-log factory of the tests
 
-from cdtsqp.recorder import write_recording  # noqa: E402
-from cdtsqp.recording import read_recording  # noqa: E402
-from cdtsqp.runlog import RunLog  # noqa: E402
 from runlog_factory import make_log, make_meta  # noqa: E402
+
+from cdtsqp.recording.reader import read_recording  # noqa: E402
+from cdtsqp.recording.recorder import write_recording  # noqa: E402
+from cdtsqp.run.runlog import RunLog  # noqa: E402
 
 STEP_US = 60.0  # [µs] the control step the shares refer to
 NAO = ROOT / "robots" / "nao_h25.xml"

@@ -3,7 +3,7 @@
 Run: ``python benchmarks/bench_run.py [--spec tasks/nao_tray.yaml] [-c cf-sri -c qp-sri]
 [--repeats 3]``. After start-up (imports, model loading and one warm-up run + recording, which
 pay the one-time lazy imports of rerun and pyarrow), each repeat times what ``cdtsqp run`` does
-per controller: the run (``cdtsqp.runner.run`` with the MuJoCo simulator, including
+per controller: the run (``cdtsqp.run.runner.run`` with the MuJoCo simulator, including
 ``RunLog.append`` every tick and the summary) and ``write_recording`` of its log.
 
 Reported per controller (medians over the repeats):
@@ -32,10 +32,10 @@ from pathlib import Path
 
 import numpy as np
 
-from cdtsqp.recorder import write_recording
-from cdtsqp.runlog import RunLog
-from cdtsqp.runner import run
-from cdtsqp.scenario import load_scenario
+from cdtsqp.recording.recorder import write_recording
+from cdtsqp.run.runlog import RunLog
+from cdtsqp.run.runner import run
+from cdtsqp.scenario.scenario import load_scenario
 from cdtsqp.sim import make_simulator, parse_sim_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -97,9 +97,8 @@ def one(scenario, controller: str, sim_config, out: Path) -> dict:
 
 def cli_wall(spec: Path, controller: str, out: Path) -> float:
     """Wall time [s] of `cdtsqp run` in this process (Typer's CliRunner)."""
+    from cdtsqp.cli.main import app
     from typer.testing import CliRunner
-
-    from cli.main import app
 
     t0 = time.perf_counter()
     res = CliRunner().invoke(app, ["run", str(spec), "--sim", "mujoco", "-c", controller, "--rrd", str(out)])

@@ -31,9 +31,9 @@ import yaml
 from rich.console import Console
 from rich.table import Table
 
-from cdtsqp.client import Client
-from cdtsqp.scenario import load_scenario
-from cdtsqp.service import set_realtime
+from cdtsqp.scenario.scenario import load_scenario
+from cdtsqp.service.client import Client
+from cdtsqp.service.server import set_realtime
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "tasks" / "nao_tray.yaml"
@@ -48,7 +48,7 @@ def _spec_at(rate: float, directory: Path) -> Path:
 
 
 def _serve(spec: Path, controller: str, realtime: int | None) -> tuple[subprocess.Popen, str]:
-    cmd = [sys.executable, "-c", "from cli.main import app; app()", "serve", str(spec), "--bind",
+    cmd = [sys.executable, "-c", "from cdtsqp.cli.main import app; app()", "serve", str(spec), "--bind",
            "tcp://127.0.0.1:*", "--controller", controller, "--no-log", "--quiet", "--timeout", "30"]
     cmd += ["--realtime", str(realtime)] if realtime is not None else []
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=ROOT)

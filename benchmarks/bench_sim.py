@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from cdtsqp.robot import load_robot
+from cdtsqp.robot.model import load_robot
 from cdtsqp.sim import make_simulator
 
 DT = 0.005  # [s]

@@ -18,10 +18,11 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from cdtsqp.controller import ControlProblem, make_controller
-from cdtsqp.limits import velocity_box
-from cdtsqp.solvers import NATIVE
-from cdtsqp.terms import TaskTerms
+from cdtsqp.control.base import ControlProblem
+from cdtsqp.control.factory import make_controller
+from cdtsqp.control.solvers import NATIVE
+from cdtsqp.limits.velocity_box import velocity_box
+from cdtsqp.tasks.terms import TaskTerms
 
 
 def stream(ticks: int, n: int = 10, dt: float = 0.005, seed: int = 0):

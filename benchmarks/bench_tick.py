@@ -1,4 +1,4 @@
-"""Per-stage cost of a control tick (thin wrapper of cdtsqp.bench, the code behind `cdtsqp bench`).
+"""Per-stage cost of a control tick (thin wrapper of cdtsqp.analysis.bench, the code behind `cdtsqp bench`).
 
 Run: ``python benchmarks/bench_tick.py [--ticks 2000] [--robot nao|panda ...] [--no-scaling]``.
 """
@@ -9,8 +9,8 @@ import argparse
 
 from rich.console import Console
 
-from cdtsqp.bench import ROBOTS, run_bench
-from cdtsqp.bench_report import rich_tables
+from cdtsqp.analysis.bench import ROBOTS, run_bench
+from cdtsqp.analysis.bench_report import rich_tables
 
 
 def main() -> None:

@@ -9,13 +9,19 @@ from pathlib import Path
 from typing import Annotated, Iterator, Optional
 
 import typer
+from cdtsqp.cli.common import jsonable, user_errors
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+)
 from rich.table import Table
 from rich.text import Text
 
 from cdtsqp.errors import InputError
-from cli.common import jsonable, user_errors
 
 Out = Annotated[Optional[Path], typer.Option("--out", help="output directory (must be new or empty)")]
 Force = Annotated[bool, typer.Option("--force", help="write into an output directory that is not empty")]
@@ -67,9 +73,9 @@ def compare(
     force: Force = False,
 ) -> None:
     """Run one spec under several controllers; write report.md/.html, plots, metrics and one .rrd."""
-    from cdtsqp.compare import compare as run_compare
-    from cdtsqp.compare import select_controllers, with_simulator
-    from cdtsqp.scenario import load_scenario
+    from cdtsqp.analysis.compare import compare as run_compare
+    from cdtsqp.analysis.compare import select_controllers, with_simulator
+    from cdtsqp.scenario.scenario import load_scenario
 
     console = Console(stderr=True)
     with user_errors():
@@ -83,7 +89,7 @@ def compare(
 
 
 def _print_metrics(metrics) -> None:
-    from cdtsqp.report import fmt
+    from cdtsqp.analysis.report import fmt
 
     t = Table(title="comparison")
     for col in ("controller", "converged at [s]", "min σ_min", "max |q̇| [rad/s]", "stops", "violations",
@@ -99,7 +105,8 @@ def _print_metrics(metrics) -> None:
 
 def reproduce(out: Out = None, force: Force = False) -> None:
     """Run the paper's experiments (tasks/paper/) plus the QP controllers; report each claim's verdict."""
-    from cdtsqp.reproduce import count_runs, reproduce as run_reproduce
+    from cdtsqp.analysis.reproduce import count_runs
+    from cdtsqp.analysis.reproduce import reproduce as run_reproduce
 
     console = Console(stderr=True)
     t0 = time.perf_counter()
@@ -128,9 +135,9 @@ def bench(
     force: Force = False,
 ) -> None:
     """Per-tick timing breakdown (median, p99) for NAO and the dual Panda, and its growth with size."""
-    from cdtsqp import bench as B
-    from cdtsqp.bench_report import rich_tables, write_bench
-    from cdtsqp.compare import prepare_output, stamp
+    from cdtsqp.analysis import bench as B
+    from cdtsqp.analysis.bench_report import rich_tables, write_bench
+    from cdtsqp.analysis.compare import prepare_output, stamp
 
     console = Console(stderr=True)
     with user_errors():

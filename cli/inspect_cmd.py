@@ -9,14 +9,19 @@ from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
+from cdtsqp.cli.common import wide_console
 from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
 from cdtsqp.errors import CdtsqpError
-from cli.common import wide_console
-from cdtsqp.recording import RecordingInfo, export_csv, read_recording, recording_info
-from cdtsqp.summary import summarize, summary_table
+from cdtsqp.recording.reader import (
+    RecordingInfo,
+    export_csv,
+    read_recording,
+    recording_info,
+)
+from cdtsqp.run.summary import summarize, summary_table
 
 
 def _jsonable(x):

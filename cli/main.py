@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import typer
-
-from cli.compare_cmd import bench, compare, reproduce
-from cli.inspect_cmd import inspect
-from cli.robots_cmd import kinematics, robots
-from cli.run_cmd import run, schema, tick, validate
-from cli.serve_cmd import serve
+from cdtsqp.cli.compare_cmd import bench, compare, reproduce
+from cdtsqp.cli.inspect_cmd import inspect
+from cdtsqp.cli.robots_cmd import kinematics, robots
+from cdtsqp.cli.run_cmd import run, schema, tick, validate
+from cdtsqp.cli.serve_cmd import serve
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                   help="Two-arm control in the cooperative dual task-space: closed-form and QP.")

@@ -7,15 +7,15 @@ from typing import Annotated, Optional
 
 import numpy as np
 import typer
+from cdtsqp.cli.common import print_json, user_errors
 from rich.console import Console
 from rich.table import Table
 
-from cdtsqp.cdts import Cdts, cdts
+from cdtsqp.cdts.primitives import PRIMITIVES
+from cdtsqp.cdts.space import Cdts, cdts
 from cdtsqp.errors import InputError
-from cdtsqp.kinematics import arm_poses
-from cdtsqp.primitives import PRIMITIVES
-from cdtsqp.robot import Robot, load_robot, shipped_robots
-from cli.common import print_json, user_errors
+from cdtsqp.robot.kinematics import arm_poses
+from cdtsqp.robot.model import Robot, load_robot, shipped_robots
 
 
 def robots(json: Annotated[bool, typer.Option("--json", help="print JSON")] = False) -> None:

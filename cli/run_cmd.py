@@ -9,20 +9,28 @@ from typing import Annotated, Optional
 
 import numpy as np
 import typer
+from cdtsqp.cli.common import print_json, user_errors, wide_console
+from cdtsqp.cli.robots_cmd import parse_q
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeRemainingColumn,
+)
 from rich.table import Table
 
-from cdtsqp.bridge import run_via
+from cdtsqp.control.step import ControlStep
 from cdtsqp.errors import InputError
-from cdtsqp.recorder import spawn_viewer, write_recording
-from cdtsqp.runner import ControlStep, RunResult, run as run_scenario
-from cdtsqp.scenario import Scenario, load_scenario
-from cdtsqp.spec import schema as spec_schema
-from cdtsqp.summary import summary_table
-from cli.common import print_json, user_errors, wide_console
-from cli.robots_cmd import parse_q
+from cdtsqp.recording.recorder import spawn_viewer, write_recording
+from cdtsqp.run.runner import RunResult
+from cdtsqp.run.runner import run as run_scenario
+from cdtsqp.run.summary import summary_table
+from cdtsqp.scenario.scenario import Scenario, load_scenario
+from cdtsqp.scenario.spec import schema as spec_schema
+from cdtsqp.service.bridge import run_via
 
 Spec = Annotated[Path, typer.Argument(help="a task spec (YAML)")]
 Controllers = Annotated[Optional[list[str]], typer.Option(

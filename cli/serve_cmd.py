@@ -7,12 +7,18 @@ from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
+from cdtsqp.cli.common import user_errors
 from rich.console import Console
 
-from cdtsqp.protocol import MAX_FRAME, PROTOCOL_VERSION
-from cdtsqp.scenario import load_scenario
-from cdtsqp.service import DEFAULT_BIND, Service, ServiceConfig, is_loopback, set_realtime
-from cli.common import user_errors
+from cdtsqp.scenario.scenario import load_scenario
+from cdtsqp.service.protocol import MAX_FRAME, PROTOCOL_VERSION
+from cdtsqp.service.server import (
+    DEFAULT_BIND,
+    Service,
+    ServiceConfig,
+    is_loopback,
+    set_realtime,
+)
 
 
 def serve(

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from cdtsqp import dq
-from cdtsqp.runlog import RunLog, RunMeta
+from cdtsqp.run.runlog import RunLog, RunMeta
 
 
 def make_meta(n: int = 4, k: int = 2, dt: float = 0.005, **kw) -> RunMeta:

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from cdtsqp.controller import ControlProblem
-from cdtsqp.terms import TaskTerms
+from cdtsqp.control.base import ControlProblem
+from cdtsqp.tasks.terms import TaskTerms
 
 
 def _unit(rng, k: int) -> np.ndarray:

@@ -5,10 +5,10 @@ from __future__ import annotations
 import json
 
 import numpy as np
+from cdtsqp.cli.main import app
 from typer.testing import CliRunner
 
-from cdtsqp.bench import STAGES, synthetic_scenario, time_ticks
-from cli.main import app
+from cdtsqp.analysis.bench import STAGES, synthetic_scenario, time_ticks
 
 
 def test_synthetic_chains_run(tmp_path):

@@ -5,10 +5,10 @@ import pinocchio as pin
 import pytest
 
 from cdtsqp import dq
-from cdtsqp.cdts import CdtsTracker, cdts
-from cdtsqp.kinematics import arm_poses
-from cdtsqp.primitives import PRIMITIVES
-from cdtsqp.robot import load_robot, shipped_robots
+from cdtsqp.cdts.primitives import PRIMITIVES
+from cdtsqp.cdts.space import CdtsTracker, cdts
+from cdtsqp.robot.kinematics import arm_poses
+from cdtsqp.robot.model import load_robot, shipped_robots
 
 CONFIGS = 200
 H = 1e-6  # central-difference step [rad]

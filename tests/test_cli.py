@@ -6,14 +6,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from cdtsqp.cli.main import app
 from typer.testing import CliRunner
 
 from cdtsqp import dq
-from cdtsqp.primitives import PRIMITIVES
-from cdtsqp.recording import read_recording
-from cdtsqp.robot import load_robot
-from cdtsqp.summary import summarize
-from cli.main import app
+from cdtsqp.cdts.primitives import PRIMITIVES
+from cdtsqp.recording.reader import read_recording
+from cdtsqp.robot.model import load_robot
+from cdtsqp.run.summary import summarize
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 runner = CliRunner()

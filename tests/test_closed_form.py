@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from cdtsqp.controller import ClosedFormConfig, ControlProblem, make_controller
-from cdtsqp.errors import InputError
-from cdtsqp.terms import TaskTerms, stack
 from taskgen import make_problem, secondary_task
+
+from cdtsqp.control.base import ControlProblem
+from cdtsqp.control.config import ClosedFormConfig
+from cdtsqp.control.factory import make_controller
+from cdtsqp.errors import InputError
+from cdtsqp.tasks.terms import TaskTerms, stack
 
 N_CASES = 200
 INVERSIONS = ("pinv", "tsvd", "dls", "sri")

@@ -11,13 +11,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from cdtsqp.cli.main import app
 from typer.testing import CliRunner
 
-from cdtsqp.bundle import read_bundle
-from cdtsqp.compare import compare, prepare_output
+from cdtsqp.analysis.compare import compare, prepare_output
+from cdtsqp.analysis.metrics import run_metrics, steady_window
 from cdtsqp.errors import InputError
-from cdtsqp.metrics import run_metrics, steady_window
-from cli.main import app
+from cdtsqp.recording.bundle import read_bundle
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 CONTROLLERS = ["cf-dls", "cf-sri", "qp-sri"]

@@ -5,14 +5,14 @@ strict two-level QP without damping ≡ the null-space law (8) with the paper's 
 import numpy as np
 import pytest
 
-from cdtsqp import dq
-from cdtsqp.cdts import cdts
-from cdtsqp.controller import ControlProblem, make_controller
-from cdtsqp.kinematics import arm_poses
-from cdtsqp.primitives import PRIMITIVES
-from cdtsqp.robot import load_robot
-from cdtsqp.tasks import PrimitiveTask
-from cdtsqp.terms import TaskTerms, stack
+from cdtsqp.cdts.primitives import PRIMITIVES
+from cdtsqp.cdts.space import cdts
+from cdtsqp.control.base import ControlProblem
+from cdtsqp.control.factory import make_controller
+from cdtsqp.robot.kinematics import arm_poses
+from cdtsqp.robot.model import load_robot
+from cdtsqp.tasks.primitive import PrimitiveTask
+from cdtsqp.tasks.terms import TaskTerms, stack
 
 CONFIGS = 200
 EXACT, ITERATIVE = ("daqp", "quadprog"), ("proxqp", "osqp", "clarabel", "piqp")

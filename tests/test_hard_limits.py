@@ -5,15 +5,14 @@ comes back); the closed-form law on the same problems does hit its stops (counte
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from cdtsqp import dq
-from cdtsqp.cdts import cdts
-from cdtsqp.kinematics import arm_poses
-from cdtsqp.robot import load_robot
-from cdtsqp.runner import run
-from cdtsqp.scenario import build_scenario
-from cdtsqp.spec import Spec
+from cdtsqp.cdts.space import cdts
+from cdtsqp.robot.kinematics import arm_poses
+from cdtsqp.robot.model import load_robot
+from cdtsqp.run.runner import run
+from cdtsqp.scenario.scenario import build_scenario
+from cdtsqp.scenario.spec import Spec
 
 CASES = 500
 TICKS = 30

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from cdtsqp.errors import InputError
-from cdtsqp.inversions import Dls, Pinv, Sri, Tsvd, invert, sri_damping
 from taskgen import orientation_block, tray_matrix
+
+from cdtsqp.control.inversions import Dls, Pinv, Sri, Tsvd, invert, sri_damping
+from cdtsqp.errors import InputError
 
 N_CASES = 200
 

@@ -8,14 +8,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from cdtsqp.errors import NumericalError
-from cdtsqp.inversions import Dls, Pinv, Sri, Tsvd, apply_inverse, svd
-from cdtsqp.jacobi import WarmSvd
-from cdtsqp.kinematics import arm_poses
-from cdtsqp.runner import ControlStep, run
-from cdtsqp.scenario import load_scenario
 from taskgen import tray_matrix
+
+from cdtsqp.control.inversions import Dls, Pinv, Sri, Tsvd, apply_inverse, svd
+from cdtsqp.control.jacobi import WarmSvd
+from cdtsqp.control.step import ControlStep
+from cdtsqp.errors import NumericalError
+from cdtsqp.robot.kinematics import arm_poses
+from cdtsqp.run.runner import run
+from cdtsqp.scenario.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -14,11 +14,11 @@ import pytest
 import yaml
 
 from cdtsqp import dq
-from cdtsqp.cdts import CdtsTracker, cdts
-from cdtsqp.kinematics import arm_poses, plan, pose_jacobian
-from cdtsqp.primitives import PRIMITIVES
-from cdtsqp.robot import ROBOTS_DIR, load_robot
-from cdtsqp.tasks import PrimitiveTask
+from cdtsqp.cdts.primitives import PRIMITIVES
+from cdtsqp.cdts.space import CdtsTracker, cdts
+from cdtsqp.robot.kinematics import arm_poses, plan, pose_jacobian
+from cdtsqp.robot.model import ROBOTS_DIR, load_robot
+from cdtsqp.tasks.primitive import PrimitiveTask
 
 TOL = 1e-12
 CONFIGS = 100

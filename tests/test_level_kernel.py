@@ -11,15 +11,17 @@
 import numpy as np
 import pytest
 
-from cdtsqp.assembly import LevelStack
-from cdtsqp.cdts import CdtsTracker
-from cdtsqp.kinematics import arm_poses
-from cdtsqp.level_kernel import LevelKernel
-from cdtsqp.primitives import PRIMITIVES
-from cdtsqp.robot import load_robot
-from cdtsqp.runner import ControlStep
-from cdtsqp.scenario import load_scenario
-from cdtsqp.tasks import JointLimitCentering, Manipulability, PostureTask, PrimitiveTask
+from cdtsqp.cdts.primitives import PRIMITIVES
+from cdtsqp.cdts.space import CdtsTracker
+from cdtsqp.control.assembly import LevelStack
+from cdtsqp.control.step import ControlStep
+from cdtsqp.robot.kinematics import arm_poses
+from cdtsqp.robot.model import load_robot
+from cdtsqp.scenario.scenario import load_scenario
+from cdtsqp.tasks.joint import JointLimitCentering, PostureTask
+from cdtsqp.tasks.kernel import LevelKernel
+from cdtsqp.tasks.manipulability import Manipulability
+from cdtsqp.tasks.primitive import PrimitiveTask
 
 TASKS = __import__("pathlib").Path(__file__).resolve().parents[1] / "tasks"
 CASES = 100  # random configurations per robot
@@ -156,7 +158,7 @@ def test_control_step_rebuilds_kernels_for_new_tasks():
 def test_half_turn_tick_has_no_arrays_and_the_python_path_reports_it():
     """x_r on the branch P(x_r) = −1: x_r/2 is not unique, so the tick keeps no arrays, the
     kernels are skipped and the Python path raises for the tasks that need x_a."""
-    from cdtsqp.kinematics import ArmPoses
+    from cdtsqp.robot.kinematics import ArmPoses
 
     s = load_scenario(TASKS / "nao_tray.yaml")
     step = ControlStep(s, "cf-sri")

@@ -7,7 +7,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from cdtsqp.robot import load_robot, shipped_robots
+from cdtsqp.robot.model import load_robot, shipped_robots
 
 PI = np.pi
 CONFIGS = 250

@@ -10,18 +10,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from cdtsqp.cli.main import app
 from typer.testing import CliRunner
 
 from cdtsqp import dq
-from cdtsqp.cdts import cdts
-from cdtsqp.kinematics import arm_poses
-from cdtsqp.recorder import display_rows, write_recording
-from cdtsqp.recording import read_recording
-from cdtsqp.runner import run
-from cdtsqp.scenario import load_scenario
+from cdtsqp.cdts.space import cdts
+from cdtsqp.recording.reader import read_recording
+from cdtsqp.recording.recorder import display_rows, write_recording
+from cdtsqp.robot.kinematics import arm_poses
+from cdtsqp.run.runner import run
+from cdtsqp.run.summary import summarize
+from cdtsqp.scenario.scenario import load_scenario
 from cdtsqp.sim import make_simulator, parse_sim_config
-from cdtsqp.summary import summarize
-from cli.main import app
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 runner = CliRunner()

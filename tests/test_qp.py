@@ -5,13 +5,21 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from cdtsqp.controller import ControlProblem, QpConfig, make_controller
-from cdtsqp.errors import InputError
-from cdtsqp.limits import velocity_box
-from cdtsqp.qp import QpController
-from cdtsqp.solvers import EXACT, NATIVE, QpResult, available_solvers, make_solver
 from taskgen import make_problem, tight_box
+
+from cdtsqp.control.base import ControlProblem
+from cdtsqp.control.config import QpConfig
+from cdtsqp.control.factory import make_controller
+from cdtsqp.control.qp import QpController
+from cdtsqp.control.solvers import (
+    EXACT,
+    NATIVE,
+    QpResult,
+    available_solvers,
+    make_solver,
+)
+from cdtsqp.errors import InputError
+from cdtsqp.limits.velocity_box import velocity_box
 
 N_CASES = 200
 SOLVERS = tuple(NATIVE)

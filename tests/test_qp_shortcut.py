@@ -7,9 +7,9 @@ import math
 
 import numpy as np
 import pytest
-
-from cdtsqp.controller import make_controller
 from taskgen import make_problem, tight_box
+
+from cdtsqp.control.factory import make_controller
 
 N_CASES = 60
 

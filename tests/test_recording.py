@@ -12,16 +12,16 @@ import mujoco
 import numpy as np
 import pytest
 import rerun as rr
+from runlog_factory import make_log, make_meta
 from typer.testing import CliRunner
 
 from cdtsqp import dq
-from cdtsqp import recording_layout as L
 from cdtsqp.errors import RecordingError, RobotError
-from cdtsqp.recorder import spawn_viewer, write_recording
-from cdtsqp.recording import export_csv, read_recording, recording_info
-from cdtsqp.runlog import RunLog
-from cdtsqp.summary import summarize
-from runlog_factory import make_log, make_meta
+from cdtsqp.recording import layout as L
+from cdtsqp.recording.reader import export_csv, read_recording, recording_info
+from cdtsqp.recording.recorder import spawn_viewer, write_recording
+from cdtsqp.run.runlog import RunLog
+from cdtsqp.run.summary import summarize
 
 NAO = Path(__file__).resolve().parents[1] / "robots" / "nao_h25.xml"
 
@@ -192,7 +192,7 @@ def test_recording_info_and_csv_export(tmp_path):
 
 
 def _invoke(args: list[str]):
-    from cli.main import app
+    from cdtsqp.cli.main import app
     single = len(app.registered_commands) == 1 and not app.registered_groups \
         and app.registered_callback is None  # Typer then runs the command without its name
     return CliRunner().invoke(app, args if single else ["inspect", *args])

@@ -3,22 +3,27 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from cdtsqp.cli.main import app
+from runlog_factory import make_log, make_meta
 from typer.testing import CliRunner
 
-from cdtsqp import claims as C
-from cdtsqp.bundle import read_bundle
-from cdtsqp.controller import ClosedFormConfig, QpConfig
-from cdtsqp.metrics import run_metrics
-from cdtsqp.reproduce import EXPERIMENTS, PAPER_DIR, count_runs, reproduce, scenarios
-from cdtsqp.runlog import RunLog
-from cdtsqp.spec import load_spec
-from cli.main import app
-from runlog_factory import make_log, make_meta
+from cdtsqp.analysis import claims as C
+from cdtsqp.analysis.metrics import run_metrics
+from cdtsqp.analysis.reproduce import (
+    EXPERIMENTS,
+    PAPER_DIR,
+    count_runs,
+    reproduce,
+    scenarios,
+)
+from cdtsqp.control.config import ClosedFormConfig, QpConfig
+from cdtsqp.recording.bundle import read_bundle
+from cdtsqp.run.runlog import RunLog
+from cdtsqp.scenario.spec import load_spec
 
 VERDICTS = {"holds", "partly holds", "does not hold", "not evaluated"}
 

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from cdtsqp.errors import InputError, RobotError
-from cdtsqp.robot import ROBOTS_DIR, load_robot, shipped_robots
+from cdtsqp.robot.model import ROBOTS_DIR, load_robot, shipped_robots
 
 NAO_XML = ROBOTS_DIR / "nao_h25.xml"
 

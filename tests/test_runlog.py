@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rich.console import Console
-
-from cdtsqp.runlog import RunLog, RunMeta
-from cdtsqp.summary import summarize, summary_table
 from runlog_factory import make_log, make_meta
+
+from cdtsqp.run.runlog import RunLog, RunMeta
+from cdtsqp.run.summary import summarize, summary_table
 
 
 def _row(log: RunLog, t: float, q, err, *, qdot=None, status="ok", fallback=False, at_stop=None,

@@ -4,13 +4,14 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+from cdtsqp.cli.main import app
 from typer.testing import CliRunner
 
-from cdtsqp.recording import read_recording
-from cdtsqp.runner import ControlStep, run
-from cdtsqp.scenario import load_scenario
+from cdtsqp.control.step import ControlStep
+from cdtsqp.recording.reader import read_recording
+from cdtsqp.run.runner import run
+from cdtsqp.scenario.scenario import load_scenario
 from cdtsqp.sim.kinematic import KinematicSim
-from cli.main import app
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 
@@ -41,7 +42,7 @@ def test_nan_measurement_stops_the_run_at_that_tick_and_keeps_the_log():
 
 
 def test_a_run_stopped_by_nan_still_writes_its_recording(tmp_path, monkeypatch):
-    import cdtsqp.runner as runner_mod
+    import cdtsqp.run.runner as runner_mod
 
     real = runner_mod.make_simulator
     monkeypatch.setattr(runner_mod, "make_simulator", lambda robot, cfg, source="": FlakySensor(robot, 25))

@@ -23,21 +23,22 @@ import numpy as np
 import pytest
 import yaml
 import zmq
+from cdtsqp.cli.main import app
 from typer.testing import CliRunner
 
-from cdtsqp import protocol
-from cdtsqp.bridge import run_via
-from cdtsqp.cdts import cdts
-from cdtsqp.client import Client, ServiceError, ServiceTimeout
-from cdtsqp.kinematics import arm_poses
-from cdtsqp.protocol import Status, decode, encode, validate_reply
-from cdtsqp.recording import read_recording
-from cdtsqp.runner import ControlStep, run
-from cdtsqp.scenario import load_scenario
-from cdtsqp.service import Service, ServiceConfig, is_loopback
-from cdtsqp.spec import Target
-from cdtsqp.retarget import retargeted
-from cli.main import app
+from cdtsqp.cdts.space import cdts
+from cdtsqp.control.step import ControlStep
+from cdtsqp.recording.reader import read_recording
+from cdtsqp.robot.kinematics import arm_poses
+from cdtsqp.run.runner import run
+from cdtsqp.scenario.retarget import retargeted
+from cdtsqp.scenario.scenario import load_scenario
+from cdtsqp.scenario.spec import Target
+from cdtsqp.service import protocol
+from cdtsqp.service.bridge import run_via
+from cdtsqp.service.client import Client, ServiceError, ServiceTimeout
+from cdtsqp.service.protocol import Status, decode, encode, validate_reply
+from cdtsqp.service.server import Service, ServiceConfig, is_loopback
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAY = ROOT / "tasks" / "nao_tray.yaml"
@@ -68,7 +69,7 @@ class Served:
 
     def __init__(self, tmp: Path, *args: str, spec: Path = TRAY):
         self.stderr = tmp / "serve.err"
-        cmd = [sys.executable, "-c", "from cli.main import app; app()", "serve", str(spec),
+        cmd = [sys.executable, "-c", "from cdtsqp.cli.main import app; app()", "serve", str(spec),
                "--bind", LOOPBACK, "--output", str(tmp / "svc"), *args]
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self.stderr.open("w"), cwd=tmp, text=True)
         sel = selectors.DefaultSelector()
@@ -147,7 +148,7 @@ def hello_of(s) -> tuple[str, tuple[str, ...]]:
 
 def test_schema_file_is_generated_from_the_models():
     path = ROOT / "docs" / "protocol.schema.json"
-    assert path.read_text() == protocol.schema_text(), "regenerate: python -m cdtsqp.protocol > docs/protocol.schema.json"
+    assert path.read_text() == protocol.schema_text(), "regenerate: python -m cdtsqp.service.protocol > docs/protocol.schema.json"
     schema = json.loads(path.read_text())
     for name in ("Hello", "Tick", "SetTargets", "Bye", "Welcome", "CommandReply", "Ack", "Goodbye", "ErrorReply"):
         assert name in schema["$defs"]
@@ -321,8 +322,8 @@ def test_four_clients_5000_ticks_each_match_the_in_process_controller(served, tr
 def _killed_client(endpoint: str, ticks: int) -> subprocess.Popen:
     code = f"""
 import sys, numpy as np
-from cdtsqp.client import Client
-from cdtsqp.scenario import load_scenario
+from cdtsqp.service.client import Client
+from cdtsqp.scenario.scenario import load_scenario
 s = load_scenario({str(TRAY)!r})
 c = Client({endpoint!r}, timeout=10)
 c.hello(s.robot.name, s.robot.joint_names)

@@ -8,8 +8,14 @@ import numpy as np
 import pytest
 
 from cdtsqp.errors import InputError, NumericalError, SpecError
-from cdtsqp.robot import load_robot
-from cdtsqp.sim import KinematicSim, Simulator, integrate_with_stops, make_simulator, parse_sim_config
+from cdtsqp.robot.model import load_robot
+from cdtsqp.sim import (
+    KinematicSim,
+    Simulator,
+    integrate_with_stops,
+    make_simulator,
+    parse_sim_config,
+)
 from cdtsqp.sim.mujoco_sim import MujocoSim
 from cdtsqp.sim.render import RenderError, render_frames
 

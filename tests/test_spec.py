@@ -7,12 +7,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from cdtsqp.cli.main import app
 from typer.testing import CliRunner
 
 from cdtsqp.errors import SpecError
-from cdtsqp.scenario import load_scenario
-from cdtsqp.spec import schema
-from cli.main import app
+from cdtsqp.scenario.scenario import load_scenario
+from cdtsqp.scenario.spec import schema
 
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 SHIPPED = sorted(TASKS.glob("*.yaml")) + sorted(TASKS.glob("paper/*.yaml"))
@@ -118,8 +118,8 @@ def test_schema_command_prints_a_json_schema():
 def test_relative_targets_are_resolved_against_the_start(tmp_path):
     s = load_scenario(TASKS / "panda_box.yaml")
     grasp = next(t for t in s.tasks if t.name == "grasp")
-    from cdtsqp.cdts import cdts
-    from cdtsqp.kinematics import arm_poses
+    from cdtsqp.cdts.space import cdts
+    from cdtsqp.robot.kinematics import arm_poses
 
     c = cdts(arm_poses(s.robot, s.theta0))
     np.testing.assert_allclose(grasp.target, c.x_r, atol=1e-12)  # "keep the grasp" = the start x_r

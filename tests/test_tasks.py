@@ -3,12 +3,13 @@
 import numpy as np
 import pytest
 
-from cdtsqp import dq
-from cdtsqp.cdts import cdts
-from cdtsqp.kinematics import arm_poses
-from cdtsqp.primitives import PRIMITIVES
-from cdtsqp.robot import load_robot
-from cdtsqp.tasks import JointLimitCentering, Manipulability, PostureTask, PrimitiveTask, intrinsic_volume
+from cdtsqp.cdts.primitives import PRIMITIVES
+from cdtsqp.cdts.space import cdts
+from cdtsqp.robot.kinematics import arm_poses
+from cdtsqp.robot.model import load_robot
+from cdtsqp.tasks.joint import JointLimitCentering, PostureTask
+from cdtsqp.tasks.manipulability import Manipulability, intrinsic_volume
+from cdtsqp.tasks.primitive import PrimitiveTask
 
 H = 1e-6
 

@@ -17,10 +17,9 @@ import sys
 def main() -> int:
     mjb, frames_path, out_dir = sys.argv[1:4]
     try:
+        import mujoco
         import numpy as np
         from PIL import Image
-
-        import mujoco
 
         frames = np.load(frames_path)
         width, height = int(frames["width"]), int(frames["height"])

@@ -1,6 +1,6 @@
 """Per-joint actuator parameters: the robot's ``actuation`` (descriptor), overridden by the sim spec.
 
-The robot gives arrays in Θ order (``cdtsqp.robot.Actuation``); the sim spec gives each of
+The robot gives arrays in Θ order (``cdtsqp.robot.model.Actuation``); the sim spec gives each of
 ``type``, ``kp``, ``kv``, ``forcerange`` once for all joints or as ``{joint name: value}``.
 A field set in the sim spec replaces the robot's field.
 """

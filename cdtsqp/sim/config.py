@@ -8,7 +8,6 @@ disturbances and offscreen rendering.
 from __future__ import annotations
 
 import re
-
 from typing import Annotated, Any, Literal, Mapping, Union
 
 from pydantic import (

@@ -9,7 +9,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from cdtsqp.sim.base import StopState, StopTracker, check_command, check_theta0, integrate_with_stops
+from cdtsqp.sim.base import (
+    StopState,
+    StopTracker,
+    check_command,
+    check_theta0,
+    integrate_with_stops,
+)
 
 
 class KinematicSim(StopState):

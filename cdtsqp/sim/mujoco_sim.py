@@ -38,7 +38,13 @@ import numpy as np
 
 from cdtsqp.errors import InputError, NumericalError, RobotError, SpecError
 from cdtsqp.sim.actuation import resolve_actuation
-from cdtsqp.sim.base import StopState, StopTracker, check_command, check_theta0, integrate_with_stops
+from cdtsqp.sim.base import (
+    StopState,
+    StopTracker,
+    check_command,
+    check_theta0,
+    integrate_with_stops,
+)
 from cdtsqp.sim.config import MujocoSimConfig
 from cdtsqp.sim.render import RenderResult, render_frames
 

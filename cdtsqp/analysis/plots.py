@@ -1,0 +1,215 @@
+"""The comparison plots (matplotlib, no display): one PNG per quantity, one line per controller.
+
+Every figure has a title, labelled axes with units and a legend. Inputs are RunLogs only, so a
+plot can be redrawn from recordings. Colours follow the order of the runs, and a run's colour is
+the same in every figure of a report.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from cdtsqp.analysis.metrics import task_unit  # noqa: E402
+from cdtsqp.run.runlog import RunLog  # noqa: E402
+
+DPI = 110
+_COLORS = plt.get_cmap("tab10").colors
+_STYLE = {"axes.grid": True, "grid.alpha": 0.3, "axes.spines.top": False, "axes.spines.right": False,
+          "font.size": 9, "legend.fontsize": 8, "axes.titlesize": 10, "figure.titlesize": 12}
+
+
+_DASHES = ("-", (0, (6, 2)), (0, (1.5, 1.5)), (0, (6, 2, 1.5, 2)))
+
+
+def color(i: int):
+    return _COLORS[i % len(_COLORS)]
+
+
+def style(i: int) -> dict:
+    """Colour and dash of run i: identical curves of two runs stay visible on top of each other."""
+    return {"color": color(i), "linestyle": _DASHES[i % len(_DASHES)]}
+
+
+def _save(fig, path: Path) -> Path:
+    fig.savefig(path, dpi=DPI, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def _positive(a: np.ndarray) -> np.ndarray:
+    """Values for a log axis: non-positive and non-finite values become gaps (NaN)."""
+    a = np.asarray(a, dtype=float).copy()
+    a[~(a > 0)] = np.nan
+    return a
+
+
+def _legend(ax, **kw) -> None:
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kw)
+
+
+def _task_names(logs: list[RunLog]) -> list[str]:
+    out: list[str] = []
+    for log in logs:
+        out += [t for t in log.meta.task_names if t not in out]
+    return out
+
+
+def plot_errors(logs: list[RunLog], path: Path, units: dict[str, str] | None = None,
+                title: str = "task error norms") -> Path:
+    """‖e‖ per task over time (log scale), one panel per task, tolerances dashed."""
+    tasks = _task_names(logs)
+    cols = 2 if len(tasks) > 1 else 1
+    rows = math.ceil(len(tasks) / cols)
+    with plt.rc_context(_STYLE):
+        fig, axes = plt.subplots(rows, cols, figsize=(6.4 * cols, 2.9 * rows), squeeze=False, sharex=True)
+        for ax, task in zip(axes.flat, tasks):
+            unit, tol = "1", None
+            for i, log in enumerate(logs):
+                if task not in log.meta.task_names:
+                    continue
+                j = log.meta.task_names.index(task)
+                unit = (units or {}).get(task) or task_unit(log.meta.task_primitives.get(task), task)
+                tol = log.meta.tolerances[task]
+                ax.plot(log.t, _positive(log.err[:, j]), lw=1.3, label=log.meta.controller, **style(i))
+            if tol is not None and math.isfinite(tol):
+                ax.axhline(tol, color="0.35", ls="--", lw=1, label=f"tolerance {tol:g}")
+            ax.set_yscale("log")
+            ax.set_title(task)
+            ax.set_ylabel(f"‖e‖ [{unit}]")
+            _legend(ax, loc="upper right")
+        for ax in axes[-1]:
+            ax.set_xlabel("time [s]")
+        for ax in list(axes.flat)[len(tasks):]:
+            ax.set_visible(False)
+        fig.suptitle(title)
+        fig.tight_layout()
+        return _save(fig, path)
+
+
+def _series(logs: list[RunLog], path: Path, values, ylabel: str, title: str, log_y: bool = True,
+            hlines: list[tuple[float, str]] = (), symlog: float | None = None) -> Path:
+    with plt.rc_context(_STYLE):
+        fig, ax = plt.subplots(figsize=(9, 3.6))
+        for i, log in enumerate(logs):
+            y = np.asarray(values(log), dtype=float)
+            ax.plot(log.t, _positive(y) if log_y and symlog is None else y, lw=1.2,
+                    label=log.meta.controller, **style(i))
+        for y, label in hlines:
+            ax.axhline(y, color="0.35", ls="--", lw=1, label=label)
+        if symlog is not None:
+            ax.set_yscale("symlog", linthresh=symlog)
+        elif log_y:
+            ax.set_yscale("log")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(ylabel)
+        ax.set_title(title)
+        _legend(ax, loc="best")
+        fig.tight_layout()
+        return _save(fig, path)
+
+
+def plot_sigma(logs: list[RunLog], path: Path, mu: float | None = None) -> Path:
+    """Intrinsic σ_min of the main task matrix over time (log scale)."""
+    hl = [(mu, f"μ = {mu:g} (SRI singular region)")] if mu else []
+    return _series(logs, path, lambda g: g.sigma_min, "σ_min [unit of N]",
+                   "smallest intrinsic singular value of the main task matrix", hlines=hl)
+
+
+def plot_damping(logs: list[RunLog], path: Path) -> Path:
+    """Damping λ on the σ_min direction over time (symlog: 0 for pinv / tsvd is visible)."""
+    return _series(logs, path, lambda g: g.damping, "λ [unit of N]",
+                   "damping on the σ_min direction (λ_DLS, λ_SRI; 0 = none)", symlog=1e-6)
+
+
+def plot_qdot(logs: list[RunLog], path: Path) -> Path:
+    """Largest |q̇_j| over the joints at each tick (log scale)."""
+    vmax = min(float(np.min(g.meta.v_max)) for g in logs) if logs else None
+    hl = [(vmax, f"smallest velocity limit {vmax:.3g} rad/s")] if vmax else []
+    return _series(logs, path, lambda g: np.abs(g.qdot).max(axis=1) if g.ticks else np.zeros(0),
+                   "max_j |q̇_j| [rad/s]", "largest joint speed commanded", hlines=hl)
+
+
+def plot_tick(logs: list[RunLog], path: Path) -> Path:
+    """Wall time of each control tick (log scale), with a running median."""
+    with plt.rc_context(_STYLE):
+        fig, ax = plt.subplots(figsize=(9, 3.6))
+        for i, log in enumerate(logs):
+            y = np.asarray(log.tick_us, dtype=float)
+            ax.plot(log.t, _positive(y), color=color(i), lw=0.5, alpha=0.35)
+            k = 51
+            if y.size >= k:
+                med = np.median(np.lib.stride_tricks.sliding_window_view(y, k), axis=1)
+                ax.plot(log.t[k // 2: k // 2 + med.size], med, color=color(i), lw=1.4,
+                        label=f"{log.meta.controller} (median {np.median(y):.0f} µs)")
+            else:
+                ax.plot([], [], color=color(i), label=log.meta.controller)
+        ax.set_yscale("log")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("tick time [µs]")
+        ax.set_title("control tick wall time (kinematics → q̇; thin: every tick, bold: running median of 51)")
+        _legend(ax, loc="upper right")
+        fig.tight_layout()
+        return _save(fig, path)
+
+
+def plot_joints(logs: list[RunLog], path: Path) -> Path:
+    """Every joint's position against its limits (red bands), mechanical stops marked ×."""
+    if not logs:
+        raise ValueError("plot_joints needs at least one run")
+    names = logs[0].meta.joint_names
+    n = len(names)
+    cols = math.ceil(n / 2) if n <= 14 else 7
+    rows = math.ceil(n / cols)
+    with plt.rc_context(_STYLE):
+        fig, axes = plt.subplots(rows, cols, figsize=(2.9 * cols, 2.4 * rows), squeeze=False, sharex=True)
+        m = logs[0].meta
+        for j, ax in enumerate(axes.flat):
+            if j >= n:
+                ax.set_visible(False)
+                continue
+            lo, hi = float(m.q_min[j]), float(m.q_max[j])
+            for i, log in enumerate(logs):
+                ax.plot(log.t, log.q[:, j], lw=1.2, label=log.meta.controller, **style(i))
+                hit = np.flatnonzero(log.at_stop[:, j])
+                if hit.size:
+                    ax.plot(log.t[hit], log.q[hit, j], "x", color=color(i), ms=3)
+            span = hi - lo
+            ax.axhspan(hi, hi + 0.08 * span, color="tab:red", alpha=0.15)
+            ax.axhspan(lo - 0.08 * span, lo, color="tab:red", alpha=0.15)
+            ax.axhline(hi, color="tab:red", lw=0.8)
+            ax.axhline(lo, color="tab:red", lw=0.8)
+            ax.set_ylim(lo - 0.08 * span, hi + 0.08 * span)
+            ax.set_title(names[j])
+            if j % cols == 0:
+                ax.set_ylabel("q [rad]")
+            if j >= n - cols:
+                ax.set_xlabel("time [s]")
+        handles, labels = axes.flat[0].get_legend_handles_labels()
+        handles.append(plt.Line2D([], [], color="tab:red", lw=4, alpha=0.3))
+        labels.append("outside the joint range (× = at a mechanical stop)")
+        fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), bbox_to_anchor=(0.5, -0.02))
+        fig.suptitle("joint positions against their limits")
+        fig.tight_layout(rect=(0, 0.06, 1, 1))
+        return _save(fig, path)
+
+
+def comparison_plots(logs: list[RunLog], out: Path, units: dict[str, str] | None = None,
+                     mu: float | None = None, prefix: str = "") -> dict[str, Path]:
+    """All the plots of a comparison into ``out``; returns {key: png path}."""
+    out = Path(out)
+    return {
+        "errors": plot_errors(logs, out / f"{prefix}errors.png", units),
+        "sigma_min": plot_sigma(logs, out / f"{prefix}sigma_min.png", mu),
+        "damping": plot_damping(logs, out / f"{prefix}damping.png"),
+        "joints": plot_joints(logs, out / f"{prefix}joints.png"),
+        "qdot": plot_qdot(logs, out / f"{prefix}qdot.png"),
+        "tick": plot_tick(logs, out / f"{prefix}tick.png"),
+    }

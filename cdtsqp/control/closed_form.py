@@ -1,0 +1,141 @@
+"""The paper's closed-form laws (§III-B/C): (7) main task, (8) one secondary task, (9–10) two.
+
+    (7)    q̇ = N⁺ K e
+    (8)    q̇ = N⁺ K e + P z,           z = (N_s P)⁺ (K_s e_s − N_s N⁺ K e)
+    (9)    q̇ = N⁺ K e + P (χ z₁ + (1 − χ) z₂),   z_i as in (8) for secondary task i   (10)
+
+``N⁺`` is pinv / tsvd / DLS / SRI (cdtsqp/inversions.py); a secondary task's ``K_s e_s`` plays the
+part of the paper's ``ṡ_null`` and its ``N_s`` of ``J_null``. The paper's (10) prints
+``ṡ_null − N⁺ K e``: a typo (a task-space vector minus a joint-space one); the least-squares
+derivation just above it gives ``ṡ_null − J_null N⁺ K e``, which is what is computed here.
+
+Choices (documented because the paper leaves them open):
+- ``P`` is the orthogonal projector ``V_null V_nullᵀ`` on the null space of the main task's
+  intrinsic part (``I − N⁺N`` of the undamped inverse; of the truncated one for tsvd). With the
+  damped ``I − N⁺N`` (not a projector), ``(N_s P)⁺`` amplifies its λ²/σ² leak back to O(1):
+  on the 10-joint tray task the secondary task is then met exactly and the main task is lost.
+  With the orthogonal P, ``N P z = 0``: the secondary task never disturbs the main one.
+- ``(N_s P)⁺`` uses the controller's own inversion (pinv, tsvd, DLS or SRI on the intrinsic
+  singular values of ``N_s P``): Chiaverini's singularity-robust task priority. With pinv it is
+  the paper's law (8) exactly (the strict QP without damping reproduces it, tested). With a
+  plain pinv under DLS/SRI, an algorithmic singularity (‖N_s P‖ → 0, e.g. the joint-limit
+  gradient is symmetric and the tray task's free direction antisymmetric at every mirrored NAO
+  configuration) makes z grow as 1/‖N_s P‖: 0.5 mrad of encoder noise then gave 300–1500 rad/s
+  bursts. Damped, z stays bounded, and the strict QP with the same damping on its lower level
+  (the SVD of ``A_ℓ Z``) reproduces this law too.
+- The closed form ignores the velocity box (it is the paper's law); the run loop reports violations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cdtsqp.control.assembly import LevelStack, all_finite
+from cdtsqp.control.base import Command, ControlProblem, check_levels, zero_command
+from cdtsqp.control.config import ClosedFormConfig
+from cdtsqp.control.inversions import (
+    Inversion,
+    Method,
+    Pinv,
+    apply_inverse,
+    filter_gains,
+    invert,
+)
+from cdtsqp.control.jacobi import WarmSvd
+
+# rank tolerance of (N_s P)⁺: singular values below SECONDARY_RCOND·‖N_s‖_F count as zero  [1]
+SECONDARY_RCOND = 1e-10
+
+
+def main_law(inv: Inversion, Ke: np.ndarray) -> np.ndarray:
+    """Law (7): ``q̇ = N⁺ K e``  [rad/s]."""
+    return inv.apply(Ke)
+
+
+def null_space_step(V_null: np.ndarray, N_s: np.ndarray, r_s: np.ndarray, dof: int, method: Method) -> np.ndarray:
+    """``P z`` with ``z = (N_s P)⁺ r_s``, ``P = V_null V_nullᵀ``, ``⁺`` by ``method``.
+
+    Because P is an orthogonal projector, ``(N_s P)⁺ = V_null (N_s V_null)⁺`` and
+    ``P z = V_null (N_s V_null)⁺ r_s``: a k-column problem instead of an n-column one.
+    ``dof`` is the secondary task's intrinsic rank (capped by k).
+    """
+    n, k = V_null.shape
+    if k == 0:
+        return np.zeros(n)
+    B = N_s @ V_null  # (m_s, k)
+    if float(np.abs(B).max()) <= SECONDARY_RCOND * float(np.abs(N_s).max()):
+        return np.zeros(n)  # the secondary task has no component in the free directions
+    if B.shape[0] == 1:  # 1-row secondary task: σ = ‖b‖, u = 1, v = b/‖b‖
+        b = B[0]
+        sigma = float(np.sqrt(b @ b))
+        gains, r, _ = filter_gains(np.array([sigma]), 1, method)
+        if r == 0:
+            return np.zeros(n)
+        return V_null @ (b * (float(gains[0]) * float(r_s[0]) / sigma))
+    return V_null @ apply_inverse(B, dof, method, r_s).x
+def secondary_residual(N_s: np.ndarray, Ke_s: np.ndarray, qdot_main: np.ndarray) -> np.ndarray:
+    """``K_s e_s − N_s N⁺ K e``: what the secondary task still asks for after the main task."""
+    return Ke_s - N_s @ qdot_main
+
+
+def law8(inv: Inversion, Ke: np.ndarray, N_s: np.ndarray, Ke_s: np.ndarray, dof: int = 1,
+         method: Method = Pinv()) -> np.ndarray:
+    """Law (8) for one secondary task of intrinsic rank ``dof``, ``(N_s P)⁺`` by ``method``  [rad/s]."""
+    q1 = main_law(inv, Ke)
+    return q1 + null_space_step(inv.V_null, N_s, secondary_residual(N_s, Ke_s, q1), dof, method)
+
+
+def law9(
+    inv: Inversion,
+    Ke: np.ndarray,
+    secondary: tuple[tuple[np.ndarray, np.ndarray, int], tuple[np.ndarray, np.ndarray, int]],
+    chi: float,
+    method: Method = Pinv(),
+) -> np.ndarray:
+    """Laws (9–10): two secondary tasks ``(N_i, K_i e_i, dof_i)`` blended by χ ∈ [0, 1]  [rad/s]."""
+    q1 = main_law(inv, Ke)
+    (N1, Ke1, d1), (N2, Ke2, d2) = secondary
+    Pz1 = null_space_step(inv.V_null, N1, secondary_residual(N1, Ke1, q1), d1, method)
+    Pz2 = null_space_step(inv.V_null, N2, secondary_residual(N2, Ke2, q1), d2, method)
+    return q1 + chi * Pz1 + (1.0 - chi) * Pz2
+
+
+class ClosedFormController:
+    """Laws (7), (8) or (9–10) depending on how many secondary tasks level 1 holds (0, 1, 2)."""
+
+    uses_bounds = False  # the paper's laws ignore the velocity box (ControlProblem.lb/ub may be None)
+    weighted = False  # the laws stack tasks as they are (weights are the QP's)
+
+    def __init__(self, name: str, config: ClosedFormConfig):
+        self.name = name
+        self.config = config
+        self.method: Method = config.method()
+        self._main = LevelStack()
+        self._svd = WarmSvd()  # the main level's SVD, seeded by the previous tick's
+
+    def reset(self) -> None:
+        self._main = LevelStack()
+        self._svd.reset()
+
+    def compute(self, problem: ControlProblem) -> Command:
+        check_levels(problem)
+        N, Ke, dof = self._main.fill(problem.levels[0])
+        n = N.shape[1]
+        if not self._main.finite():
+            return zero_command(n, "non-finite task terms")
+        sec = problem.levels[1] if len(problem.levels) > 1 else []
+        if not sec:  # law (7): N⁺ K e straight from the SVD, no Inversion built
+            qdot, sigma_min, damping = self._svd.apply(N, dof, self.method, Ke)
+        else:
+            inv = invert(N, dof, self.method, self._svd(N))
+            sigma_min, damping = inv.sigma_min, inv.damping
+            if len(sec) == 1:
+                t = sec[0]
+                qdot = law8(inv, Ke, t.N, t.gain * t.e, t.dof, self.method)
+            else:
+                a, b = sec
+                qdot = law9(inv, Ke, ((a.N, a.gain * a.e, a.dof), (b.N, b.gain * b.e, b.dof)), problem.chi,
+                            self.method)
+        if not all_finite(qdot):
+            return zero_command(n, "non-finite command")
+        return Command(qdot, sigma_min, damping, "ok", False)

@@ -1,0 +1,217 @@
+"""The SVD of a task matrix that changes a little each tick: one-sided Jacobi, warm-started.
+
+LAPACK's dgesvd of the NAO tray task's 13×10 matrix costs 13–25 µs (most of a closed-form tick),
+whatever the driver, because it starts from scratch. A control loop's task matrix barely moves
+between ticks, so its previous right singular vectors ``V`` nearly diagonalise it: the columns of
+``B = N V`` are almost orthogonal, and Hestenes' one-sided Jacobi method (rotate pairs of columns
+of B until every pair is orthogonal, accumulating the rotations into V) converges in two or three
+sweeps instead of seven. At convergence ``B = U Σ`` column by column, so ``N = U Σ Vᵀ`` with
+the singular values to high relative accuracy (Demmel & Veselić 1992).
+
+:class:`WarmSvd` returns the same :class:`~cdtsqp.control.inversions.Svd` as
+:func:`cdtsqp.control.inversions.svd` (singular values descending; vectors equal up to sign, or up to a
+rotation within a cluster of equal σ), and falls back to LAPACK — re-seeding V from it — when N
+is wide (m < n), not finite, has a zero column in B, or the sweeps do not converge. The kernel is
+compiled by numba (cached on disk after its first use).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from cdtsqp.control.inversions import (
+    Applied,
+    Method,
+    Svd,
+    apply_inverse,
+    filter_code,
+    intrinsic_index,
+    method_code,
+    svd,
+)
+
+# A pair of columns counts as orthogonal when |bᵢ·bⱼ| ≤ TOL·‖bᵢ‖‖bⱼ‖ (≈ LAPACK dgesvj's m·ε)  [1]
+TOL = 1e-14
+MAX_SWEEPS = 12  # a warm start needs 2–4; a cold one (V = I) about 7
+RESEED_EVERY = 4096  # calls between restarts from V = I (bounds the drift of Vᵀ V from I)
+REORTH_EVERY = 8  # calls between Newton–Schulz steps on the seed (drift of VᵀV from I stays < 1e-14)
+
+
+# fastmath: reassociation and FMA only (lets the dot products vectorise); NaN/inf checks still hold.
+_FAST = {"reassoc", "contract"}
+
+
+@njit(cache=True, nogil=True, fastmath=_FAST)
+def _sweeps(Bt: np.ndarray, Vt: np.ndarray, tol: float, max_sweeps: int) -> int:
+    """Orthogonalise the rows of ``Bt`` (n×m, in place) by plane rotations, applied to ``Vt``.
+
+    The rows are the columns of ``B = N V`` (row layout: the inner loops run over contiguous
+    memory). Returns the number of sweeps (the last one rotates nothing), or −1 when not
+    converged or when a non-finite number appears.
+    """
+    n, m = Bt.shape
+    d = np.empty(n)  # squared row norms, updated by each rotation (recomputed every sweep)
+    for sweep in range(max_sweeps):
+        for i in range(n):
+            acc = 0.0
+            for k in range(m):
+                acc += Bt[i, k] * Bt[i, k]
+            d[i] = acc
+        rotated = False
+        for i in range(n - 1):
+            for j in range(i + 1, n):
+                g = 0.0
+                for k in range(m):
+                    g += Bt[i, k] * Bt[j, k]
+                a, b = d[i], d[j]
+                if not np.isfinite(g + a + b):
+                    return -1
+                if abs(g) <= tol * np.sqrt(a * b):
+                    continue
+                rotated = True
+                zeta = (b - a) / (2.0 * g)  # the rotation that zeroes g (Rutishauser's form)
+                if abs(zeta) > 1e150:
+                    t = 0.5 / zeta
+                else:
+                    t = 1.0 / (abs(zeta) + np.sqrt(1.0 + zeta * zeta))
+                    if zeta < 0.0:
+                        t = -t
+                c = 1.0 / np.sqrt(1.0 + t * t)
+                s = c * t
+                d[i] = a - t * g
+                d[j] = b + t * g
+                for k in range(m):
+                    bi, bj = Bt[i, k], Bt[j, k]
+                    Bt[i, k] = c * bi - s * bj
+                    Bt[j, k] = s * bi + c * bj
+                for k in range(n):
+                    vi, vj = Vt[i, k], Vt[j, k]
+                    Vt[i, k] = c * vi - s * vj
+                    Vt[j, k] = s * vi + c * vj
+        if not rotated:
+            return sweep + 1
+    return -1
+
+
+@njit(cache=True, nogil=True)
+def _warm_svd(N: np.ndarray, Vt_prev: np.ndarray, tol: float, max_sweeps: int, reorth: bool):
+    """``(U, s, Vt, ok)`` of N (m ≥ n) by Jacobi from the rows of ``Vt_prev``; sorted descending."""
+    m, n = N.shape
+    # A Newton–Schulz step, V ← V (3I − VᵀV)/2, pulls the seed back to orthogonal: the rounding
+    # of each tick's rotations would otherwise add up over ticks (≈1e-12 in σ after 2000 ticks;
+    # with a step every REORTH_EVERY ticks it stays below 1e-14).
+    Vt = 1.5 * Vt_prev - 0.5 * ((Vt_prev @ Vt_prev.T) @ Vt_prev) if reorth else Vt_prev.copy()
+    Bt = Vt @ N.T  # (N V)ᵀ
+    ok = _sweeps(Bt, Vt, tol, max_sweeps) > 0
+    s = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for k in range(m):
+            acc += Bt[i, k] * Bt[i, k]
+        s[i] = np.sqrt(acc)
+        if not s[i] > 1e-290:  # a zero column: its u is undefined (LAPACK completes the basis)
+            ok = False
+    order = np.argsort(-s)
+    U = np.empty((m, n))
+    Vt_sorted = np.empty((n, n))
+    s_sorted = np.empty(n)
+    for c in range(n):
+        o = order[c]
+        s_sorted[c] = s[o]
+        inv = 1.0 / s[o] if ok else 0.0
+        for k in range(m):
+            U[k, c] = Bt[o, k] * inv
+        for k in range(n):
+            Vt_sorted[c, k] = Vt[o, k]
+    return U, s_sorted, Vt_sorted, ok
+
+
+@njit(cache=True, nogil=True)
+def _warm_apply(N, Vt_state, tol, max_sweeps, reorth, d, kind, p0, p1, p2, rhs):
+    """Law (7) in one call: ``(N⁺ rhs, ok, σ_min, damping)`` with N⁺ by the method
+    ``(kind, p0, p1, p2)`` (:func:`cdtsqp.control.inversions.method_code`) on the warm SVD seeded by
+    ``Vt_state``, which is overwritten by the new V when ok (one array less to hand back)."""
+    U, s, Vt, ok = _warm_svd(N, Vt_state, tol, max_sweeps, reorth)
+    n = N.shape[1]
+    x = np.zeros(n)
+    if not ok:
+        return x, False, 0.0, 0.0
+    Vt_state[:, :] = Vt
+    gains, r, damping = filter_code(s, d, kind, p0, p1, p2)
+    for i in range(r):  # x = V diag(φ) Uᵀ rhs
+        c = 0.0
+        for k in range(U.shape[0]):
+            c += U[k, i] * rhs[k]
+        c *= gains[i]
+        for k in range(n):
+            x[k] += c * Vt[i, k]
+    return x, True, s[d - 1], damping
+
+
+class WarmSvd:
+    """``svd(N)`` for a sequence of slowly changing N, seeded by the previous call's V.
+
+    One instance per task level and controller (it is state, like a QP warm start): ``reset()``
+    forgets it. ``calls``/``fallbacks`` count how often LAPACK had to step in.
+    """
+
+    def __init__(self, tol: float = TOL, max_sweeps: int = MAX_SWEEPS, reseed_every: int = RESEED_EVERY):
+        self.tol, self.max_sweeps, self.reseed_every = tol, max_sweeps, reseed_every
+        self._Vt: np.ndarray | None = None  # the previous call's right singular vectors (rows), owned here
+        self._age = 0
+        self._method: Method | None = None  # the last method and its method_code
+        self._code = (0, 0.0, 0.0, 0.0)
+        self.calls = 0
+        self.fallbacks = 0
+
+    def reset(self) -> None:
+        self._Vt, self._age = None, 0
+
+    def _seed(self, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(N as float64, the seed Vt)``; the seed is I at the start and every reseed_every calls."""
+        self.calls += 1
+        Vt = self._Vt
+        if Vt is None or Vt.shape[0] != N.shape[1] or self._age >= self.reseed_every:
+            Vt, self._age = np.eye(N.shape[1]), 0
+        return (N if N.dtype.type is np.float64 else N.astype(np.float64)), Vt
+
+    def _fallback(self, N: np.ndarray) -> Svd:
+        """LAPACK's SVD (raises NumericalError if it fails too), which also re-seeds V."""
+        self.fallbacks += 1
+        U, s, Vt = svd(N)
+        self._Vt, self._age = (np.array(Vt, order="C") if math.isfinite(s.sum()) else None), 0  # (own copy)
+        return Svd(U, s, Vt)
+
+    def apply(self, N: np.ndarray, dof: int, method: Method, b: np.ndarray) -> Applied:
+        """``N⁺ b`` as :func:`cdtsqp.control.inversions.apply_inverse`, on the warm SVD (one compiled call)."""
+        m, n = N.shape
+        d = intrinsic_index(dof, m, n)
+        if m >= n:
+            N, Vt = self._seed(N)
+            if method is not self._method:
+                self._method, self._code = method, method_code(method)
+            x, ok, sigma_min, damping = _warm_apply(N, Vt, self.tol, self.max_sweeps, self._age % REORTH_EVERY == 0,
+                                                    d, *self._code, np.ascontiguousarray(b, dtype=np.float64))
+            if ok:  # (Vt now holds this call's V)
+                self._Vt = Vt
+                self._age += 1
+                return Applied(x, sigma_min, damping)
+            return apply_inverse(N, dof, method, b, self._fallback(N))
+        self.calls += 1
+        return apply_inverse(N, dof, method, b)  # wide: LAPACK
+
+    def __call__(self, N: np.ndarray) -> Svd:
+        m, n = N.shape
+        if m < n:
+            self.calls += 1
+            return svd(N)
+        N, Vt = self._seed(N)
+        U, s, Vt, ok = _warm_svd(N, Vt, self.tol, self.max_sweeps, self._age % REORTH_EVERY == 0)
+        if not ok:
+            return self._fallback(N)
+        self._Vt = Vt.copy()  # (apply overwrites the state in place; the caller keeps this Vt)
+        self._age += 1
+        return Svd(U, s, Vt)

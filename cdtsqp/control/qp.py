@@ -1,0 +1,416 @@
+"""The QP path: the paper's damped laws as a QP with hard joint limits, soft or strict priorities.
+
+One level's QP, on the weighted stack ``A = [√w_k N_k]``, ``b = [√w_k K_k e_k]``:
+
+    min ½‖A q̇ − b‖² + ½ q̇ᵀ D q̇   s.t.  lb ≤ q̇ ≤ ub,    i.e.  H = AᵀA + D,  g = −Aᵀb,
+
+with D = λ²I (dls), λ_SRI² v_min v_minᵀ + β²I (sri: v_min and σ_min from the SVD of the level's
+A, λ_SRI by eq. (11)), or 0 (none). Unconstrained, its optimum is the closed-form DLS / SRI law
+(push-through identity; tests/test_qp.py checks it).
+
+Priorities:
+- soft: every level in one QP; level-1 weights are multiplied by χ and 1 − χ when it holds two
+  tasks (the QP form of eq. (9)); D comes from level 0 (the main task's singularities).
+- strict: levels in sequence. Level ℓ > 0 moves only in the null space of the levels above,
+  ``q̇ = q̇_prev + Z y`` with Z an orthonormal basis (right singular vectors past each level's
+  intrinsic rank), so the task residuals above stay at their optimum exactly; the box becomes
+  ``lb − q̇_prev ≤ Z y ≤ ub − q̇_prev``, relaxed to contain y = 0 so a level is never infeasible,
+  and widened by STRICT_SLACK: a joint pinned at a bound by the level above makes its row active
+  at y = 0, and with more pinned joints than free directions the active set is degenerate
+  (quadprog: "constraints are inconsistent", daqp: exitflag −1). The slack is clipped away.
+  The level's damping acts on y through the SVD of its projected matrix ``A_ℓ Z``.
+- Where H would be singular (damping none, or sri with β = 0, on a redundant level) a tiny
+  regulariser ``½ (q̇_prev + Z y)ᵀ Z R Zᵀ (q̇_prev + Z y)``, ``R = ε₁ I + ε₂ W Wᵀ``, makes the
+  redundant remainder minimum-norm, so strict + none reproduces law (8). ε₁ = EPS_REG·tr(AᵀA)/k
+  keeps H positive definite (bias ε₁/σ² on task directions); ε₂ = EPS_NULL·σ_1² acts only on
+  the level's own null directions W (no task there): without it the round-off of g along W,
+  ~1e-16‖g‖, would be amplified by 1/ε₁. With active bounds ε₂ is the (tiny) price of using W.
+  In soft mode with several levels W is unknown (no SVD of the merged stack) and only ε₁ acts.
+A failed, non-finite or out-of-box (> BOUND_TOL) solution is never returned: the configured
+fallback is (dls: closed-form DLS clipped to the box; zero), flagged with the solver status.
+Violations ≤ BOUND_TOL (iterative solvers' tolerance) are clipped into the box.
+
+Shortcut (QpConfig.shortcut, on by default): H is positive definite, so when the unconstrained
+optimum −H⁻¹g lies inside the box (by SHORTCUT_MARGIN) it is the QP's solution and no solver is
+called (solve_us = 0, status "ok"). For one soft DLS or SRI level it is the closed-form DLS / SRI
+law on the level's warm SVD, in one compiled call (``WarmSvd.apply``); on strict level 0 it comes
+from the SVD made for D (``_svd_optimum``: the same law over every triplet); for a merged soft
+stack with λ²I or β²I in D, from a Cholesky solve with one refinement step. It agrees with the solvers to their own accuracy (tests/test_qp_shortcut.py).
+
+Per tick, only what changes is computed: buffers are kept per level, and where H is level 0's
+own ``AᵀA + D`` its spectrum is known from the SVD (``_cond``), so daqp may skip its refinement
+step (cdtsqp/solvers.py). Every other operation is the same as written above, bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, NamedTuple
+
+import numpy as np
+from scipy.linalg import lapack
+
+from cdtsqp.control.assembly import LevelStack, all_finite, inside, valid_box
+from cdtsqp.control.base import Command, ControlProblem, check_levels, zero_command
+from cdtsqp.control.config import QpConfig
+from cdtsqp.control.inversions import (
+    Dls,
+    Sri,
+    intrinsic_index,
+    invert,
+    singular_values,
+    sri_damping,
+    svd,
+)
+from cdtsqp.control.jacobi import WarmSvd
+from cdtsqp.control.solvers import DaqpSolver, QpResult, QpSolver, make_solver
+from cdtsqp.tasks.terms import TaskTerms
+
+EPS_REG = 1e-12  # isotropic regulariser where H is singular, relative to trace(AᵀA)/n  [1]
+EPS_NULL = 1e-6  # regulariser on the level's own null directions W, relative to σ_1²  [1]
+NO_REG = (0.0, 0.0, None)
+STRICT_SLACK = 1e-7  # widening of the rows lb − q̇ ≤ Z y ≤ ub − q̇ (clipped away at the end)  [rad/s]
+BOUND_TOL = 1e-6  # largest box violation clipped instead of rejected  [rad/s]
+SHORTCUT_MARGIN = 1e-12  # distance to the box under which the unconstrained optimum is not trusted  [rad/s]
+BAD_BOX = "invalid velocity box (need lb ≤ ub, shape (n,))"
+
+
+class _Work(NamedTuple):
+    """Per-level buffers kept across ticks."""
+
+    H: np.ndarray  # (k, k) the level's Hessian
+    diag: np.ndarray  # a view on H's diagonal
+    vv: np.ndarray  # (k, k) scratch for λ_SRI² v vᵀ
+
+
+def _cond(s: np.ndarray, d: int, k: int, floor: float, lam2: float) -> float:
+    """Upper bound of cond(H) for ``H = MᵀM + D``, M with k columns, singular values s (descending,
+    σ_i = 0 past len(s)), intrinsic index d, D = floor·I + lam2·v_d v_dᵀ (dls: λ², 0; sri: β², λ_SRI²).
+    In the basis of M's right singular vectors H is diagonal, ``σ_i² + floor + lam2 [i = d]``."""
+    last = float(s[k - 1]) if s.shape[0] >= k else 0.0  # σ_k
+    low = last * last + floor
+    if d == k and lam2 > 0:  # σ_k is the damped one: σ_{k−1}² + floor may be lower
+        low = low + lam2 if k == 1 else min(low + lam2, float(s[k - 2]) ** 2 + floor)
+    return (float(s[0]) ** 2 + floor + lam2) / low
+
+
+def _svd_optimum(U: np.ndarray, s: np.ndarray, Vt: np.ndarray, b: np.ndarray, floor: float, lam: float,
+                 d: int, eps2: float) -> np.ndarray:
+    """The unconstrained optimum ``−H⁻¹g`` of a level whose H is ``MᵀM + D (+ ε₂ W Wᵀ)``, from
+    M's SVD: in the basis V, H = diag(σ_i² + floor + λ² [i = d] + ε₂ [i > d]) and
+    −g = V diag(σ) Uᵀ b, so q̇ = Σ v_i σ_i (u_iᵀ b) / h_i over every triplet (the closed-form
+    DLS / SRI law when all triplets are intrinsic). Directions past min(m, n) have g = 0: q̇ = 0."""
+    k = s.shape[0]
+    h = s * s
+    h += floor
+    if lam > 0:
+        h[d - 1] += lam * lam
+    if eps2 > 0 and d < k:
+        h[d:] += eps2
+    c = np.dot(U.T, b)
+    c *= s
+    c /= h
+    return np.dot(Vt[:k].T, c) if k < Vt.shape[0] else np.dot(Vt.T, c)
+
+
+def _cholesky_optimum(H: np.ndarray, g: np.ndarray) -> np.ndarray | None:
+    """``−H⁻¹g`` by Cholesky with one step of iterative refinement (H up to cond 1e8 gives
+    ≈1e-16·cond before the step, backward-stable after it); None if H is not positive definite."""
+    c, info = lapack.dpotrf(H)
+    if info != 0:
+        return None
+    x, info = lapack.dpotrs(c, g)
+    if info != 0:
+        return None
+    x *= -1.0
+    r = np.dot(H, x)
+    r += g  # H x + g: the residual of H x = −g
+    dx, info = lapack.dpotrs(c, r)
+    x -= dx
+    return x
+
+
+def _inside(x: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> bool:
+    """lb + SHORTCUT_MARGIN ≤ x ≤ ub − SHORTCUT_MARGIN everywhere (False for NaN): then the box is
+    inactive at the unconstrained optimum, which is the QP's solution (H positive definite)."""
+    return inside(x, lb, ub, SHORTCUT_MARGIN)
+
+
+class QpController:
+    """Soft or strict prioritised QP on a stateful solver (one per level, warm-started)."""
+
+    uses_bounds = True  # reads ControlProblem.lb/ub
+    weighted = True  # rows scaled by √w: the least-squares form of Σ w‖N q̇ − K e‖²
+
+    def __init__(self, name: str, config: QpConfig, solver_factory: Callable[[], QpSolver] | None = None):
+        self.name = name
+        self.config = config
+        self.method = config.method()  # None, Dls or Sri
+        self._factory = solver_factory or (lambda: make_solver(config.solver, config.tolerance))
+        self._fallback = Dls(config.lambda_)
+        m = self.method
+        # H is singular on a redundant level without damping, or with SRI's β = 0: regularised
+        self._needs_reg = m is None or (isinstance(m, Sri) and m.beta == 0)
+        # one DLS or SRI level: its unconstrained optimum is one compiled call (WarmSvd.apply)
+        self._fused = config.shortcut and isinstance(m, (Dls, Sri)) and not self._needs_reg
+        self.reset()
+
+    def reset(self) -> None:
+        self._solvers: dict[int, QpSolver] = {}
+        self._stacks: dict[int, LevelStack] = {}
+        self._H: dict[int, _Work] = {}
+        self._svd = WarmSvd()  # the first level's SVD, seeded by the previous tick's
+
+    # -- pieces -------------------------------------------------------------------------------
+    def _solver(self, level: int) -> QpSolver:
+        if level not in self._solvers:
+            self._solvers[level] = self._factory()
+        return self._solvers[level]
+
+    def _run(self, level: int, H, g, lb, ub, C=None, cl=None, cu=None, cond: float = math.inf) -> QpResult:
+        """The level's solver; an exception (some raise on bad data, clarabel panics) is a failure.
+        ``cond`` (an upper bound of cond(H), inf if unknown) goes to daqp, which then may skip
+        its refinement step."""
+        solver = self._solver(level)
+        try:
+            if cond < math.inf and isinstance(solver, DaqpSolver):
+                return solver.solve(H, g, lb, ub, C, cl, cu, cond=cond)
+            return solver.solve(H, g, lb, ub, C, cl, cu)
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except BaseException as exc:  # noqa: BLE001 - pyo3 panics derive from BaseException
+            solver.reset()
+            return QpResult(np.zeros(0), False, f"{solver.name} raised {type(exc).__name__}: {exc}", 0.0, 0)
+
+    def _stack(self, level: int) -> LevelStack:
+        stack = self._stacks.get(level)
+        if stack is None:
+            stack = self._stacks[level] = LevelStack()
+        return stack
+
+    def _damping(self, s: np.ndarray, Vt: np.ndarray | None, d: int, w: _Work,
+                 null_reg: bool = True) -> tuple[float, float, tuple, float]:
+        """Add D (and the regulariser where H would be singular) to H = w.H in place.
+
+        Returns (σ_min, λ on v_min, reg, cond) with reg = (ε₁, ε₂, W) of the regulariser
+        ``ε₁ I + ε₂ W Wᵀ`` added (ε₁ = 0 if none), W = the level's directions past its rank, and
+        cond an upper bound of cond(H) when H is MᵀM + D of the level's own M (inf otherwise).
+        """
+        H, diag = w.H, w.diag
+        k = H.shape[0]
+        sigma_min = float(s[d - 1]) if d > 0 else 0.0
+        m = self.method
+        if isinstance(m, Dls):
+            lam2 = m.lam * m.lam
+            diag += lam2
+            return sigma_min, m.lam, NO_REG, _cond(s, d, k, lam2, 0.0)
+        lam = 0.0
+        if isinstance(m, Sri):
+            lam = sri_damping(sigma_min, m)
+            if lam > 0:  # H += λ_SRI² v vᵀ, through a preallocated k×k buffer
+                v, vv = Vt[d - 1], w.vv
+                np.multiply.outer(v, v, out=vv)
+                vv *= lam * lam
+                H += vv
+            if m.beta > 0:
+                beta2 = m.beta * m.beta
+                diag += beta2
+                return sigma_min, lam, NO_REG, _cond(s, d, k, beta2, lam * lam)
+        # none (or sri with β = 0): H is singular on a redundant level
+        eps1 = EPS_REG * max(float(diag.sum()) / k, 1e-300)
+        diag += eps1
+        if Vt is None or d >= k or not null_reg:
+            return sigma_min, lam, (eps1, 0.0, None), math.inf
+        W = Vt[d:].T
+        eps2 = EPS_NULL * float(s[0]) ** 2
+        H += eps2 * (W @ W.T)
+        return sigma_min, lam, (eps1, eps2, W), math.inf
+
+    def _svd_shortcut(self, U: np.ndarray, s: np.ndarray, Vt: np.ndarray, b: np.ndarray, d: int,
+                      k: int) -> tuple[np.ndarray, float]:
+        """(−H⁻¹g, λ on v_min) for the level's own ``H = MᵀM + D`` (plus the regulariser of
+        ``_damping``: ε₁ from tr H = Σσ² + λ², ε₂ on W), from M's SVD, without forming H."""
+        m = self.method
+        lam = eps2 = 0.0
+        if isinstance(m, Dls):  # D = λ²I: λ on every direction, none extra on v_min
+            return _svd_optimum(U, s, Vt, b, m.lam * m.lam, 0.0, d, 0.0), m.lam
+        floor = 0.0
+        if isinstance(m, Sri):
+            lam = sri_damping(float(s[d - 1]), m)
+            floor = m.beta * m.beta
+        if floor == 0.0:  # none, or sri with β = 0
+            floor = EPS_REG * max((float(np.dot(s, s)) + lam * lam) / k, 1e-300)
+            if d < k:
+                eps2 = EPS_NULL * float(s[0]) ** 2
+        return _svd_optimum(U, s, Vt, b, floor, lam, d, eps2), lam
+
+    def _work(self, key: int, k: int) -> _Work:
+        w = self._H.get(key)
+        if w is None or w.H.shape[0] != k:
+            H = np.empty((k, k))
+            w = self._H[key] = _Work(H, H.reshape(-1)[:: k + 1], np.empty((k, k)))
+        return w
+
+    @staticmethod
+    def _scales(level: int, terms: list[TaskTerms], chi: float) -> list[float] | None:
+        if level == 1 and len(terms) == 2:
+            return [chi, 1.0 - chi]
+        return None
+
+    # -- the tick -----------------------------------------------------------------------------
+    def compute(self, problem: ControlProblem) -> Command:
+        check_levels(problem, max_secondary=None)
+        lb, ub = problem.lb, problem.ub
+        levels = [lv for lv in problem.levels if lv]
+        n = levels[0][0].N.shape[1]
+        if not (lb.ndim == ub.ndim == 1 and lb.shape[0] == n and valid_box(lb, ub)):  # (NaN bounds fail too)
+            return self._finish_fallback(None, None, lb, ub, n, BAD_BOX)
+        if self.config.priority == "soft" or len(levels) == 1:
+            return self._soft(levels, problem, lb, ub, n)
+        return self._strict(levels, problem, lb, ub, n)
+
+    def _soft(self, levels, problem, lb, ub, n) -> Command:
+        if len(levels) == 1:
+            terms, scale = levels[0], None
+        else:
+            terms, scale = [], []
+            for ell, lv in enumerate(levels):
+                sc = self._scales(ell, lv, problem.chi)
+                terms.extend(lv)
+                scale.extend(sc if sc is not None else [1.0] * len(lv))
+        stack = self._stack(0)
+        A, b, _ = stack.fill(terms, weighted=True, scale=scale)
+        if not stack.finite():
+            return self._finish_fallback(None, None, lb, ub, n, "non-finite task terms")
+        if len(levels) == 1:
+            A0, b0, dof0 = A, b, stack.raw_dof
+        else:
+            m0 = sum(t.N.shape[0] for t in levels[0])
+            A0, b0, dof0 = A[:m0], b[:m0], sum(t.dof for t in levels[0] if t.weight > 0)
+        # H = AᵀA + λ²I (dls) or AᵀA + β²I + λ_SRI² v_min v_minᵀ (sri): its unconstrained optimum is
+        # the closed-form DLS / SRI step on A, one compiled call (cdtsqp.control.jacobi), on the intrinsic
+        # triplets (past them σ is a structural zero: exactly 0 in exact arithmetic); inside the box
+        # it is the QP's solution
+        fused = self._fused and len(levels) == 1
+        if fused:
+            x, sigma_min, lam = self._svd.apply(A0, dof0, self.method, b)
+            if _inside(x, lb, ub):
+                return Command(x, sigma_min, lam, "ok", False, 0.0, 0)
+        d0 = intrinsic_index(dof0, A0.shape[0], n)
+        needs_reg = self._needs_reg
+        if isinstance(self.method, Sri) or (needs_reg and len(levels) == 1):
+            U0, s, Vt = self._svd(A0)
+        else:  # σ_min only (for the record): singular values alone are half the cost
+            U0, s, Vt = None, singular_values(A0), None
+        single = Vt is not None and len(levels) == 1  # H = V diag(h) Vᵀ: the SVD gives −H⁻¹g
+        if self.config.shortcut and single and not fused:  # (the fused call already tried this optimum)
+            x, lam = self._svd_shortcut(U0, s, Vt, b, d0, n)
+            if _inside(x, lb, ub):  # (finite and inside: _finish would return it as is)
+                return Command(x, float(s[d0 - 1]), lam, "ok", False, 0.0, 0)
+        w = self._work(0, n)
+        np.dot(A.T, A, out=w.H)  # (BLAS syrk: exactly symmetric)
+        sigma_min, lam, _, cond = self._damping(s, Vt, d0, w, null_reg=len(levels) == 1)
+        if len(levels) > 1:
+            cond = math.inf  # the lower levels' rows are in H too: the SVD of A0 does not bound it
+        g = np.dot(A.T, b)
+        g *= -1.0  # g = −Aᵀb
+        if self.config.shortcut and not single and not needs_reg:
+            # H ≥ λ²I or β²I: cond ≤ ≈1e8 (with ε₁ alone, −H⁻¹g would be round-off: left to the solver)
+            x = _cholesky_optimum(w.H, g)
+            if x is not None and _inside(x, lb, ub):
+                return Command(x, sigma_min, lam, "ok", False, 0.0, 0)
+        res = self._run(0, w.H, g, lb, ub, cond=cond)
+        if not res.ok:
+            return self._finish_fallback(A0, b0, lb, ub, n, res.status, d0, res.solve_us)
+        return self._finish(res.x, A0, b0, lb, ub, sigma_min, lam, res.status, res.solve_us, res.iterations, d0)
+
+    def _strict(self, levels, problem, lb, ub, n) -> Command:
+        solve_us, iters = 0.0, 0
+        qdot = None
+        Z = None  # orthonormal basis of the null space of the levels above (n, k)
+        sigma0 = lam0 = 0.0
+        A0 = b0 = None
+        d0 = 1
+        status = "ok"
+        for ell, lv in enumerate(levels):
+            stack = self._stack(ell)
+            A, b, dof = stack.fill(lv, weighted=True, scale=self._scales(ell, lv, problem.chi))
+            if ell > 0 and dof == 0:
+                continue  # every task of this level has zero weight: nothing to solve
+            if not stack.finite():
+                return self._finish_fallback(A0, b0, lb, ub, n, f"non-finite task terms at level {ell}", d0, solve_us)
+            if ell == 0:
+                A0, b0 = A, b
+                M, r = A, b
+            else:
+                if Z.shape[1] == 0:
+                    break  # no freedom left for the lower levels
+                M = A @ Z  # (m, k): the level in the coordinates y of the remaining null space
+                r = b - A @ qdot
+            k = M.shape[1]
+            d = intrinsic_index(dof, M.shape[0], k)
+            U, s, Vt = svd(M)
+            if ell == 0 and self.config.shortcut:
+                x, lam = self._svd_shortcut(U, s, Vt, r, d, k)
+                if _inside(x, lb, ub):  # level 0 solved without the solver
+                    sigma0, lam0, d0 = float(s[d - 1]), lam, d
+                    qdot, Z = x, Vt[d:].T
+                    continue
+            w = self._work(ell, k)
+            H = w.H
+            np.dot(M.T, M, out=H)
+            sigma, lam, (eps1, eps2, W_reg), cond = self._damping(s, Vt, d, w)
+            g = np.dot(M.T, r)
+            g *= -1.0  # g = −Mᵀr
+            if ell == 0:
+                sigma0, lam0, d0 = sigma, lam, d
+                res = self._run(0, H, g, lb, ub, cond=cond)
+            else:
+                if eps1 > 0:  # gradient of the regulariser at y = 0: minimum-norm q̇ overall
+                    zq = Z.T @ qdot
+                    g += eps1 * zq
+                    if W_reg is not None:
+                        g += eps2 * (W_reg @ (W_reg.T @ zq))
+                cl = np.minimum(lb - qdot, 0.0) - STRICT_SLACK
+                cu = np.maximum(ub - qdot, 0.0) + STRICT_SLACK
+                res = self._run(ell, H, g, None, None, Z, cl, cu)
+            solve_us += res.solve_us
+            iters += res.iterations
+            if not res.ok:
+                return self._finish_fallback(A0, b0, lb, ub, n, f"level {ell}: {res.status}", d0, solve_us)
+            status = res.status
+            qdot = res.x if ell == 0 else qdot + Z @ res.x
+            W = Vt[d:].T  # directions of this level's coordinates it leaves free
+            Z = W if ell == 0 else Z @ W
+        return self._finish(qdot, A0, b0, lb, ub, sigma0, lam0, status, solve_us, iters, d0)
+
+    # -- results ------------------------------------------------------------------------------
+    def _finish(self, x, A0, b0, lb, ub, sigma, lam, status, solve_us, iters, d0) -> Command:
+        # x clipped into the box (lb ≤ ub was checked in compute); dx = 0 unless x is outside
+        # the box by more than ~1e-162, or non-finite (then dx·dx is inf or NaN)
+        y = np.maximum(x, lb)
+        np.minimum(y, ub, out=y)
+        dx = y - x
+        if dx.dot(dx) == 0.0:  # the common case: x finite and (numerically) inside the box
+            return Command(y, sigma, lam, "ok", False, solve_us, iters)  # the solver's word is in fallbacks only
+        n = x.shape[0]
+        if not all_finite(x):
+            return self._finish_fallback(A0, b0, lb, ub, n, f"non-finite solution ({status})", d0, solve_us)
+        viol = float(np.maximum(lb - x, x - ub).max())  # the largest violation
+        if not viol <= BOUND_TOL:
+            return self._finish_fallback(A0, b0, lb, ub, n, f"solution leaves the box by {viol:.2e} ({status})", d0, solve_us)
+        x = np.minimum(np.maximum(x, lb), ub)  # within BOUND_TOL: clipped into the box
+        return Command(x, sigma, lam, "ok", False, solve_us, iters)
+
+    def _finish_fallback(self, A0, b0, lb, ub, n, why, d0=1, solve_us=0.0) -> Command:
+        if self.config.fallback == "zero" or A0 is None:
+            c = zero_command(n, f"fallback zero: {why}")
+            return c._replace(solve_us=solve_us)
+        try:
+            inv = invert(A0, d0, self._fallback)
+            q = np.minimum(np.maximum(inv.apply(b0), lb), ub)
+        except Exception:  # any numerical failure of the fallback itself: stand still
+            q = None
+        if q is None or not all_finite(q):
+            return zero_command(n, f"fallback zero (dls failed): {why}")._replace(solve_us=solve_us)
+        return Command(q, inv.sigma_min, inv.damping, f"fallback dls: {why}", True, solve_us)

@@ -1,0 +1,148 @@
+"""The control loop: Θ → kinematics → CDTS → tasks → controller → q̇ → simulator, tick after tick.
+
+:class:`ControlStep` is one control tick (also used by ``cdtsqp tick`` and the service);
+:func:`run` drives a simulator with it, fills a :class:`~cdtsqp.run.runlog.RunLog` and returns it
+with its summary. The recorded tick time covers kinematics to q̇ and excludes logging and the
+simulator.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import NamedTuple
+
+import numpy as np
+
+from cdtsqp.control.step import ControlStep
+from cdtsqp.errors import NumericalError
+from cdtsqp.run.runlog import RunLog, RunMeta
+from cdtsqp.run.summary import Summary, summarize
+from cdtsqp.scenario.scenario import Scenario
+from cdtsqp.sim import Simulator, make_simulator
+from cdtsqp.tasks.primitive import PrimitiveTask
+
+
+class RunResult(NamedTuple):
+    log: RunLog
+    summary: Summary
+    stopped: str | None  # why the run stopped early (a NaN), or None
+    simulator: Simulator  # the simulator as it ended (e.g. for render_frames)
+
+
+def run_meta(scenario: Scenario, controller: str, simulator: str) -> RunMeta:
+    """The metadata of a run of ``scenario`` under ``controller``."""
+    r, spec = scenario.robot, scenario.spec
+    targets, prims = {}, {}
+    for t in scenario.tasks:
+        if isinstance(t, PrimitiveTask):
+            targets[t.name], prims[t.name] = list(t.target), [t.primitive.name]
+        elif hasattr(t, "target"):
+            targets[t.name] = list(np.atleast_1d(t.target))
+    return RunMeta(
+        spec_name=scenario.name, spec_path=str(scenario.path), controller=controller,
+        controller_config=spec.controllers[controller].model_dump(mode="json"),
+        robot=r.name, descriptor_path=str(r.descriptor_path), model_path=str(r.model_path),
+        joint_names=r.joint_names, task_names=tuple(t.name for t in scenario.tasks),
+        tolerances={t.name: float(t.tolerance) for t in scenario.tasks},
+        dt=spec.dt, duration=spec.duration, simulator=simulator,
+        q_min=r.q_min, q_max=r.q_max, v_max=r.v_max, targets=targets, task_primitives=prims)
+
+
+class TickOutput(NamedTuple):
+    """What the loop logs of one control tick, wherever it was computed."""
+
+    qdot: np.ndarray  # [rad/s] (n,)
+    err: np.ndarray  # ‖e‖ per task, spec order (k,)
+    sigma_min: float
+    damping: float
+    chi: float
+    tick_us: float  # [µs] kinematics → q̇ (excludes logging and the simulator)
+    solve_us: float  # [µs]
+    status: str
+    fallback: bool
+    x1: np.ndarray
+    x2: np.ndarray
+    x_a: np.ndarray
+    x_r: np.ndarray
+
+
+class StopRun(Exception):
+    """The source of commands cannot go on; the message says why (the run keeps its log)."""
+
+
+TickSource = Callable[[np.ndarray, int], TickOutput]  # (measured Θ [rad], tick) -> TickOutput
+
+
+def local_source(step: ControlStep) -> TickSource:
+    """Ticks computed in this process by ``step``, timed from Θ to q̇."""
+
+    def compute(theta: np.ndarray, k: int) -> TickOutput:
+        t0 = time.perf_counter_ns()
+        try:
+            res = step(theta)
+        except (FloatingPointError, np.linalg.LinAlgError, ValueError) as exc:
+            raise StopRun(f"the control step failed ({exc})") from None
+        tick_us = (time.perf_counter_ns() - t0) * 1e-3
+        cmd, c = res.command, res.cdts
+        return TickOutput(cmd.qdot, res.err_norms, cmd.sigma_min, cmd.damping, res.chi, tick_us,
+                          cmd.solve_us, cmd.status, cmd.fallback, c.x1, c.x2, c.x_a, c.x_r)
+
+    return compute
+
+
+def drive(scenario: Scenario, controller: str, source: TickSource, sim: Simulator,
+          on_tick: Callable[[int], None] | None = None) -> RunResult:
+    """The loop: measure Θ, get a command from ``source``, step ``sim``, log; for the duration.
+
+    A non-finite measurement, command or error, a StopRun from the source, or a NumericalError
+    from the simulator stops the run at that tick with an error event; the log so far is kept.
+    """
+    log = RunLog(run_meta(scenario, controller, sim.name), scenario.ticks)
+    theta = sim.reset(scenario.theta0)
+    dt, stopped, events_seen = scenario.dt, None, 0
+    names = scenario.robot.joint_names
+    for k in range(scenario.ticks):
+        where = f"tick {k} (t = {sim.time:.3f} s)"
+        if not np.isfinite(theta.sum()):
+            bad = ", ".join(n for n, v in zip(names, theta) if not np.isfinite(v))
+            stopped = f"{where}: the measured joint positions are not finite ({bad}); run stopped, log kept"
+            log.event(k, "error", stopped)
+            break
+        try:
+            out = source(theta, k)
+        except StopRun as exc:
+            stopped = f"{where}: {exc}"
+            log.event(k, "error", stopped)
+            break
+        if not np.isfinite(out.qdot.sum() + out.err.sum()):
+            what = "q̇" if not np.isfinite(out.qdot.sum()) else "a task error"
+            stopped = f"{where}: {what} is not finite; run stopped, log kept"
+            log.event(k, "error", stopped)
+            break
+        if out.fallback:
+            log.event(k, "warn", f"solver status '{out.status}': fallback command used")
+        try:
+            theta_next = sim.step(out.qdot, dt)
+        except NumericalError as exc:
+            stopped = f"{where}: {exc}"
+            log.event(k, "error", stopped)
+            break
+        log.append(k * dt, theta, out.qdot, out.err, out.sigma_min, out.damping, out.chi, out.tick_us,
+                   out.solve_us, out.status, out.fallback, sim.at_stop, out.x1, out.x2, out.x_a, out.x_r)
+        if sim.stop_events > events_seen:
+            hit = ", ".join(n for n, s in zip(names, sim.at_stop) if s)
+            log.event(k, "warn", f"mechanical stop: {hit}")
+            events_seen = sim.stop_events
+        theta = theta_next
+        if on_tick is not None:
+            on_tick(k)
+    return RunResult(log, summarize(log), stopped, sim)
+
+
+def run(scenario: Scenario, controller: str, simulator: Simulator | None = None,
+        on_tick: Callable[[int], None] | None = None) -> RunResult:
+    """Run ``scenario`` for its duration under ``controller``, computed in this process."""
+    sim = simulator if simulator is not None else make_simulator(scenario.robot, scenario.spec.simulator,
+                                                                 source=str(scenario.path))
+    return drive(scenario, controller, local_source(ControlStep(scenario, controller)), sim, on_tick)

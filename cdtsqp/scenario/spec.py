@@ -1,0 +1,235 @@
+"""YAML task specs: the pydantic schema, and loading with errors that name file, line and field.
+
+A spec is parsed and validated once, before anything runs (DESIGN.md §1); ``cdtsqp schema``
+prints the JSON Schema for editor completion, ``cdtsqp validate`` checks a file.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import yaml
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+
+from cdtsqp.cdts.primitives import PRIMITIVES
+from cdtsqp.control.config import ControllerConfig
+from cdtsqp.errors import SpecError
+from cdtsqp.sim import SimulatorConfig
+
+JOINT_TASKS = ("posture", "joint_limits", "manipulability")
+PrimitiveName = Literal[
+    "relative_pose", "absolute_pose", "relative_orientation", "relative_translation",
+    "relative_distance", "absolute_orientation", "absolute_translation",
+    "posture", "joint_limits", "manipulability",
+]
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+Vec4 = Annotated[list[float], Field(min_length=4, max_length=4)]
+Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class Target(_Strict):
+    """A task's target. Which fields apply depends on the primitive (checked in :class:`TaskSpec`)."""
+
+    position: Vec3 | None = Field(None, description="translation [m] (x, y, z)")
+    quaternion: Vec4 | None = Field(None, description="unit quaternion (w, x, y, z)")
+    rpy: Vec3 | None = Field(None, description="roll, pitch, yaw [rad]: R = Rz(yaw) Ry(pitch) Rx(roll)")
+    distance: Positive | None = Field(None, description="distance between the hands [m]")
+    joints: dict[str, float] | Literal["home", "start"] | None = Field(
+        None, description="posture target: joint name -> [rad] (others keep home), or 'home'/'start'")
+    value: Positive | None = Field(None, description="manipulability target [task-matrix units]")
+    relative: bool = Field(False, description="target given relative to the value at the start: "
+                                              "translations/distances add, rotations compose on the right")
+
+    @field_validator("quaternion")
+    @classmethod
+    def _unit(cls, q: list[float] | None) -> list[float] | None:
+        if q is not None and abs(sum(v * v for v in q) ** 0.5 - 1.0) > 1e-6:
+            raise ValueError("a unit quaternion (w, x, y, z) with norm 1 (±1e-6)")
+        return q
+
+
+_NEEDS = {  # primitive kind -> target fields that must / may be given
+    "pose": ({"position"}, {"quaternion", "rpy"}),
+    "orientation": (set(), {"quaternion", "rpy"}),
+    "translation": ({"position"}, set()),
+    "distance": ({"distance"}, set()),
+}
+
+
+class TaskSpec(_Strict):
+    """One task: a primitive, its target, gain, weight and priority."""
+
+    name: str = Field(description="unique task name")
+    primitive: PrimitiveName
+    target: Target | None = None
+    gain: Positive = Field(description="K [1/s]")
+    weight: Annotated[float, Field(ge=0, allow_inf_nan=False)] = Field(1.0, description="QP weight [1]")
+    priority: Literal[1, 2] = Field(1, description="1 = main task, 2 = secondary (null space / lower QP level)")
+    tolerance: Positive | None = Field(None, description="converged when the error norm stays below this "
+                                                         "(unit of the error); default 1e-3 for priority-1 tasks, "
+                                                         "none (an objective, not in the verdict) for priority 2")
+    group: str | None = Field(None, description="priority-2 tasks of one group form ONE secondary task "
+                                                "(stacked) for the closed-form laws (8)–(10) and the χ blend; "
+                                                "default: the task's own name")
+
+    @model_validator(mode="after")
+    def _target_fits(self) -> TaskSpec:
+        t, p = self.target, self.primitive
+        given = set() if t is None else {k for k in ("position", "quaternion", "rpy", "distance", "joints", "value")
+                                         if getattr(t, k) is not None}
+        if p == "joint_limits":
+            if given:
+                raise ValueError("joint_limits takes no target (it drives Θ to the range centres)")
+            return self
+        if p == "posture":
+            if given != {"joints"}:
+                raise ValueError("posture needs target: {joints: {name: rad, ...}} or joints: home|start")
+            return self
+        if p == "manipulability":
+            if given != {"value"}:
+                raise ValueError("manipulability needs target: {value: <positive manipulability>}")
+            return self
+        must, may = _NEEDS[PRIMITIVES[p].kind]
+        if not must <= given or not given <= must | may or (may and not must and not given & may) \
+                or {"quaternion", "rpy"} <= given:
+            need = " + ".join(sorted(must)) + (" + one of quaternion|rpy" if may else "")
+            raise ValueError(f"{p} needs a target with {need}; got {sorted(given) or 'none'}")
+        if PRIMITIVES[p].kind == "pose" and not given & may:
+            raise ValueError(f"{p} needs an orientation too (quaternion or rpy)")
+        return self
+
+
+class ChiSpec(_Strict):
+    """χ(Θ) for eq. (9): weight of the FIRST secondary task, rising smoothly near joint limits.
+
+    With ``d`` the smallest distance of any joint to its nearest limit as a fraction of its range,
+    χ = 0 for d ≥ far, 1 for d ≤ near, and a smoothstep in between.
+    """
+
+    type: Literal["joint_limit_proximity"]
+    near: Annotated[float, Field(ge=0, lt=0.5)] = 0.05
+    far: Annotated[float, Field(gt=0, le=0.5)] = 0.25
+
+    @model_validator(mode="after")
+    def _order(self) -> ChiSpec:
+        if self.near >= self.far:
+            raise ValueError("near < far")
+        return self
+
+
+class Spec(_Strict):
+    """A scenario: a robot, a timeline, tasks, controllers to compare, a simulator, an output dir."""
+
+    name: str | None = Field(None, description="defaults to the file name")
+    description: str = ""
+    robot: str = Field(description="a shipped robot name or a path to a descriptor (relative to the spec)")
+    dt: Positive = Field(description="control period [s]")
+    duration: Positive = Field(description="simulated time [s]")
+    initial: Literal["home"] | dict[str, float] | list[float] = Field(
+        "home", description="initial Θ: 'home', joint name -> [rad] (others home), or n values")
+    tasks: list[TaskSpec] = Field(min_length=1)
+    chi: Annotated[float, Field(ge=0, le=1)] | ChiSpec = Field(1.0, description="χ of eq. (9)")
+    controllers: dict[str, ControllerConfig] = Field(min_length=1)
+    simulator: SimulatorConfig = Field(default_factory=lambda: {"type": "kinematic"})
+    output: str = Field("logs", description="directory for recordings (relative to the current dir)")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Spec:
+        names = [t.name for t in self.tasks]
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise ValueError(f"task names must be unique; repeated: {sorted(dup)}")
+        if not any(t.priority == 1 for t in self.tasks):
+            raise ValueError("at least one task with priority 1 (the main task)")
+        if self.duration < self.dt:
+            raise ValueError("duration ≥ dt")
+        return self
+
+
+def schema() -> dict[str, Any]:
+    """JSON Schema of a spec (for editor completion)."""
+    return Spec.model_json_schema()
+
+
+# ------------------------------------------------------------------ loading with line numbers
+
+
+class _LineLoader(yaml.SafeLoader):
+    """SafeLoader that remembers the line of every mapping key and sequence item."""
+
+
+def _compose_lines(node: yaml.Node, path: tuple, lines: dict[tuple, int]) -> None:
+    lines[path] = node.start_mark.line + 1
+    if isinstance(node, yaml.MappingNode):
+        for k, v in node.value:
+            key = k.value
+            lines[path + (key,)] = k.start_mark.line + 1
+            _compose_lines(v, path + (key,), lines)
+            lines[path + (key,)] = k.start_mark.line + 1
+    elif isinstance(node, yaml.SequenceNode):
+        for i, v in enumerate(node.value):
+            _compose_lines(v, path + (i,), lines)
+
+
+def _field_path(loc: tuple) -> str:
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+def load_spec(path: str | Path) -> Spec:
+    """Parse and validate a spec file; any problem is a SpecError naming file, line and field."""
+    path = Path(path)
+    if not path.is_file():
+        raise SpecError(path, "", "an existing YAML spec file")
+    text = path.read_text()
+    try:
+        node = yaml.compose(text, Loader=_LineLoader)
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" (line {mark.line + 1})" if mark else ""
+        raise SpecError(f"{path}{where}", "", "valid YAML", str(getattr(exc, "problem", exc))) from None
+    if not isinstance(data, dict):
+        raise SpecError(path, "", "a YAML mapping with robot, dt, duration, tasks, controllers")
+    lines: dict[tuple, int] = {}
+    if node is not None:
+        _compose_lines(node, (), lines)
+    try:
+        spec = Spec.model_validate(data)
+    except ValidationError as exc:
+        raise _spec_error(path, exc, lines) from None
+    if spec.name is None:
+        spec.name = path.stem
+    return spec
+
+
+def _spec_error(path: Path, exc: ValidationError, lines: dict[tuple, int]) -> SpecError:
+    problems = []
+    for err in exc.errors()[:5]:
+        loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p in _UNION_TAGS))
+        line = next((lines[loc[:k]] for k in range(len(loc), -1, -1) if loc[:k] in lines), None)
+        msg = err["msg"].removeprefix("Value error, ")
+        problems.append(f"line {line}, field '{_field_path(loc) or '(top level)'}': {msg}")
+    first = exc.errors()[0]
+    loc = tuple(p for p in first["loc"] if not (isinstance(p, str) and p in _UNION_TAGS))
+    more = f" ({len(exc.errors()) - 5} more)" if len(exc.errors()) > 5 else ""
+    return SpecError(path, _field_path(loc), "a valid spec; " + "; ".join(problems) + more)
+
+
+# pydantic puts union member tags into error locations; they are not fields of the file
+_UNION_TAGS = {"closed_form", "qp", "kinematic", "mujoco", "ChiSpec", "float", "str", "list[float]",
+               "dict[str,float]", "literal['home']", "constrained-float", "Target"}

@@ -1,0 +1,349 @@
+"""The controller service behind ``cdtsqp serve``: robots send joint positions, get q̇ back.
+
+One ZeroMQ ROUTER socket and a single-threaded event loop: each request frame is decoded
+(:mod:`cdtsqp.service.protocol`), dispatched to its :class:`~cdtsqp.service.session.Session` and answered before
+the next one is read, so a tick's reply never waits on anything but the ticks queued before it.
+Sessions idle longer than ``timeout`` are closed by a sweep between requests. Recordings are
+written by a worker process (:mod:`cdtsqp.recording.writer`), off the tick path; shutdown (``stop()``, SIGINT, SIGTERM) stops
+reading requests, closes every session and waits for every recording before returning, so a
+stopped service loses no tick it answered.
+"""
+
+from __future__ import annotations
+
+import gc
+import ipaddress
+import math
+import os
+import secrets
+import signal
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import zmq
+from pydantic import ValidationError
+
+from cdtsqp.errors import InputError
+from cdtsqp.recording.writer import RecordingWriter
+from cdtsqp.run.runlog import RunLog
+from cdtsqp.scenario.scenario import Scenario
+from cdtsqp.service.protocol import (
+    HARD_FRAME_LIMIT,
+    MAX_FRAME,
+    PROTOCOL_VERSION,
+    REQUESTS,
+    Bye,
+    FrameError,
+    Hello,
+    SetTargets,
+    Status,
+    Tick,
+    decode,
+    encode,
+)
+from cdtsqp.service.session import Refused, Session
+
+DEFAULT_BIND = "tcp://127.0.0.1:5555"
+
+
+def is_loopback(endpoint: str) -> bool:
+    """True for endpoints only this machine can reach: tcp on a loopback host, ipc, inproc."""
+    scheme, _, rest = endpoint.partition("://")
+    if scheme in ("ipc", "inproc"):
+        return True
+    if scheme != "tcp" or not rest:
+        return False
+    host = rest.rsplit(":", 1)[0].strip("[]")
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False  # '*', an interface name or a host name: not provably loopback
+
+
+def set_realtime(priority: int) -> int:
+    """Run every thread of this process under SCHED_FIFO at ``priority`` (Linux); returns how many.
+
+    For a controller on a busy machine: ticks then preempt ordinary processes instead of waiting
+    for a time slice. Threads started later inherit the policy; processes already started (the
+    recording worker) keep theirs. Needs root, CAP_SYS_NICE or an rtprio limit; Linux throttles
+    real-time threads to 95 % of each core by default.
+    """
+    if not hasattr(os, "sched_setscheduler"):
+        raise InputError("--realtime", "", "Linux (SCHED_FIFO scheduling)", "this platform")
+    lo, hi = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
+    if not lo <= priority <= hi:
+        raise InputError("--realtime", "", f"a SCHED_FIFO priority in {lo}..{hi}", str(priority))
+    tids = [int(t) for t in os.listdir("/proc/self/task")]
+    try:
+        for tid in tids:
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+    except PermissionError:
+        raise InputError("--realtime", "", "permission for SCHED_FIFO (root, CAP_SYS_NICE or an rtprio limit)") from None
+    except ProcessLookupError:  # a thread ended meanwhile
+        pass
+    return len(tids)
+
+
+@dataclass(frozen=True)
+class ServiceConfig:
+    """How the service runs; every field has a ``cdtsqp serve`` option."""
+
+    bind: str = DEFAULT_BIND
+    allow_remote: bool = False  # binding a non-loopback address must be asked for
+    controller: str | None = None  # default controller of a session (None: the spec's first)
+    timeout: float = 10.0  # [s] a session that sends nothing for this long is closed
+    max_sessions: int = 32
+    max_frame: int = MAX_FRAME  # [bytes] largest request decoded
+    record: bool = True  # write a Rerun recording per session
+    output: Path | None = None  # recording directory (None: the spec's output)
+    segment_ticks: int = 1_000_000  # a session's log is written and restarted every this many ticks
+    poll_ms: int = 50  # [ms] longest wait between sweeps / stop checks
+
+
+class ServiceReport(NamedTuple):
+    """What a service did, returned when it stops."""
+
+    sessions: int  # sessions opened
+    closed: dict[str, int]  # reason (bye, timeout, shutdown) -> sessions
+    ticks: int  # commands computed
+    errors: dict[str, int]  # Status name -> error replies
+    recordings: list[Path]  # recordings written
+    failed_recordings: list[str]  # "path: why" for recordings that could not be written
+
+
+@dataclass
+class _Counts:
+    sessions: int = 0
+    ticks: int = 0
+    closed: dict[str, int] = field(default_factory=dict)
+    errors: dict[str, int] = field(default_factory=dict)
+
+
+class Service:
+    """A controller service for one scenario (see the module docstring). Binds on construction."""
+
+    def __init__(self, scenario: Scenario, config: ServiceConfig = ServiceConfig(),
+                 log: Callable[[str], None] | None = None):
+        if not config.allow_remote and not is_loopback(config.bind):
+            raise InputError("--bind", "", "a loopback endpoint such as tcp://127.0.0.1:5555 "
+                                           "(another address needs --allow-remote)", repr(config.bind))
+        controllers = list(scenario.spec.controllers)
+        if config.controller is not None and config.controller not in controllers:
+            raise InputError("--controller", "", f"a controller of {scenario.path}: {', '.join(controllers)}",
+                             repr(config.controller))
+        if not (config.timeout > 0 and math.isfinite(config.timeout)):
+            raise InputError("--timeout", "", "a finite session timeout > 0 (seconds)", repr(config.timeout))
+        self.scenario, self.config = scenario, config
+        self.default_controller = config.controller or controllers[0]
+        self.output = Path(config.output) if config.output is not None else Path(scenario.spec.output)
+        self.sessions: dict[str, Session] = {}
+        self._log = log or (lambda _msg: None)
+        self._stop = threading.Event()
+        self._counts = _Counts()
+        self._ctx = zmq.Context()
+        self.socket = self._ctx.socket(zmq.ROUTER)
+        self.socket.setsockopt(zmq.MAXMSGSIZE, HARD_FRAME_LIMIT)  # above it ZeroMQ drops the peer
+        self.socket.setsockopt(zmq.LINGER, 1000)  # [ms] replies already sent still leave on close
+        try:
+            self.socket.bind(config.bind)
+        except zmq.ZMQError as exc:
+            self.socket.close(0)
+            self._ctx.term()
+            raise InputError("--bind", "", "a free endpoint to bind (tcp://HOST:PORT, ipc://PATH)",
+                             f"{config.bind!r} ({exc})") from None
+        self.endpoint: str = self.socket.getsockopt_string(zmq.LAST_ENDPOINT)
+        self._writer = RecordingWriter(scenario.robot.model_path) if config.record else None
+
+    # ------------------------------------------------------------------ loop
+
+    def stop(self) -> None:
+        """Ask the loop to finish (safe from another thread or a signal handler)."""
+        self._stop.set()
+
+    def serve(self, handle_signals: bool = True) -> ServiceReport:
+        """Serve until stop() or SIGINT/SIGTERM; then close every session and write its recording."""
+        previous = {}
+        if handle_signals and threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                previous[sig] = signal.signal(sig, lambda *_: self._stop.set())
+        sweep_every = min(self.config.timeout / 4, 0.25)  # [s]
+        next_sweep = time.monotonic() + sweep_every
+        sock = self.socket
+        gc.freeze()  # what exists now (models, solvers) is never collected: shorter GC pauses on ticks
+        try:
+            while not self._stop.is_set():
+                if sock.poll(self.config.poll_ms):
+                    for _ in range(256):  # drain what is queued, then sweep
+                        try:
+                            frames = sock.recv_multipart(zmq.NOBLOCK)
+                        except zmq.Again:
+                            break
+                        self._serve_one(frames)
+                        if self._stop.is_set():
+                            break
+                now = time.monotonic()
+                if now >= next_sweep:
+                    self._sweep(now)
+                    next_sweep = now + sweep_every
+        except BaseException:
+            self._shutdown()
+            raise
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+        return self._shutdown()
+
+    def _serve_one(self, frames: list[bytes]) -> None:
+        t0 = time.perf_counter_ns()
+        ident, body = frames[0], frames[1:]
+        envelope = [ident, b""] if len(body) >= 2 and body[0] == b"" else [ident]
+        payload = body[-1] if len(body) - (len(envelope) - 1) == 1 else None
+        if payload is None:
+            reply = self._error(Status.BAD_FRAME, "one frame per message (a DEALER) or an empty delimiter "
+                                                  f"and one frame (a REQ); got {len(body)} frames", None)
+        else:
+            reply = self._reply(payload)
+            if reply["type"] == "command":
+                reply["diagnostics"]["service_us"] = (time.perf_counter_ns() - t0) * 1e-3
+        try:
+            sock_reply = encode(reply)
+        except Exception as exc:  # noqa: BLE001 — should not happen; never leave a request unanswered
+            sock_reply = encode(self._error(Status.INTERNAL, f"reply not encodable ({exc})", None))
+        try:
+            self.socket.send_multipart(envelope + [sock_reply], zmq.NOBLOCK)
+        except zmq.Again:  # the peer is gone or not reading: its reply is dropped, the loop goes on
+            pass
+
+    # ------------------------------------------------------------------ requests
+
+    def _reply(self, payload: bytes) -> dict[str, Any]:
+        raw: dict[str, Any] | None = None
+        try:
+            raw = decode(payload, self.config.max_frame)
+            kind = raw.get("type")
+            model = REQUESTS.get(kind) if isinstance(kind, str) else None
+            if model is None:
+                raise Refused(Status.UNKNOWN_TYPE, f"'type' one of {', '.join(REQUESTS)}, got {kind!r}")
+            if model is Hello and raw.get("version") != PROTOCOL_VERSION:
+                raise Refused(Status.VERSION_MISMATCH, f"protocol version {PROTOCOL_VERSION}, got {raw.get('version')!r}")
+            try:
+                msg = model.model_validate(raw)
+            except ValidationError as exc:
+                raise Refused(Status.BAD_MESSAGE, _validation_text(exc)) from None
+            now = time.monotonic()
+            if isinstance(msg, Tick):
+                reply = self._session(msg.session).tick(msg, now)
+                self._counts.ticks += 1
+                s = self.sessions[msg.session]
+                if s.segments:
+                    self._write_all(s.full_segments())
+                return reply
+            if isinstance(msg, Hello):
+                return self._hello(msg, now)
+            if isinstance(msg, SetTargets):
+                return {**self._session(msg.session).set_targets(msg.targets, now), "ref": msg.ref}
+            assert isinstance(msg, Bye)
+            s = self._session(msg.session)
+            self._close(s, "bye")
+            return {"type": "goodbye", "status": int(Status.OK), "session": s.id, "ticks": s.ticks,
+                    "recording": str(s.segment_path(s.segment_no)) if s.recording else None, "ref": msg.ref}
+        except FrameError as exc:
+            return self._error(exc.status, str(exc), raw)
+        except Refused as exc:
+            return self._error(exc.status, str(exc), raw)
+        except Exception as exc:  # noqa: BLE001 — a bug must not take the other sessions down
+            self._log(f"internal error: {traceback.format_exc()}")
+            return self._error(Status.INTERNAL, f"internal error ({type(exc).__name__}: {exc})", raw)
+
+    def _error(self, status: Status, why: str, raw: dict[str, Any] | None) -> dict[str, Any]:
+        self._counts.errors[status.name] = self._counts.errors.get(status.name, 0) + 1
+        raw = raw or {}
+
+        def echo(key: str, kind: type) -> Any:
+            v = raw.get(key)
+            return v if isinstance(v, kind) and not isinstance(v, bool) and (
+                kind is not int or 0 <= v < 2**63) and (kind is not str or len(v) <= 64) else None
+
+        return {"type": "error", "status": int(status), "error": why, "request": echo("type", str),
+                "session": echo("session", str), "seq": echo("seq", int), "ref": echo("ref", int)}
+
+    def _session(self, sid: str) -> Session:
+        s = self.sessions.get(sid)
+        if s is None:
+            raise Refused(Status.UNKNOWN_SESSION, f"an open session id; {sid!r} is not one "
+                                                  "(never opened, closed by bye, or timed out)")
+        return s
+
+    def _hello(self, msg: Hello, now: float) -> dict[str, Any]:
+        r = self.scenario.robot
+        if msg.robot != r.name or tuple(msg.joint_names) != tuple(r.joint_names):
+            raise Refused(Status.ROBOT_MISMATCH, f"robot {r.name!r} with joints [{', '.join(r.joint_names)}] "
+                                                 f"(spec {self.scenario.path}); got robot {msg.robot!r} with "
+                                                 f"joints [{', '.join(msg.joint_names)}]")
+        controllers = list(self.scenario.spec.controllers)
+        name = msg.controller or self.default_controller
+        if name not in controllers:
+            raise Refused(Status.UNKNOWN_CONTROLLER, f"a controller of the spec: {', '.join(controllers)}; got {name!r}")
+        if len(self.sessions) >= self.config.max_sessions:
+            raise Refused(Status.SERVICE_FULL, f"at most {self.config.max_sessions} open sessions; close one first")
+        sid = secrets.token_hex(8)
+        stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+        path = self.output / f"{self.scenario.name}-{name}-{sid}-{stamp}.rrd" if self.config.record else None
+        s = Session(sid, self.scenario, name, path, self.config.segment_ticks, now)
+        self.sessions[sid] = s
+        self._counts.sessions += 1
+        self._log(f"session {sid} opened: controller {name}" + (f", recording {path}" if path else ""))
+        return {"type": "welcome", "status": int(Status.OK), "session": sid, "version": PROTOCOL_VERSION,
+                "robot": r.name, "joint_names": list(r.joint_names), "controller": name,
+                "controllers": controllers, "task_names": s.task_names, "dt": self.scenario.dt,
+                "timeout": self.config.timeout, "max_frame": self.config.max_frame,
+                "recording": str(path) if path else None, "ref": msg.ref}
+
+    # ------------------------------------------------------------------ sessions and recordings
+
+    def _close(self, s: Session, reason: str) -> None:
+        del self.sessions[s.id]
+        self._counts.closed[reason] = self._counts.closed.get(reason, 0) + 1
+        self._write_all(s.close())
+        self._log(f"session {s.id} closed ({reason}) after {s.ticks} ticks")
+
+    def _sweep(self, now: float) -> None:
+        limit = now - self.config.timeout
+        for s in [s for s in self.sessions.values() if s.last_seen < limit]:
+            self._close(s, "timeout")
+
+    def _write_all(self, logs: list[tuple[RunLog, Path]]) -> None:
+        if self._writer is not None:
+            for log, path in logs:
+                self._writer.submit(log, path)
+
+    def close(self) -> ServiceReport:
+        """Shut down without serving (serve() does this itself when it returns)."""
+        return self._shutdown()
+
+    def _shutdown(self) -> ServiceReport:
+        self.socket.close()  # stop accepting: nothing more is read; replies sent still leave (LINGER)
+        for s in list(self.sessions.values()):
+            self._close(s, "shutdown")
+        done = self._writer.close() if self._writer is not None else None
+        self._ctx.term()
+        c = self._counts
+        return ServiceReport(c.sessions, dict(c.closed), c.ticks, dict(c.errors),
+                             done.written if done else [], done.failed if done else [])
+
+
+def _validation_text(exc: ValidationError) -> str:
+    parts = []
+    for e in exc.errors()[:3]:
+        loc = ".".join(str(p) for p in e["loc"]) or "(message)"
+        parts.append(f"field '{loc}': {e['msg']}")
+    more = f" ({exc.error_count() - 3} more)" if exc.error_count() > 3 else ""
+    return "a valid message; " + "; ".join(parts) + more

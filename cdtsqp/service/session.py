@@ -1,0 +1,183 @@
+"""One robot's session with the controller service: its own controller state, tasks and log.
+
+A session owns a :class:`~cdtsqp.run.runner.ControlStep` (x_r branch, solver warm start) on its own
+copy of the scenario's task list, so sessions never share state. Every request is checked in
+full before anything changes: a refused request (:class:`Refused`) leaves the session exactly
+as it was. Accepted ticks are appended to a :class:`~cdtsqp.run.runlog.RunLog` (≈2 µs); the
+service writes the log to a Rerun recording when the session closes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from cdtsqp.cdts.space import cdts
+from cdtsqp.control.step import ControlStep
+from cdtsqp.errors import InputError
+from cdtsqp.robot.kinematics import arm_poses
+from cdtsqp.run.runlog import RunLog
+from cdtsqp.run.runner import run_meta
+from cdtsqp.scenario.retarget import NonFiniteTarget, retargeted, target_coefficients
+from cdtsqp.scenario.scenario import Scenario
+from cdtsqp.scenario.spec import Target
+from cdtsqp.service.protocol import Status, Tick
+from cdtsqp.tasks.base import Task
+
+_NAN8 = [math.nan] * 8
+
+
+class Refused(Exception):
+    """A request the service answers with an error reply (and no state change)."""
+
+    def __init__(self, status: Status, why: str):
+        self.status = status
+        super().__init__(why)
+
+
+class Session:
+    """Controller state of one robot connection (see the module docstring)."""
+
+    def __init__(self, sid: str, scenario: Scenario, controller: str, recording: Path | None,
+                 segment_ticks: int, now: float):
+        self.id, self.controller = sid, controller
+        self.scenario = dataclasses.replace(scenario, tasks=list(scenario.tasks))  # own task list
+        self.step = ControlStep(self.scenario, controller)
+        self.recording, self.segment_ticks = recording, max(int(segment_ticks), 1)
+        self.segments: list[tuple[RunLog, Path | None]] = []  # full logs waiting to be written
+        self.segment_no = 0  # index of the current log segment
+        self.log = self._new_log()
+        self.n = scenario.robot.n
+        self.task_names = [t.name for t in scenario.tasks]
+        self.last_seq: int | None = None
+        self.last_q: np.ndarray | None = None
+        self.last_x_r: np.ndarray | None = None
+        self.last_seen = now  # [s] monotonic time of the last accepted request
+        self.ticks = 0
+        self._no_stop = np.zeros(self.n, dtype=bool)
+
+    def _new_log(self) -> RunLog:
+        cap = min(self.scenario.ticks, self.segment_ticks)
+        return RunLog(run_meta(self.scenario, self.controller, "remote"), cap)
+
+    def segment_path(self, index: int) -> Path | None:
+        """Recording path of log segment ``index`` (0: the announced path; then ``stem.1.rrd``...)."""
+        if self.recording is None or index == 0:
+            return self.recording
+        return self.recording.with_name(f"{self.recording.stem}.{index}{self.recording.suffix}")
+
+    # ------------------------------------------------------------------ checks (no state change)
+
+    def _targets(self, targets: Mapping[str, Target], q: np.ndarray | None) -> list[Task]:
+        r = self.scenario.robot
+
+        def start():
+            theta = q if q is not None else (self.last_q if self.last_q is not None else self.scenario.theta0)
+            return cdts(arm_poses(r, theta), self.last_x_r)
+
+        try:
+            return retargeted(self.scenario.tasks, targets, self.scenario, start, source="targets")
+        except NonFiniteTarget as exc:
+            raise Refused(Status.NON_FINITE, str(exc)) from None
+        except InputError as exc:
+            raise Refused(Status.BAD_TARGET, str(exc)) from None
+
+    def _checked_q(self, msg: Tick) -> np.ndarray:
+        q = np.array(msg.q, dtype=np.float64)
+        if q.shape != (self.n,):
+            raise Refused(Status.BAD_LENGTH, f"q has {q.size} values; expected {self.n}, one per joint: "
+                                             f"{', '.join(self.scenario.robot.joint_names)}")
+        if not (np.isfinite(q).all() and math.isfinite(msg.t)):
+            bad = np.flatnonzero(~np.isfinite(q)).tolist()
+            raise Refused(Status.NON_FINITE, f"finite q [rad] and t [s]; non-finite q at joints {bad}"
+                          if bad else f"a finite t [s], got {msg.t}")
+        if self.last_seq is not None and msg.seq <= self.last_seq:
+            what = "repeated" if msg.seq == self.last_seq else "out of order"
+            raise Refused(Status.BAD_SEQUENCE, f"seq {msg.seq} is {what}: the last accepted tick had seq "
+                                               f"{self.last_seq}; seq must increase")
+        return q
+
+    # ------------------------------------------------------------------ requests
+
+    def _apply(self, tasks: list[Task], tick: int) -> dict[str, list[float]]:
+        changed = {t.name: target_coefficients(t) for t, old in zip(tasks, self.scenario.tasks) if t is not old}
+        self.scenario.tasks[:] = tasks  # the ControlStep reads this list
+        self.log.event(tick, "info", "targets changed: " + ", ".join(changed))
+        return changed
+
+    def set_targets(self, targets: Mapping[str, Target], now: float) -> dict:
+        """The ``ack`` reply; targets apply from the next tick on."""
+        tasks = self._targets(targets, None)
+        changed = self._apply(tasks, self.log.ticks)
+        self.last_seen = now
+        return {"type": "ack", "status": int(Status.OK), "session": self.id, "targets": changed}
+
+    def tick(self, msg: Tick, now: float) -> dict:
+        """The ``command`` reply to a tick (Refused if the tick is bad; then nothing changed)."""
+        q = self._checked_q(msg)
+        tasks = self._targets(msg.targets, q) if msg.targets else None
+        # ---- accepted: from here on the session changes
+        if self.log.ticks >= self.segment_ticks:
+            self.segments.append((self.log, self.segment_path(self.segment_no)))
+            self.segment_no += 1
+            self.log = self._new_log()
+        k = self.log.ticks
+        if tasks is not None:
+            self._apply(tasks, k)
+        t0 = time.perf_counter_ns()
+        try:
+            res = self.step(q)
+            cmd = res.command
+            why = None if np.isfinite(cmd.qdot).all() else "q̇ is not finite"
+            if why is None and not np.isfinite(res.err_norms).all():
+                why = "a task error is not finite"
+        except Exception as exc:  # noqa: BLE001 — any failure of the step becomes a safe stop
+            res, cmd, why = None, None, f"{type(exc).__name__}: {exc}"
+        compute_us = (time.perf_counter_ns() - t0) * 1e-3
+        self.last_seq, self.last_q, self.last_seen = msg.seq, q, now
+        self.ticks += 1
+        if why is None:
+            c = res.cdts
+            qdot, err, chi = cmd.qdot, res.err_norms, res.chi
+            status = Status.FALLBACK if cmd.fallback else Status.OK
+            solver, sigma, damping = cmd.status, cmd.sigma_min, cmd.damping
+            poses = (c.x1, c.x2, c.x_a, c.x_r)
+            self.last_x_r = c.x_r
+            if cmd.fallback:
+                self.log.event(k, "warn", f"solver status '{cmd.status}': fallback command used")
+        else:
+            status, solver = Status.SAFE_STOP, f"safe stop (q̇ = 0): the control step failed ({why})"
+            qdot, err, chi = np.zeros(self.n), np.full(len(self.task_names), np.nan), math.nan
+            sigma = damping = math.nan
+            poses = (np.array(_NAN8),) * 4
+            self.log.event(k, "error", f"tick seq {msg.seq}: {solver}")
+        solve_us = cmd.solve_us if cmd is not None else 0.0
+        self.log.append(msg.t, q, qdot, err, sigma, damping, chi, compute_us, solve_us, solver,
+                        status != Status.OK, self._no_stop, *poses)
+        return {
+            "type": "command", "status": int(status), "session": self.id, "seq": msg.seq,
+            "qdot": qdot.tolist(), "fallback": status != Status.OK,
+            "diagnostics": {
+                "task_errors": dict(zip(self.task_names, err.tolist())),
+                "sigma_min": float(sigma), "damping": float(damping), "chi": float(chi),
+                "solver_status": solver, "compute_us": compute_us, "service_us": compute_us, "solve_us": float(solve_us),
+                "iterations": int(cmd.iterations) if cmd is not None else 0,
+                "x1": poses[0].tolist(), "x2": poses[1].tolist(), "x_a": poses[2].tolist(),
+                "x_r": poses[3].tolist()},
+            "ref": msg.ref}
+
+    def full_segments(self) -> list[tuple[RunLog, Path]]:
+        """Log segments that reached ``segment_ticks`` (to be written now, freeing their memory)."""
+        out, self.segments = self.segments, []
+        return [(log, p) for log, p in out if p is not None]
+
+    def close(self) -> list[tuple[RunLog, Path]]:
+        """Every log segment not yet written, with its recording path (empty when not recording)."""
+        out = self.segments + [(self.log, self.segment_path(self.segment_no))]
+        self.segments = []
+        return [(log, p) for log, p in out if p is not None]

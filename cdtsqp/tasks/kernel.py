@@ -1,0 +1,197 @@
+"""One priority level's tasks, evaluated and stacked in one compiled call.
+
+The per-tick form of ``[task.terms(c, Θ) for task in level]`` followed by
+:meth:`cdtsqp.control.assembly.LevelStack.fill`: for a level made only of :class:`PrimitiveTask`,
+:class:`PostureTask` and :class:`JointLimitCentering`, every task's error and task matrix (as in
+cdtsqp/tasks.py), their norms and the level merged into one task — ``N = [s_k N_k]``,
+``e = [s_k K_k e_k]``, gain 1, weight 1, with ``s_k = √w_k`` for a controller that weights its
+rows, else 1, the form ``LevelStack.fill`` takes as it is — come out of one numba call on the
+tick arrays ``(v, Js)`` of :func:`cdtsqp.cdts.kernel._tick_into` (``cdts.TICK_LAYOUT`` says where each
+quantity is). A Python tick spends ≈3 µs per task and ≈9 µs stacking; this call costs a few µs
+for the whole level. ``tests/test_level_kernel.py`` checks it against the Python path.
+
+Any other task (manipulability, user subclasses), a negative weight or a tick without complete
+arrays (``P(x_r) = −1``) leaves the level to the Python path; so does a non-finite result, so the
+controllers' own checks report it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple, Sequence
+
+import numpy as np
+from numba import njit
+
+from cdtsqp.cdts.kernel import TICK_LAYOUT
+from cdtsqp.tasks.base import Task
+from cdtsqp.tasks.joint import JointLimitCentering, PostureTask
+from cdtsqp.tasks.primitive import PrimitiveTask
+from cdtsqp.tasks.terms import TaskTerms
+
+# task kinds of the kernel
+INVARIANT, DIFFERENCE, DISTANCE, POSTURE, CENTERING = 0, 1, 2, 3, 4
+_KIND = {"pose": INVARIANT, "orientation": INVARIANT, "translation": DIFFERENCE, "distance": DISTANCE}
+# The plan of task k: P[k] = (kind, rows, first stacked row, offset in v, slot in Js, first row in
+# that slot, offset in tgt), G[k] = (gain K_k [1/s], row scale s_k), NC[k] = H⁻(h_des) C (invariant).
+
+
+@njit(cache=True, nogil=True)
+def _level(v, Js, theta, P, G, tgt, NC, M, scaled):
+    """``(finite, buf)`` with ``buf = [e (M), N (M·n), Ke (M), ‖e_k‖ (k), and if scaled A (M·n)]``:
+    the unscaled errors and task matrices stacked, ``Ke = s_k K_k e_k`` and ``A = s_k N_k``
+    (``G[k] = (K_k, s_k)``). ``finite`` is False if any output is NaN or ±inf."""
+    n = theta.shape[0]
+    K = P.shape[0]
+    MN = M * n
+    buf = np.zeros(2 * M + MN + K + (MN if scaled else 0))
+    e = buf[:M]
+    N = buf[M:M + MN].reshape(M, n)
+    Ke = buf[M + MN:2 * M + MN]
+    err = buf[2 * M + MN:2 * M + MN + K]
+    for k in range(K):
+        kind, m, r0, vo, slot, jr, to = P[k, 0], P[k, 1], P[k, 2], P[k, 3], P[k, 4], P[k, 5], P[k, 6]
+        if kind == INVARIANT:  # invariant error: he = NC h, e = 1 − σ he, N = σ NC J (σ = −1 when he₀ < 0)
+            he0 = 0.0
+            for j in range(m):
+                he0 += NC[k, 0, j] * v[vo + j]
+            sign = 1.0 if he0 >= 0.0 else -1.0
+            for i in range(m):
+                hi = 0.0
+                for j in range(m):
+                    hi += NC[k, i, j] * v[vo + j]
+                e[r0 + i] = (1.0 if i == 0 else 0.0) - sign * hi
+                for j in range(m):
+                    a = sign * NC[k, i, j]
+                    if a != 0.0:
+                        for c in range(n):
+                            N[r0 + i, c] += a * Js[slot, jr + j, c]
+        elif kind == DIFFERENCE:  # translation: e = p_des − p, N = J_p
+            for i in range(m):
+                e[r0 + i] = tgt[to + i] - v[vo + i]
+                for c in range(n):
+                    N[r0 + i, c] = Js[slot, jr + i, c]
+        elif kind == DISTANCE:  # squared distance: e = d²_des − ‖p‖², N = 2 pᵀ J_p
+            d2 = 0.0
+            for j in range(4):
+                p = v[vo + j]
+                d2 += p * p
+                if p != 0.0:
+                    for c in range(n):
+                        N[r0, c] += p * Js[slot, jr + j, c]
+            for c in range(n):
+                N[r0, c] *= 2.0
+            e[r0] = tgt[to] - d2
+        elif kind == POSTURE:  # posture: e = Θ_des − Θ, N = I
+            for i in range(n):
+                e[r0 + i] = tgt[to + i] - theta[i]
+                N[r0 + i, i] = 1.0
+        else:  # CENTERING: joint-limit centring: d = Θ − Θ̄, e = −½ d·d, N = dᵀ
+            s = 0.0
+            for c in range(n):
+                d = theta[c] - tgt[to + c]
+                s += d * d
+                N[r0, c] = d
+            e[r0] = -0.5 * s
+        gain, sw = G[k, 0], G[k, 1]
+        acc = 0.0
+        for i in range(r0, r0 + m):
+            acc += e[i] * e[i]
+            Ke[i] = (sw * gain) * e[i] if scaled else gain * e[i]
+        err[k] = np.sqrt(acc)
+    total = 0.0
+    for i in range(2 * M + MN + K):
+        total += buf[i]
+    if scaled:
+        A = buf[2 * M + MN + K:].reshape(M, n)
+        for k in range(K):
+            sw = G[k, 1]
+            for i in range(P[k, 2], P[k, 2] + P[k, 1]):
+                for c in range(n):
+                    A[i, c] = sw * N[i, c]
+    return np.isfinite(total), buf
+
+
+class LevelOut(NamedTuple):
+    """One level at one tick."""
+
+    merged: TaskTerms  # the whole level as one task: N = [s_k N_k], e = [s_k K_k e_k], gain 1, weight 1
+    err: np.ndarray  # (k,) ‖e_k‖ per task, in the level's order
+    buf: np.ndarray  # the kernel's output (LevelKernel.split reads the tasks' own e and N from it)
+
+
+def _compilable(task: Task) -> bool:
+    if task.weight < 0 or not math.isfinite(task.weight) or not math.isfinite(task.gain):
+        return False
+    if type(task) is PrimitiveTask:
+        return task.primitive.kind in _KIND and task.primitive.reads in TICK_LAYOUT
+    return type(task) in (PostureTask, JointLimitCentering)
+
+
+class LevelKernel:
+    """The compiled evaluation of one level's tasks for an ``n``-joint robot; ``weighted``: rows
+    scaled by √w (the QP's least-squares form) instead of 1 (the closed form)."""
+
+    def __init__(self, tasks: Sequence[Task], n: int, weighted: bool):
+        self.n = n
+        P, G, NC, tgt = [], [], np.zeros((len(tasks), 8, 8)), []
+        r0 = 0
+        for k, t in enumerate(tasks):
+            voff = slot = jrow = 0
+            if isinstance(t, PrimitiveTask):
+                prim = t.primitive
+                kind, rows = _KIND[prim.kind], prim.size
+                voff, slot, jrow = TICK_LAYOUT[prim.reads]
+                if kind == INVARIANT:
+                    NC[k, :rows, :rows] = t.invariant_map
+                target = t.target if kind != INVARIANT else np.zeros(0)
+            elif isinstance(t, PostureTask):
+                kind, rows, target = POSTURE, n, t.target
+            else:
+                kind, rows, target = CENTERING, 1, t.center
+            P.append((kind, rows, r0, voff, slot, jrow, sum(len(x) for x in tgt)))
+            tgt.append(np.asarray(target, dtype=float).ravel())
+            sw = math.sqrt(t.weight) if weighted else 1.0
+            G.append((t.gain, sw))
+            r0 += rows
+        self.M = r0
+        self._P = np.array(P, dtype=np.int64).reshape(-1, 7)
+        self._G = np.array(G, dtype=float).reshape(-1, 2)
+        self._tgt = np.concatenate(tgt) if tgt else np.zeros(0)
+        self._NC = NC
+        self._scaled = bool(weighted and any(g[1] != 1.0 for g in G))
+        self._rows = [(int(p[2]), int(p[2] + p[1])) for p in P]
+        self._meta = [(t.name, float(t.gain), float(t.weight), int(t.dof)) for t in tasks]
+        # the merged level's rank: a zero-weight task adds rows of zeros, no rank
+        self.dof = sum(int(t.dof) for t in tasks if t.weight > 0 or not weighted)
+        self.name = "+".join(t.name for t in tasks)
+        M, MN, K = r0, r0 * n, len(tasks)  # where _level writes Ke, the merged N and the norms
+        self._slices = (slice(M + MN, 2 * M + MN), slice(2 * M + MN + K, None) if self._scaled else slice(M, M + MN),
+                        slice(2 * M + MN, 2 * M + MN + K))
+        self._shape = (M, n)
+
+    @classmethod
+    def build(cls, tasks: Sequence[Task], n: int, weighted: bool) -> LevelKernel | None:
+        """The kernel of a level, or None when a task is not one it evaluates (see the module doc)."""
+        if not tasks or not all(_compilable(t) for t in tasks):
+            return None
+        if any((t.target if isinstance(t, PostureTask) else t.center).shape != (n,)
+               for t in tasks if not isinstance(t, PrimitiveTask)):
+            return None  # (the Python path reports the mismatch)
+        return cls(tasks, n, weighted)
+
+    def __call__(self, tick: tuple[np.ndarray, np.ndarray], theta: np.ndarray) -> LevelOut | None:
+        """The level at Θ [rad] from the tick arrays ``(v, Js)``; None if a value is not finite."""
+        finite, buf = _level(tick[0], tick[1], theta, self._P, self._G, self._tgt, self._NC, self.M, self._scaled)
+        if not finite:
+            return None
+        sl_ke, sl_A, sl_err = self._slices
+        merged = TaskTerms(self.name, buf[sl_ke], buf[sl_A].reshape(self._shape), 1.0, 1.0, self.dof)
+        return LevelOut(merged, buf[sl_err], buf)
+
+    def split(self, out: LevelOut) -> list[TaskTerms]:
+        """Each task's own TaskTerms (views into ``out``), as ``task.terms`` gives them."""
+        M, n = self.M, self.n
+        e, N = out.buf[:M], out.buf[M:M + M * n].reshape(M, n)
+        return [TaskTerms(name, e[a:b], N[a:b], gain, weight, dof)
+                for (a, b), (name, gain, weight, dof) in zip(self._rows, self._meta)]

@@ -22,7 +22,6 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from cdtsqp.control.step import ControlStep
 from cdtsqp.errors import InputError
 from cdtsqp.recording.recorder import spawn_viewer, write_recording
 from cdtsqp.run.runner import RunResult
@@ -150,7 +149,7 @@ def tick(
         s = load_scenario(spec)
         name = _chosen(s, [controller] if controller else None)[0]
         theta = parse_q(q, s.robot, "--q") if q else s.theta0
-        res = ControlStep(s, name)(theta)
+        res = s.control_step(name)(theta)
     cmd = res.command
     terms = {t.name: t.terms(res.cdts, theta) for t in s.tasks}
     levels = []

@@ -12,7 +12,6 @@ from taskgen import tray_matrix
 
 from cdtsqp.control.inversions import Dls, Pinv, Sri, Tsvd, apply_inverse, svd
 from cdtsqp.control.jacobi import WarmSvd
-from cdtsqp.control.step import ControlStep
 from cdtsqp.errors import NumericalError
 from cdtsqp.robot.kinematics import arm_poses
 from cdtsqp.run.runner import run
@@ -49,7 +48,7 @@ def test_warm_start_along_a_real_run_stays_exact():
 
     sc = load_scenario(ROOT / "tasks/paper/fig2_dls_vs_sri.yaml")
     log = run(sc, "cf-dls").log
-    step = ControlStep(sc, "cf-dls")
+    step = sc.control_step("cf-dls")
     w = WarmSvd()
     for theta in log.q[::2]:
         c = step.tracker.update(arm_poses(sc.robot, theta))

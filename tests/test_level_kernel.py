@@ -14,7 +14,6 @@ import pytest
 from cdtsqp.cdts.primitives import PRIMITIVES
 from cdtsqp.cdts.space import CdtsTracker
 from cdtsqp.control.assembly import LevelStack
-from cdtsqp.control.step import ControlStep
 from cdtsqp.robot.kinematics import arm_poses
 from cdtsqp.robot.model import load_robot
 from cdtsqp.scenario.scenario import load_scenario
@@ -121,7 +120,7 @@ def test_kernel_declines_what_it_does_not_evaluate(robot):
                                              ("panda_box", "cf-sri")])
 def test_control_step_same_command_either_path(spec, controller):
     s = load_scenario(TASKS / f"{spec}.yaml")
-    fast, slow = ControlStep(s, controller), ControlStep(s, controller)
+    fast, slow = s.control_step(controller), s.control_step(controller)
     slow._level_kernels = lambda tasks: None  # the Python path only
     rng = np.random.default_rng(5)
     r = s.robot
@@ -144,7 +143,7 @@ def test_control_step_same_command_either_path(spec, controller):
 
 def test_control_step_rebuilds_kernels_for_new_tasks():
     s = load_scenario(TASKS / "nao_tray.yaml")
-    step = ControlStep(s, "cf-sri")
+    step = s.control_step("cf-sri")
     theta = s.theta0
     before = step(theta).err_norms
     t = s.tasks[1]  # hands apart: a new distance target
@@ -161,7 +160,7 @@ def test_half_turn_tick_has_no_arrays_and_the_python_path_reports_it():
     from cdtsqp.robot.kinematics import ArmPoses
 
     s = load_scenario(TASKS / "nao_tray.yaml")
-    step = ControlStep(s, "cf-sri")
+    step = s.control_step("cf-sri")
     arms = arm_poses(s.robot, s.theta0)
     same = ArmPoses(arms.x1, arms.x1, arms.J1, arms.J2)  # x2* x1 = 1
     tracker = CdtsTracker()

@@ -7,7 +7,6 @@ import yaml
 from cdtsqp.cli.main import app
 from typer.testing import CliRunner
 
-from cdtsqp.control.step import ControlStep
 from cdtsqp.recording.reader import read_recording
 from cdtsqp.run.runner import run
 from cdtsqp.scenario.scenario import load_scenario
@@ -60,7 +59,7 @@ def test_a_run_stopped_by_nan_still_writes_its_recording(tmp_path, monkeypatch):
 
 def test_control_step_state_is_per_instance():
     s = load_scenario(TASKS / "nao_tray.yaml")
-    a, b = ControlStep(s, "qp-sri"), ControlStep(s, "qp-sri")
+    a, b = s.control_step("qp-sri"), s.control_step("qp-sri")
     qa = a(s.theta0).command.qdot
     for _ in range(5):
         b(s.theta0 + 0.01)

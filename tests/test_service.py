@@ -27,7 +27,6 @@ from cdtsqp.cli.main import app
 from typer.testing import CliRunner
 
 from cdtsqp.cdts.space import cdts
-from cdtsqp.control.step import ControlStep
 from cdtsqp.recording.reader import read_recording
 from cdtsqp.robot.kinematics import arm_poses
 from cdtsqp.run.runner import run
@@ -60,7 +59,7 @@ def inputs(s, seed: int, ticks: int) -> np.ndarray:
 
 
 def reference(s, controller: str, qs: np.ndarray) -> np.ndarray:
-    step = ControlStep(dataclasses.replace(s, tasks=list(s.tasks)), controller)
+    step = dataclasses.replace(s, tasks=list(s.tasks)).control_step(controller)
     return np.array([step(q).command.qdot for q in qs])
 
 
@@ -220,7 +219,7 @@ def test_targets_change_the_command_like_a_rebuilt_task_and_bad_ones_change_noth
                                                               "relative": True}}
     with Client(svc.endpoint) as c:
         c.hello(*hello_of(tray), controller="qp-sri")
-        ref = ControlStep(dataclasses.replace(tray, tasks=list(tray.tasks)), "qp-sri")
+        ref = dataclasses.replace(tray, tasks=list(tray.tasks)).control_step("qp-sri")
         got, want, last_xr = [], [], None
         for k, q in enumerate(qs):
             if k == 10:  # bad targets: each refused, nothing applied (not even the good one in the batch)

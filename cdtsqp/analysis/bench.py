@@ -26,7 +26,6 @@ import numpy as np
 import yaml
 
 from cdtsqp.control.config import parse_config
-from cdtsqp.control.step import ControlStep
 from cdtsqp.data import TASKS_DIR
 from cdtsqp.errors import InputError
 from cdtsqp.robot.kinematics import pinocchio_terms
@@ -128,7 +127,7 @@ def controller_cases(scenario: Scenario, solvers: tuple[str, ...] = QP_SOLVERS) 
 
 def time_ticks(scenario: Scenario, name: str, ticks: int, warmup: int) -> tuple[np.ndarray, int]:
     """Closed-loop ticks on the kinematic simulator; per tick the µs of each STAGE, (ticks, 6)."""
-    step = ControlStep(scenario, name)
+    step = scenario.control_step(name)
     sim = make_simulator(scenario.robot, {"type": "kinematic"})
     log = RunLog(run_meta(scenario, name, sim.name), warmup + ticks)
     robot, dt = scenario.robot, scenario.dt
@@ -170,7 +169,7 @@ def bench_case(scenario: Scenario, label: str, config: dict, ticks: int, warmup:
 
 def time_control_step(scenario: Scenario, name: str, ticks: int, warmup: int) -> np.ndarray:
     """µs of each ``ControlStep`` call (what ``run`` records as the tick), closed loop, no logging."""
-    step = ControlStep(scenario, name)
+    step = scenario.control_step(name)
     sim = make_simulator(scenario.robot, {"type": "kinematic"})
     theta = sim.reset(scenario.theta0)
     clock, dt = time.perf_counter_ns, scenario.dt

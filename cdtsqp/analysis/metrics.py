@@ -19,16 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from cdtsqp.run.runlog import RunLog
+from cdtsqp.run.runlog import RunLog, RunMeta
 from cdtsqp.run.summary import summarize
 
 STEADY_FRACTION = 0.1  # share of the run, at its end, that counts as steady state  [1]
 
-# unit of a task's error norm by primitive kind / joint task
-_KIND_UNITS = {"pose": "1", "orientation": "1", "translation": "m", "distance": "m²"}
-_PRIM_UNITS = {"relative_pose": "1", "absolute_pose": "1", "relative_orientation": "1",
-               "absolute_orientation": "1", "relative_translation": "m",
-               "absolute_translation": "m", "relative_distance": "m²"}
 
 
 def _f(x: Any) -> float | None:
@@ -82,33 +77,14 @@ class RunMetrics:
         return d
 
 
-def task_unit(meta_primitives: list[str] | None, name: str) -> str:
-    """Unit of a task's error norm from its primitive names (RunMeta.task_primitives)."""
-    units = {_PRIM_UNITS.get(p, "?") for p in (meta_primitives or [])}
-    if len(units) == 1:
-        return units.pop()
-    if units:
-        return "mixed"
-    return "rad²" if "limit" in name else "rad" if "posture" in name else "1"
+def task_unit(meta: RunMeta, name: str) -> str:
+    """Unit of a task's error norm (:meth:`RunMeta.task_unit`)."""
+    return meta.task_unit(name)
 
 
 def scenario_units(scenario) -> dict[str, str]:
-    """Unit of ‖e‖ for every task of a Scenario (joint tasks included)."""
-    from cdtsqp.tasks.joint import JointLimitCentering, PostureTask
-    from cdtsqp.tasks.manipulability import Manipulability
-    from cdtsqp.tasks.primitive import PrimitiveTask
-
-    out = {}
-    for t in scenario.tasks:
-        if isinstance(t, PrimitiveTask):
-            out[t.name] = _KIND_UNITS.get(t.primitive.kind, "1")
-        elif isinstance(t, JointLimitCentering):
-            out[t.name] = "rad²"
-        elif isinstance(t, PostureTask):
-            out[t.name] = "rad"
-        elif isinstance(t, Manipulability):
-            out[t.name] = "1"
-    return out
+    """Unit of ‖e‖ for every task of a Scenario (each task's own ``unit``)."""
+    return {t.name: t.unit for t in scenario.tasks}
 
 
 def steady_window(ticks: int) -> slice:
@@ -134,7 +110,7 @@ def run_metrics(log: RunLog, stopped: str | None = None, units: dict[str, str] |
     tasks = []
     for j, ts in enumerate(s.tasks):
         tol = ts.tolerance if math.isfinite(ts.tolerance) else None
-        unit = (units or {}).get(ts.name) or task_unit(m.task_primitives.get(ts.name), ts.name)
+        unit = (units or {}).get(ts.name) or task_unit(m, ts.name)
         tasks.append(TaskMetrics(
             name=ts.name, unit=unit, tolerance=tol,
             converge_time=ts.converge_time if (tol is not None and ts.converged) else None,

@@ -76,7 +76,7 @@ def plot_errors(logs: list[RunLog], path: Path, units: dict[str, str] | None = N
                 if task not in log.meta.task_names:
                     continue
                 j = log.meta.task_names.index(task)
-                unit = (units or {}).get(task) or task_unit(log.meta.task_primitives.get(task), task)
+                unit = (units or {}).get(task) or task_unit(log.meta, task)
                 tol = log.meta.tolerances[task]
                 ax.plot(log.t, _positive(log.err[:, j]), lw=1.3, label=log.meta.controller, **style(i))
             if tol is not None and math.isfinite(tol):

@@ -155,6 +155,11 @@ class CdtsTracker:
         """:meth:`track` after Pinocchio: from :func:`cdtsqp.robot.kinematics.pinocchio_terms`' output."""
         return self._cdts(*_track(xq1, xq2, J6_1, J6_2, k.LT, FA, FB, *self._reference()))
 
+    @property
+    def reference(self) -> np.ndarray | None:
+        """The x_r the next tick's branch is chosen against (None before the first tick)."""
+        return self._prev
+
     def _reference(self) -> tuple[np.ndarray, bool]:
         ref = self._prev
         return (_NO_REF, False) if ref is None else (ref, True)

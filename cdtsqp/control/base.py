@@ -17,6 +17,7 @@ class ControlProblem(NamedTuple):
     lb: np.ndarray | None  # lower joint-velocity bounds from velocity_box  [rad/s] (None: not needed)
     ub: np.ndarray | None  # upper joint-velocity bounds  [rad/s] (None for controllers without uses_bounds)
     chi: float = 1.0  # χ ∈ [0, 1], blend of the two secondary tasks, eq. (9)  [1]
+    constraints: tuple = ()  # LinearConstraint rows l ≤ C q̇ ≤ u (cdtsqp/limits/constraint.py); QP only
 
 
 

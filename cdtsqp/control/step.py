@@ -1,22 +1,33 @@
-"""One control tick Θ -> q̇: kinematics, CDTS, tasks, controller."""
+"""One control tick Θ → q̇: kinematics, CDTS, tasks, constraints, controller (docs/design.md §1).
+
+:class:`ControlStep` is built from code — a robot, tasks, a controller (or its config), the
+control period and χ — and holds the state of one run (the x_r branch, warm starts). It knows
+nothing of YAML specs: :meth:`cdtsqp.scenario.scenario.Scenario.control_step` builds one from a
+spec. Targets are inputs of the compiled level kernels, so :meth:`ControlStep.set_target` may be
+called every tick.
+"""
 
 from __future__ import annotations
 
-from math import sqrt
-from typing import NamedTuple
+from collections.abc import Callable, Mapping, Sequence
+from math import isfinite, sqrt
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from cdtsqp.cdts.space import Cdts, CdtsTracker
-from cdtsqp.control.base import Command, ControlProblem
+from cdtsqp.cdts.space import Cdts, CdtsTracker, cdts
+from cdtsqp.control.base import Command, ControlProblem, Controller
 from cdtsqp.control.factory import make_controller
-from cdtsqp.errors import SpecError
+from cdtsqp.errors import InputError
 from cdtsqp.limits.velocity_box import VelocityBox
-from cdtsqp.scenario.scenario import Scenario
-from cdtsqp.scenario.spec import ChiSpec
-from cdtsqp.tasks.base import Task
+from cdtsqp.robot.kinematics import arm_poses
+from cdtsqp.robot.model import Robot
+from cdtsqp.tasks.base import BuildContext, Task
 from cdtsqp.tasks.kernel import LevelKernel
+from cdtsqp.tasks.target import Target
 from cdtsqp.tasks.terms import TaskTerms, stack
+
+SOURCE = "ControlStep"  # what errors name as the source of a bad argument given in code
 
 
 class StepResult(NamedTuple):
@@ -26,41 +37,112 @@ class StepResult(NamedTuple):
     cdts: Cdts
     levels: list[list[TaskTerms]]  # what the controller saw (the main level may be one merged task)
     chi: float  # [1]
-    err_norms: np.ndarray  # (k,) ‖e‖ per task, in the order of the spec
-
+    err_norms: np.ndarray  # (k,) ‖e‖ per task, in the order of the tasks
 
 
 class ControlStep:
-    """One controller bound to one scenario, with its own state (x_r branch, warm start)."""
+    """One controller driving a robot's tasks: ``step(Θ)`` → :class:`StepResult` with q̇ [rad/s].
 
-    def __init__(self, scenario: Scenario, controller: str):
-        if controller not in scenario.spec.controllers:
-            raise SpecError(scenario.path, "controllers",
-                            f"one of the spec's controllers: {', '.join(scenario.spec.controllers)}", repr(controller))
-        self.scenario, self.name = scenario, controller
-        self.config = scenario.spec.controllers[controller]
-        self.controller = make_controller(controller, self.config)
+    Args:
+        robot: the robot (:func:`cdtsqp.robot.model.load_robot`).
+        tasks: the tasks; priority 1 is the main level, 2 the secondary one (null space / lower
+            QP level). The list object is kept: replacing a task in it (or :meth:`set_target`)
+            changes what the next tick drives to.
+        controller: a controller object, or a config (:class:`~cdtsqp.control.config.ClosedFormConfig`,
+            :class:`~cdtsqp.control.config.QpConfig`, or a mapping such as ``{"type": "qp"}``).
+        dt: control period  # [s]
+        chi: χ of eq. (9), a number in [0, 1] or a function of Θ  # [1]
+        groups: task name -> secondary group (priority-2 tasks of a group are stacked as one).
+        constraints: linear inequalities on q̇ (cdtsqp/limits/), enforced by the QP path only.
+        name: labels the controller's outputs when ``controller`` is a config.
+    """
+
+    def __init__(self, robot: Robot, tasks: Sequence[Task], controller: Controller | Any, dt: float, *,
+                 chi: float | Callable[[np.ndarray], float] = 1.0, groups: Mapping[str, str] | None = None,
+                 constraints: Sequence[Any] = (), name: str = "controller"):
+        if not (isinstance(dt, (int, float)) and isfinite(dt) and dt > 0):
+            raise InputError(SOURCE, "dt", "a finite control period > 0 [s]", repr(dt))
+        self.robot, self.dt = robot, float(dt)
+        self.tasks: list[Task] = tasks if isinstance(tasks, list) else list(tasks)
+        _check_tasks(self.tasks)
+        if not hasattr(controller, "compute"):
+            controller = make_controller(name, controller)
+        self.controller: Controller = controller
+        self.name = controller.name
+        self.config = getattr(controller, "config", None)
         self.tracker = CdtsTracker()
-        r = scenario.robot
-        self.box = VelocityBox(r.q_min, r.q_max, r.v_max, scenario.dt, float(getattr(self.config, "limit_gain", 0.5)))
-        # Per priority level, the positions of its tasks in the spec's order (fixed for a scenario:
-        # new targets replace tasks in place, keeping their priorities).
-        prios = sorted({t.priority for t in scenario.tasks})
-        self._levels = [[i for i, t in enumerate(scenario.tasks) if t.priority == p] for p in prios]
-        groups = scenario.groups
-        self._grouping = [k > 0 and len({groups[scenario.tasks[i].name] for i in idx}) < len(idx)
+        self.box = VelocityBox(robot.q_min, robot.q_max, robot.v_max, self.dt,
+                               float(getattr(self.config, "limit_gain", 0.5)))
+        self.constraints = tuple(constraints)
+        if callable(chi):
+            self._chi, self._chi_of = None, chi
+        else:
+            if not (0.0 <= float(chi) <= 1.0):
+                raise InputError(SOURCE, "chi", "χ in [0, 1] or a function of Θ", repr(chi))
+            self._chi, self._chi_of = float(chi), None
+        # Per priority level, the positions of its tasks (fixed: new targets replace tasks in
+        # place, keeping their priorities).
+        prios = sorted({t.priority for t in self.tasks})
+        self._levels = [[i for i, t in enumerate(self.tasks) if t.priority == p] for p in prios]
+        self.groups = {t.name: t.name for t in self.tasks} | dict(groups or {})
+        self._grouping = [k > 0 and len({self.groups[self.tasks[i].name] for i in idx}) < len(idx)
                           for k, idx in enumerate(self._levels)]
-        self._chi = None if isinstance(scenario.spec.chi, ChiSpec) else float(scenario.spec.chi)
-        # One level holding every task in the spec's order, ungrouped: the terms list is the level.
-        self._flat = self._levels == [list(range(len(scenario.tasks)))] and not self._grouping[0]
+        # One level holding every task in order, ungrouped: the terms list is the level.
+        self._flat = self._levels == [list(range(len(self.tasks)))] and not self._grouping[0]
         self._level_index = [np.array(idx, dtype=np.intp) for idx in self._levels]
-        # the levels' compiled kernels (cdtsqp/level_kernel.py) for the task list they were built from
-        self._kernels: tuple[tuple, list[LevelKernel] | None] = ((), None)
+        # the levels' compiled kernels (cdtsqp/tasks/kernel.py) for the task list they hold
+        self._kernels: tuple[tuple, list[LevelKernel | None] | None] = ((), None)
         self._weighted = bool(self.controller.weighted)  # how the kernels merge the main level
+        self._last: np.ndarray | None = None  # Θ of the last tick [rad] (relative targets refer to it)
 
+    # ---------------------------------------------------------------- targets
+    def task(self, name: str) -> Task:
+        """The task called ``name`` (InputError lists the names)."""
+        return self.tasks[self._index(name)]
+
+    def _index(self, task: str | Task) -> int:
+        name = task if isinstance(task, str) else task.name
+        for i, t in enumerate(self.tasks):
+            if t.name == name:
+                return i
+        raise InputError(SOURCE, "task", f"a task of this step: {', '.join(t.name for t in self.tasks)}", repr(name))
+
+    def set_target(self, task: str | Task, target: Any, theta: np.ndarray | None = None) -> Task:
+        """Drive ``task`` (its name) to ``target`` from the next tick on; returns the new task.
+
+        ``target`` is either the task's target coefficients (a unit dual quaternion for a pose,
+        a unit quaternion, a translation ``[0, x, y, z]`` [m], a squared distance [m²], Θ_des
+        [rad]...) or a spec-style :class:`~cdtsqp.tasks.target.Target` (or a mapping of one),
+        whose relative targets refer to the CDTS at ``theta`` (default: the last tick's)."""
+        k = self._index(task)
+        old = self.tasks[k]
+        if isinstance(target, (Target, Mapping)):
+            try:
+                t = target if isinstance(target, Target) else Target.model_validate(dict(target))
+            except Exception as exc:  # pydantic's ValidationError: say what the target lacks
+                raise InputError(SOURCE, f"targets.{old.name}", "a target in the spec's format", str(exc)) from None
+            new = old.with_target(t, self._context(theta, f"targets.{old.name}"))
+        else:
+            new = old.with_coefficients(np.asarray(target, dtype=float))
+        self.tasks[k] = new
+        return new
+
+    def _context(self, theta: np.ndarray | None, field: str) -> BuildContext:
+        """Relative targets refer to the CDTS at ``theta``, else at the last tick's Θ."""
+        if theta is None and self._last is None:
+            raise InputError(SOURCE, field, "a tick before a relative or 'start' target, or theta=")
+        q = np.asarray(theta, dtype=float) if theta is not None else self._last
+
+        def main_matrix(_: np.ndarray) -> tuple[np.ndarray, int]:
+            raise InputError(SOURCE, field, "a task that is retargeted without the main level's matrix")
+
+        start = lambda: cdts(arm_poses(self.robot, q), self.tracker.reference)  # noqa: E731
+        return BuildContext(self.robot, q, start, main_matrix, SOURCE, field)
+
+    # ---------------------------------------------------------------- the tick
     def _grouped(self, terms: list[TaskTerms]) -> list[TaskTerms]:
         """Stack the tasks of each secondary group into one TaskTerms (√w-scaled, gains folded in)."""
-        groups = self.scenario.groups
+        groups = self.groups
         out: dict[str, list[TaskTerms]] = {}
         for t in terms:
             out.setdefault(groups[t.name], []).append(t)
@@ -78,57 +160,87 @@ class ControlStep:
         self.tracker.reset()
         self.controller.reset()
 
-    def _level_kernels(self, tasks: list[Task]) -> list[LevelKernel] | None:
-        """One compiled kernel per level for this task list, or None if a level has a task the
-        kernels do not evaluate; rebuilt when the list's tasks change (new targets)."""
+    def _level_kernels(self, tasks: list[Task]) -> list[LevelKernel | None] | None:
+        """One compiled kernel per level (None for a level with a task that has no plan: that
+        level alone goes through Python). A task replaced by one of the same kind (a new target)
+        is written into its kernel in place; any other change rebuilds that level's kernel."""
         key = tuple(tasks)
-        if key != self._kernels[0]:
-            n = self.scenario.robot.n
-            ks = [LevelKernel.build([tasks[i] for i in idx], n, self._weighted) for idx in self._levels]
-            self._kernels = (key, None if any(k is None for k in ks) else ks)
-        return self._kernels[1]
+        old_key, kernels = self._kernels
+        if key != old_key:
+            n = self.robot.n
+            if kernels is None or len(old_key) != len(key):
+                kernels = [LevelKernel.build([tasks[i] for i in idx], n, self._weighted) for idx in self._levels]
+            else:
+                for lv, idx in enumerate(self._levels):
+                    changed = [(j, i) for j, i in enumerate(idx) if key[i] is not old_key[i]]
+                    kern = kernels[lv]
+                    if changed and (kern is None or not all(kern.retarget(j, key[i]) for j, i in changed)):
+                        kernels[lv] = LevelKernel.build([tasks[i] for i in idx], n, self._weighted)
+            self._kernels = (key, kernels)
+        return kernels
 
-    def _compiled(self, kernels: list[LevelKernel], tick: tuple, theta: np.ndarray) -> tuple[list, np.ndarray] | None:
-        """(levels, ‖e‖ per task) from the compiled kernels, or None if a value is not finite (the
-        Python path then builds the terms, and the controller reports them). The main level is one
-        merged task; lower levels go task by task (eq. 9 and the QP's χ weights blend them), with
-        secondary groups merged as in the Python path."""
-        if self._flat:  # one level, the spec's order
-            out = kernels[0](tick, theta)
-            return None if out is None else ([[out.merged]], out.err)
-        outs = [k(tick, theta) for k in kernels]
-        if None in outs:
-            return None
-        levels = [[outs[0].merged]]
-        for kern, o, grouped in zip(kernels[1:], outs[1:], self._grouping[1:]):
-            levels.append(self._grouped(kern.split(o)) if grouped else kern.split(o))
-        err = np.empty(len(self.scenario.tasks))
-        for idx, o in zip(self._level_index, outs):
-            err[idx] = o.err
-        return levels, err
+    def _python_level(self, lv: int, terms: list[TaskTerms]) -> list[TaskTerms]:
+        idx = self._levels[lv]
+        level = [terms[i] for i in idx]
+        return self._grouped(level) if self._grouping[lv] else level
 
     def problem(self, c: Cdts, theta: np.ndarray) -> tuple[ControlProblem, np.ndarray]:
-        """The tick's ControlProblem from the CDTS ``c`` at Θ [rad], and ‖e‖ per task (spec order)."""
-        s = self.scenario
-        chi = self._chi if self._chi is not None else s.chi(theta)
+        """The tick's ControlProblem from the CDTS ``c`` at Θ [rad], and ‖e‖ per task (task order).
+
+        A level whose kernel exists is one compiled call (the main level merged into one task,
+        lower levels split task by task for eq. (9) and the QP's χ weights); any other level, or
+        one whose compiled values are not finite, is evaluated task by task in Python (which
+        then reports the non-finite value)."""
+        chi = self._chi if self._chi_of is None else float(self._chi_of(theta))
         lb, ub = self.box(theta) if self.controller.uses_bounds else (None, None)  # (the closed form ignores it)
-        kernels = self._level_kernels(s.tasks) if c.tick is not None else None
-        if kernels is not None:
-            compiled = self._compiled(kernels, c.tick, theta)
-            if compiled is not None:
-                return ControlProblem(compiled[0], lb, ub, chi), compiled[1]
-        terms = [task.terms(c, theta) for task in s.tasks]  # the list object each tick (replaced in place)
+        rows = tuple(k.rows(c, theta) for k in self.constraints) if self.constraints else ()
+        tasks = self.tasks
+        kernels = self._level_kernels(tasks) if c.tick is not None else None
+        if kernels is not None and self._flat and kernels[0] is not None:  # one level, in order
+            out = kernels[0](c.tick, theta)
+            if out is not None:
+                return ControlProblem([[out.merged]], lb, ub, chi, rows), out.err
+        elif kernels is not None:
+            outs = [k(c.tick, theta) if k is not None else None for k in kernels]
+            if any(o is not None for o in outs):
+                terms = None if all(o is not None for o in outs) else [t.terms(c, theta) for t in tasks]
+                levels, err = [], np.empty(len(tasks))
+                for lv, (kern, o) in enumerate(zip(kernels, outs)):
+                    if o is None:
+                        levels.append(self._python_level(lv, terms))
+                        err[self._level_index[lv]] = [sqrt(terms[i].e.dot(terms[i].e)) for i in self._levels[lv]]
+                        continue
+                    err[self._level_index[lv]] = o.err
+                    if lv == 0:
+                        levels.append([o.merged])
+                    else:
+                        split = kern.split(o)
+                        levels.append(self._grouped(split) if self._grouping[lv] else split)
+                return ControlProblem(levels, lb, ub, chi, rows), err
+        terms = [task.terms(c, theta) for task in tasks]
         err = np.array([sqrt(t.e.dot(t.e)) for t in terms])
-        if self._flat:
-            ordered = [terms]
-        else:
-            ordered = [self._grouped([terms[i] for i in idx]) if grouped else [terms[i] for i in idx]
-                       for idx, grouped in zip(self._levels, self._grouping)]
-        return ControlProblem(ordered, lb, ub, chi), err
+        ordered = [terms] if self._flat else [self._python_level(lv, terms) for lv in range(len(self._levels))]
+        return ControlProblem(ordered, lb, ub, chi, rows), err
 
     def __call__(self, theta: np.ndarray) -> StepResult:
         """Compute q̇ [rad/s] at measured Θ [rad]."""
-        c = self.tracker.track(self.scenario.robot, theta)
+        c = self.tracker.track(self.robot, theta)
+        self._last = theta
         problem, err = self.problem(c, theta)
         cmd = self.controller.compute(problem)
         return StepResult(cmd, c, problem.levels, problem.chi, err)
+
+
+def _check_tasks(tasks: list[Task]) -> None:
+    """Tasks a step can run: at least one, unique names, a main level, priorities 1 or 2."""
+    if not tasks:
+        raise InputError(SOURCE, "tasks", "at least one task")
+    names = [t.name for t in tasks]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise InputError(SOURCE, "tasks", "unique task names", f"repeated: {', '.join(dup)}")
+    if not any(t.priority == 1 for t in tasks):
+        raise InputError(SOURCE, "tasks", "at least one task with priority 1 (the main task)")
+    bad = [t.name for t in tasks if t.priority not in (1, 2)]
+    if bad:
+        raise InputError(SOURCE, "tasks", "priorities 1 (main) or 2 (secondary)", f"{', '.join(bad)}")

@@ -23,7 +23,6 @@ from cdtsqp.recording import layout as L
 from cdtsqp.run.runlog import Event, RunLog, RunMeta
 
 _LEVELS = {"INFO": "info", "WARN": "warn", "ERROR": "error"}
-_UNITS = {"pose": "1", "orientation": "1", "translation": "m", "distance": "m^2", "posture": "rad"}
 
 
 class RecordingInfo(NamedTuple):
@@ -183,8 +182,8 @@ def recording_info(path: Path) -> RecordingInfo:
 
 
 def _task_unit(meta: RunMeta, task: str) -> str:
-    units = {_UNITS.get(p.split("_", 1)[-1], "?") for p in meta.task_primitives.get(task, [])}
-    return units.pop() if len(units) == 1 else ("mixed" if units else "task unit")
+    """The task's unit in ASCII for CSV headers."""
+    return meta.task_unit(task).replace("²", "^2")
 
 
 def _write(path: Path, header: list[str], columns: list[np.ndarray]) -> Path:

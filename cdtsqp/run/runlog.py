@@ -47,7 +47,8 @@ class RunMeta:
     tolerances: task name -> convergence tolerance on the task's error norm, in that task's unit.
     targets: task name -> target coefficients (concatenated over the task's primitives).
     task_primitives: task name -> primitive names (``absolute_pose``, ``relative_translation``...)
-        in the order of the target coefficients; optional, used to draw targets and to name units.
+        in the order of the target coefficients; optional, used to draw targets.
+    task_units: task name -> unit of the task's error (``Task.unit``); optional (older recordings).
     """
 
     spec_name: str
@@ -70,6 +71,7 @@ class RunMeta:
     cdtsqp_version: str = __version__
     created_utc: str = field(default_factory=_utc_now)
     task_primitives: dict[str, list[str]] = field(default_factory=dict)
+    task_units: dict[str, str] = field(default_factory=dict)  # task name -> unit of e (the task's own)
 
     def __post_init__(self) -> None:
         self.spec_path, self.descriptor_path, self.model_path = (
@@ -89,6 +91,7 @@ class RunMeta:
         self.controller_config = _plain(dict(self.controller_config))
         self.targets = {str(k): [float(x) for x in np.ravel(v)] for k, v in self.targets.items()}
         self.task_primitives = {str(k): [str(p) for p in v] for k, v in self.task_primitives.items()}
+        self.task_units = {str(k): str(v) for k, v in self.task_units.items()}
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able dict (arrays as lists of floats; floats round-trip exactly in JSON)."""
@@ -97,6 +100,18 @@ class RunMeta:
             d[name] = [float(x) for x in getattr(self, name)]
         d["joint_names"], d["task_names"] = list(self.joint_names), list(self.task_names)
         return d
+
+    def task_unit(self, name: str) -> str:
+        """Unit of task ``name``'s error, as the task stated it (``task_units``); for recordings
+        older than that field, the unit of its CDTS primitives, else "?" (never guessed from a name)."""
+        if name in self.task_units:
+            return self.task_units[name]
+        from cdtsqp.cdts.primitives import PRIMITIVES
+
+        units = {PRIMITIVES[p].unit if p in PRIMITIVES else "?" for p in self.task_primitives.get(name, [])}
+        if len(units) == 1:
+            return units.pop()
+        return "mixed" if units else "?"
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> RunMeta:

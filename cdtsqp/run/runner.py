@@ -20,7 +20,6 @@ from cdtsqp.run.runlog import RunLog, RunMeta
 from cdtsqp.run.summary import Summary, summarize
 from cdtsqp.scenario.scenario import Scenario
 from cdtsqp.sim import Simulator, make_simulator
-from cdtsqp.tasks.primitive import PrimitiveTask
 
 
 class RunResult(NamedTuple):
@@ -33,12 +32,9 @@ class RunResult(NamedTuple):
 def run_meta(scenario: Scenario, controller: str, simulator: str) -> RunMeta:
     """The metadata of a run of ``scenario`` under ``controller``."""
     r, spec = scenario.robot, scenario.spec
-    targets, prims = {}, {}
-    for t in scenario.tasks:
-        if isinstance(t, PrimitiveTask):
-            targets[t.name], prims[t.name] = list(t.target), [t.primitive.name]
-        elif hasattr(t, "target"):
-            targets[t.name] = list(np.atleast_1d(t.target))
+    tasks = scenario.tasks
+    targets = {t.name: t.target_coefficients() for t in tasks if t.target is not None}
+    prims = {t.name: list(t.primitives) for t in tasks if t.primitives}
     return RunMeta(
         spec_name=scenario.name, spec_path=str(scenario.path), controller=controller,
         controller_config=spec.controllers[controller].model_dump(mode="json"),
@@ -46,7 +42,8 @@ def run_meta(scenario: Scenario, controller: str, simulator: str) -> RunMeta:
         joint_names=r.joint_names, task_names=tuple(t.name for t in scenario.tasks),
         tolerances={t.name: float(t.tolerance) for t in scenario.tasks},
         dt=spec.dt, duration=spec.duration, simulator=simulator,
-        q_min=r.q_min, q_max=r.q_max, v_max=r.v_max, targets=targets, task_primitives=prims)
+        q_min=r.q_min, q_max=r.q_max, v_max=r.v_max, targets=targets, task_primitives=prims,
+        task_units={t.name: t.unit for t in tasks})
 
 
 class TickOutput(NamedTuple):
@@ -145,4 +142,4 @@ def run(scenario: Scenario, controller: str, simulator: Simulator | None = None,
     """Run ``scenario`` for its duration under ``controller``, computed in this process."""
     sim = simulator if simulator is not None else make_simulator(scenario.robot, scenario.spec.simulator,
                                                                  source=str(scenario.path))
-    return drive(scenario, controller, local_source(ControlStep(scenario, controller)), sim, on_tick)
+    return drive(scenario, controller, local_source(scenario.control_step(controller)), sim, on_tick)

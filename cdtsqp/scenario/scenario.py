@@ -7,22 +7,20 @@ the file and the field.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from cdtsqp import dq
-from cdtsqp.cdts.primitives import PRIMITIVES
-from cdtsqp.cdts.space import cdts
+from cdtsqp.cdts.space import Cdts, cdts
+from cdtsqp.control.factory import make_controller
+from cdtsqp.control.step import ControlStep
 from cdtsqp.errors import RobotError, SpecError
 from cdtsqp.robot.kinematics import arm_poses
 from cdtsqp.robot.model import Robot, load_robot
-from cdtsqp.scenario.spec import ChiSpec, Spec, Target, TaskSpec, load_spec
-from cdtsqp.tasks.base import Task
-from cdtsqp.tasks.joint import JointLimitCentering, PostureTask
-from cdtsqp.tasks.manipulability import Manipulability
-from cdtsqp.tasks.primitive import PrimitiveTask
+from cdtsqp.scenario.spec import ChiSpec, Spec, load_spec
+from cdtsqp.tasks import BuildContext, Task, task_type
 
 
 @dataclass
@@ -55,10 +53,27 @@ class Scenario:
         u = np.clip((c.far - float(frac.min())) / (c.far - c.near), 0.0, 1.0)
         return float(u * u * (3.0 - 2.0 * u))
 
+    def control_step(self, controller: str) -> ControlStep:
+        """A :class:`ControlStep` for the spec's controller ``controller`` over this scenario's robot,
+        tasks (the same list object: replacing a task in it retargets the step), dt, χ and groups."""
+        spec = self.spec
+        if controller not in spec.controllers:
+            raise SpecError(self.path, "controllers",
+                            f"one of the spec's controllers: {', '.join(spec.controllers)}", repr(controller))
+        chi = self.chi if isinstance(spec.chi, ChiSpec) else float(spec.chi)
+        return ControlStep(self.robot, self.tasks, make_controller(controller, spec.controllers[controller]),
+                           self.dt, chi=chi, groups=self.groups)
+
+    def context(self, start: Callable[[], Cdts], source: str, field: str) -> BuildContext:
+        """What a task type reads when it is given a new target at runtime (errors: InputError)."""
+        from cdtsqp.errors import InputError
+
+        return BuildContext(self.robot, self.theta0, start, self.main_matrix, source, field, InputError)
+
     def main_matrix(self, theta: np.ndarray) -> tuple[np.ndarray, int]:
         """Stacked priority-1 task matrix at Θ and its intrinsic rank (for manipulability)."""
         c = cdts(arm_poses(self.robot, theta))
-        terms = [t.terms(c, theta) for t in self.tasks if t.priority == 1 and not isinstance(t, Manipulability)]
+        terms = [t.terms(c, theta) for t in self.tasks if t.priority == 1 and not t.derived]
         N = np.vstack([t.N for t in terms])
         return N, min(sum(t.dof for t in terms), self.robot.n)
 
@@ -103,70 +118,35 @@ def _initial(spec: Spec, robot: Robot, path: Path) -> np.ndarray:
     return theta
 
 
-def _rotation(t: Target) -> np.ndarray:
-    if t.quaternion is not None:
-        return np.asarray(t.quaternion, dtype=float) / np.linalg.norm(t.quaternion)
-    if t.rpy is not None:
-        return dq.quat_from_rpy(*t.rpy)
-    return np.array([1.0, 0, 0, 0])
-
-
-def _target(ts: TaskSpec, start: np.ndarray, path: Path, i: int) -> np.ndarray:
-    """The target value of a CDTS primitive (absolute, or relative to its start value)."""
-    kind = PRIMITIVES[ts.primitive].kind
-    t = ts.target
-    assert t is not None  # the schema requires one for CDTS primitives
-    if kind == "pose":
-        offset = dq.from_rt(_rotation(t), np.asarray(t.position))
-        return dq.mul(start, offset) if t.relative else offset
-    if kind == "orientation":
-        r = _rotation(t)
-        return dq.qmul(start, r) if t.relative else r
-    if kind == "translation":
-        p = np.concatenate([[0.0], t.position])
-        return start + p if t.relative else p
-    d = float(t.distance)
-    if t.relative:
-        d += float(np.sqrt(start[0]))
-    return np.array([d * d])  # the primitive is the squared distance [m²]
-
-
-def task_target(ts: TaskSpec, start: np.ndarray) -> np.ndarray:
-    """The target coefficients of CDTS-primitive task ``ts`` (a validated TaskSpec).
-
-    ``start`` is the primitive's value that a relative target refers to. Public for targets
-    sent at runtime (cdtsqp/retarget.py), so they are converted exactly as a spec's are.
-    """
-    return _target(ts, start, Path(ts.name), 0)
-
-
 def build_scenario(spec: Spec, path: Path) -> Scenario:
-    """Runtime objects for ``spec`` (loaded from ``path``)."""
+    """Runtime objects for ``spec`` (loaded from ``path``): each task built by its own type."""
     robot = _resolve_robot(spec, path)
     theta0 = _initial(spec, robot, path)
-    start = cdts(arm_poses(robot, theta0))
     tasks: list[Task] = []
     groups: dict[str, str] = {}
     scenario = Scenario(spec, path, robot, theta0, tasks, int(round(spec.duration / spec.dt)), groups)
+    start = _cached(lambda: cdts(arm_poses(robot, theta0)))
     for i, ts in enumerate(spec.tasks):
         tol = ts.tolerance if ts.tolerance is not None else (1e-3 if ts.priority == 1 else float("inf"))
         common = dict(gain=ts.gain, weight=ts.weight, priority=ts.priority, tolerance=tol)
         groups[ts.name] = ts.group or ts.name
-        if ts.primitive == "posture":
-            j = ts.target.joints
-            target = robot.q_home if j == "home" else theta0 if j == "start" else \
-                _joint_map(robot, j, path, f"tasks[{i}].target.joints")
-            tasks.append(PostureTask(ts.name, target, **common))
-        elif ts.primitive == "joint_limits":
-            tasks.append(JointLimitCentering(ts.name, robot.q_min, robot.q_max, **common))
-        elif ts.primitive == "manipulability":
-            tasks.append(Manipulability(ts.name, scenario.main_matrix, ts.target.value, **common))
-        else:
-            prim = PRIMITIVES[ts.primitive]()
-            tasks.append(PrimitiveTask(ts.name, prim, _target(ts, prim.value(start), path, i), **common))
+        ctx = BuildContext(robot, theta0, start, scenario.main_matrix, str(path), f"tasks[{i}].target", SpecError)
+        tasks.append(task_type(ts.primitive).from_spec(ts.primitive, ts.name, ts.target, common, ctx))
     secondary = {groups[t.name] for t in tasks if t.priority == 2}
     if len(secondary) > 2 and any(c.type == "closed_form" for c in spec.controllers.values()):
         raise SpecError(path, "tasks", "at most two priority-2 tasks for closed-form controllers "
                                        "(the paper's laws (8) and (9–10)); tasks sharing a 'group' count once",
                         f"{len(secondary)} groups")
     return scenario
+
+
+def _cached(f: Callable[[], Cdts]) -> Callable[[], Cdts]:
+    """``f`` evaluated once, on the first call."""
+    box: list[Cdts] = []
+
+    def get() -> Cdts:
+        if not box:
+            box.append(f())
+        return box[0]
+
+    return get

@@ -19,19 +19,11 @@ from pydantic import (
     model_validator,
 )
 
-from cdtsqp.cdts.primitives import PRIMITIVES
 from cdtsqp.control.config import ControllerConfig
 from cdtsqp.errors import SpecError
+from cdtsqp.tasks import TASK_TYPES, Target
 from cdtsqp.sim import SimulatorConfig
 
-JOINT_TASKS = ("posture", "joint_limits", "manipulability")
-PrimitiveName = Literal[
-    "relative_pose", "absolute_pose", "relative_orientation", "relative_translation",
-    "relative_distance", "absolute_orientation", "absolute_translation",
-    "posture", "joint_limits", "manipulability",
-]
-Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
-Vec4 = Annotated[list[float], Field(min_length=4, max_length=4)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 
 
@@ -39,40 +31,14 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
-class Target(_Strict):
-    """A task's target. Which fields apply depends on the primitive (checked in :class:`TaskSpec`)."""
-
-    position: Vec3 | None = Field(None, description="translation [m] (x, y, z)")
-    quaternion: Vec4 | None = Field(None, description="unit quaternion (w, x, y, z)")
-    rpy: Vec3 | None = Field(None, description="roll, pitch, yaw [rad]: R = Rz(yaw) Ry(pitch) Rx(roll)")
-    distance: Positive | None = Field(None, description="distance between the hands [m]")
-    joints: dict[str, float] | Literal["home", "start"] | None = Field(
-        None, description="posture target: joint name -> [rad] (others keep home), or 'home'/'start'")
-    value: Positive | None = Field(None, description="manipulability target [task-matrix units]")
-    relative: bool = Field(False, description="target given relative to the value at the start: "
-                                              "translations/distances add, rotations compose on the right")
-
-    @field_validator("quaternion")
-    @classmethod
-    def _unit(cls, q: list[float] | None) -> list[float] | None:
-        if q is not None and abs(sum(v * v for v in q) ** 0.5 - 1.0) > 1e-6:
-            raise ValueError("a unit quaternion (w, x, y, z) with norm 1 (±1e-6)")
-        return q
-
-
-_NEEDS = {  # primitive kind -> target fields that must / may be given
-    "pose": ({"position"}, {"quaternion", "rpy"}),
-    "orientation": (set(), {"quaternion", "rpy"}),
-    "translation": ({"position"}, set()),
-    "distance": ({"distance"}, set()),
-}
-
-
 class TaskSpec(_Strict):
     """One task: a primitive, its target, gain, weight and priority."""
 
     name: str = Field(description="unique task name")
-    primitive: PrimitiveName
+    primitive: str = Field(description="the task type: a CDTS primitive (relative_pose, absolute_pose, "
+                           "relative_orientation, relative_translation, relative_distance, "
+                           "absolute_orientation, absolute_translation) or a joint task (posture, "
+                           "joint_limits, manipulability)", json_schema_extra={"enum": list(TASK_TYPES)})
     target: Target | None = None
     gain: Positive = Field(description="K [1/s]")
     weight: Annotated[float, Field(ge=0, allow_inf_nan=False)] = Field(1.0, description="QP weight [1]")
@@ -84,30 +50,16 @@ class TaskSpec(_Strict):
                                                 "(stacked) for the closed-form laws (8)–(10) and the χ blend; "
                                                 "default: the task's own name")
 
+    @field_validator("primitive")
+    @classmethod
+    def _known_type(cls, v: str) -> str:
+        if v not in TASK_TYPES:
+            raise ValueError(f"a task type: {', '.join(TASK_TYPES)}")
+        return v
+
     @model_validator(mode="after")
     def _target_fits(self) -> TaskSpec:
-        t, p = self.target, self.primitive
-        given = set() if t is None else {k for k in ("position", "quaternion", "rpy", "distance", "joints", "value")
-                                         if getattr(t, k) is not None}
-        if p == "joint_limits":
-            if given:
-                raise ValueError("joint_limits takes no target (it drives Θ to the range centres)")
-            return self
-        if p == "posture":
-            if given != {"joints"}:
-                raise ValueError("posture needs target: {joints: {name: rad, ...}} or joints: home|start")
-            return self
-        if p == "manipulability":
-            if given != {"value"}:
-                raise ValueError("manipulability needs target: {value: <positive manipulability>}")
-            return self
-        must, may = _NEEDS[PRIMITIVES[p].kind]
-        if not must <= given or not given <= must | may or (may and not must and not given & may) \
-                or {"quaternion", "rpy"} <= given:
-            need = " + ".join(sorted(must)) + (" + one of quaternion|rpy" if may else "")
-            raise ValueError(f"{p} needs a target with {need}; got {sorted(given) or 'none'}")
-        if PRIMITIVES[p].kind == "pose" and not given & may:
-            raise ValueError(f"{p} needs an orientation too (quaternion or rpy)")
+        TASK_TYPES[self.primitive].check_target(self.primitive, self.target)  # ValueError says what is needed
         return self
 
 

@@ -18,7 +18,6 @@ from pathlib import Path
 import numpy as np
 
 from cdtsqp.cdts.space import cdts
-from cdtsqp.control.step import ControlStep
 from cdtsqp.errors import InputError
 from cdtsqp.robot.kinematics import arm_poses
 from cdtsqp.run.runlog import RunLog
@@ -47,7 +46,7 @@ class Session:
                  segment_ticks: int, now: float):
         self.id, self.controller = sid, controller
         self.scenario = dataclasses.replace(scenario, tasks=list(scenario.tasks))  # own task list
-        self.step = ControlStep(self.scenario, controller)
+        self.step = self.scenario.control_step(controller)
         self.recording, self.segment_ticks = recording, max(int(segment_ticks), 1)
         self.segments: list[tuple[RunLog, Path | None]] = []  # full logs waiting to be written
         self.segment_no = 0  # index of the current log segment

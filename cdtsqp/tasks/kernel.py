@@ -25,13 +25,9 @@ from numba import njit
 
 from cdtsqp.cdts.kernel import TICK_LAYOUT
 from cdtsqp.tasks.base import Task
-from cdtsqp.tasks.joint import JointLimitCentering, PostureTask
-from cdtsqp.tasks.primitive import PrimitiveTask
+from cdtsqp.tasks.plan import DIFFERENCE, DISTANCE, INVARIANT, POSTURE, Plan  # else: CENTERING
 from cdtsqp.tasks.terms import TaskTerms
 
-# task kinds of the kernel
-INVARIANT, DIFFERENCE, DISTANCE, POSTURE, CENTERING = 0, 1, 2, 3, 4
-_KIND = {"pose": INVARIANT, "orientation": INVARIANT, "translation": DIFFERENCE, "distance": DISTANCE}
 # The plan of task k: P[k] = (kind, rows, first stacked row, offset in v, slot in Js, first row in
 # that slot, offset in tgt), G[k] = (gain K_k [1/s], row scale s_k), NC[k] = H⁻(h_des) C (invariant).
 
@@ -120,45 +116,45 @@ class LevelOut(NamedTuple):
     buf: np.ndarray  # the kernel's output (LevelKernel.split reads the tasks' own e and N from it)
 
 
-def _compilable(task: Task) -> bool:
-    if task.weight < 0 or not math.isfinite(task.weight) or not math.isfinite(task.gain):
-        return False
-    if type(task) is PrimitiveTask:
-        return task.primitive.kind in _KIND and task.primitive.reads in TICK_LAYOUT
-    return type(task) in (PostureTask, JointLimitCentering)
+def _plans(tasks: Sequence[Task], n: int) -> list[Plan] | None:
+    """Every task's plan, or None when one has none (or reads what the tick does not hold)."""
+    plans = []
+    for t in tasks:
+        if t.weight < 0 or not math.isfinite(t.weight) or not math.isfinite(t.gain):
+            return None
+        p = t.plan(n)
+        if p is None or (p.reads is not None and p.reads not in TICK_LAYOUT):
+            return None
+        plans.append(p)
+    return plans
 
 
 class LevelKernel:
     """The compiled evaluation of one level's tasks for an ``n``-joint robot; ``weighted``: rows
-    scaled by √w (the QP's least-squares form) instead of 1 (the closed form)."""
+    scaled by √w (the QP's least-squares form) instead of 1 (the closed form).
 
-    def __init__(self, tasks: Sequence[Task], n: int, weighted: bool):
+    The targets are inputs of the compiled call (arrays this object owns), not constants of it:
+    :meth:`retarget` writes a task's new target in place, so a target may change every tick."""
+
+    def __init__(self, tasks: Sequence[Task], plans: Sequence[Plan], n: int, weighted: bool):
         self.n = n
         P, G, NC, tgt = [], [], np.zeros((len(tasks), 8, 8)), []
         r0 = 0
-        for k, t in enumerate(tasks):
-            voff = slot = jrow = 0
-            if isinstance(t, PrimitiveTask):
-                prim = t.primitive
-                kind, rows = _KIND[prim.kind], prim.size
-                voff, slot, jrow = TICK_LAYOUT[prim.reads]
-                if kind == INVARIANT:
-                    NC[k, :rows, :rows] = t.invariant_map
-                target = t.target if kind != INVARIANT else np.zeros(0)
-            elif isinstance(t, PostureTask):
-                kind, rows, target = POSTURE, n, t.target
-            else:
-                kind, rows, target = CENTERING, 1, t.center
-            P.append((kind, rows, r0, voff, slot, jrow, sum(len(x) for x in tgt)))
-            tgt.append(np.asarray(target, dtype=float).ravel())
+        for k, (t, p) in enumerate(zip(tasks, plans)):
+            voff, slot, jrow = TICK_LAYOUT[p.reads] if p.reads is not None else (0, 0, 0)
+            if p.kind == INVARIANT:
+                NC[k, :p.rows, :p.rows] = p.NC
+            P.append((p.kind, p.rows, r0, voff, slot, jrow, sum(len(x) for x in tgt)))
+            tgt.append(np.asarray(p.target, dtype=float).ravel())
             sw = math.sqrt(t.weight) if weighted else 1.0
             G.append((t.gain, sw))
-            r0 += rows
+            r0 += p.rows
         self.M = r0
         self._P = np.array(P, dtype=np.int64).reshape(-1, 7)
         self._G = np.array(G, dtype=float).reshape(-1, 2)
         self._tgt = np.concatenate(tgt) if tgt else np.zeros(0)
         self._NC = NC
+        self._plans = list(plans)
         self._scaled = bool(weighted and any(g[1] != 1.0 for g in G))
         self._rows = [(int(p[2]), int(p[2] + p[1])) for p in P]
         self._meta = [(t.name, float(t.gain), float(t.weight), int(t.dof)) for t in tasks]
@@ -172,13 +168,24 @@ class LevelKernel:
 
     @classmethod
     def build(cls, tasks: Sequence[Task], n: int, weighted: bool) -> LevelKernel | None:
-        """The kernel of a level, or None when a task is not one it evaluates (see the module doc)."""
-        if not tasks or not all(_compilable(t) for t in tasks):
-            return None
-        if any((t.target if isinstance(t, PostureTask) else t.center).shape != (n,)
-               for t in tasks if not isinstance(t, PrimitiveTask)):
-            return None  # (the Python path reports the mismatch)
-        return cls(tasks, n, weighted)
+        """The kernel of a level, or None when a task has no plan (see the module doc)."""
+        plans = _plans(tasks, n) if tasks else None
+        return None if plans is None else cls(tasks, plans, n, weighted)
+
+    def retarget(self, k: int, task: Task) -> bool:
+        """Write task ``k``'s new target into the kernel's inputs; False (nothing written) if
+        ``task`` is not the same kind of task with the same gain and weight (rebuild then)."""
+        p, old = task.plan(self.n), self._plans[k]
+        if p is None or (p.kind, p.rows, p.reads) != (old.kind, old.rows, old.reads) or \
+                self._meta[k] != (task.name, float(task.gain), float(task.weight), int(task.dof)):
+            return False
+        if p.kind == INVARIANT:
+            self._NC[k, :p.rows, :p.rows] = p.NC
+        else:
+            to = int(self._P[k, 6])
+            self._tgt[to:to + p.target.size] = p.target.ravel()
+        self._plans[k] = p
+        return True
 
     def __call__(self, tick: tuple[np.ndarray, np.ndarray], theta: np.ndarray) -> LevelOut | None:
         """The level at Θ [rad] from the tick arrays ``(v, Js)``; None if a value is not finite."""

@@ -7,7 +7,9 @@ from collections.abc import Callable
 import numpy as np
 
 from cdtsqp.cdts.space import Cdts
-from cdtsqp.tasks.base import Task
+from cdtsqp.errors import InputError
+from cdtsqp.tasks.base import BuildContext, Task
+from cdtsqp.tasks.target import Target
 from cdtsqp.tasks.terms import TaskTerms
 
 
@@ -28,6 +30,9 @@ class Manipulability(Task):
     N (``step`` [rad]): 2n extra kinematics evaluations per tick, the only finite differences in
     cdtsqp; ``cdtsqp bench`` times it.
     """
+
+    spec_names = ("manipulability",)
+    derived = True  # computed from the main level's task matrix
 
     def __init__(self, name: str, reference: Callable[[np.ndarray], tuple[np.ndarray, int]],
                  target: float, gain: float, weight: float = 1.0, priority: int = 2,
@@ -62,3 +67,24 @@ class Manipulability(Task):
     def terms(self, c: Cdts, theta: np.ndarray) -> TaskTerms:
         s, g = self.value_and_gradient(theta)
         return TaskTerms(self.name, np.array([self.target - s]), g[None, :], self.gain, self.weight, 1)
+
+    @classmethod
+    def check_target(cls, spec_name: str, target: Target | None) -> None:
+        if target is None or target.given() != {"value"}:
+            raise ValueError("manipulability needs target: {value: <positive manipulability>}")
+
+    @classmethod
+    def from_spec(cls, spec_name: str, name: str, target: Target | None, common: dict[str, float],
+                  ctx: BuildContext) -> Manipulability:
+        assert target is not None and target.value is not None
+        return cls(name, ctx.main_matrix, target.value, **common)
+
+    def with_coefficients(self, target: np.ndarray) -> Manipulability:
+        v = float(self._checked(np.atleast_1d(target), (1,), "a manipulability target > 0")[0])
+        if v <= 0:
+            raise InputError("set_target", f"targets.{self.name}", "a manipulability target > 0", repr(v))
+        return Manipulability(self.name, self.reference, v, step=self.step, **self.common())
+
+    def with_target(self, target: Target, ctx: BuildContext) -> Task:
+        fresh = super().with_target(target, ctx)
+        return Manipulability(self.name, self.reference, fresh.target, step=self.step, **self.common())

@@ -1,18 +1,36 @@
-"""A CDTS primitive driven to a target h_des through the invariant error 1 − h* h_des."""
+"""A CDTS primitive (Lemmas 1–5) driven to a target h_des (docs/design.md §4).
+
+Poses and orientations use the invariant error ``e = 1 − h* h_des`` the short way round
+(``h_des`` negated when ``P(h* h_des)₀ < 0``), ``N = H⁻(h_des) C J``; translations
+``e = p_des − p``, ``N = J_p``; the squared distance ``e = d²_des − d²``, ``N = J_d``.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
 from cdtsqp import dq
-from cdtsqp.cdts.primitives import Primitive
+from cdtsqp.cdts.primitives import PRIMITIVES, Primitive
 from cdtsqp.cdts.space import Cdts
-from cdtsqp.tasks.base import Task
+from cdtsqp.errors import InputError
+from cdtsqp.tasks.base import BuildContext, Task
+from cdtsqp.tasks.plan import DIFFERENCE, DISTANCE, INVARIANT, Plan
+from cdtsqp.tasks.target import Target
 from cdtsqp.tasks.terms import TaskTerms
+
+_PLAN_KIND = {"pose": INVARIANT, "orientation": INVARIANT, "translation": DIFFERENCE, "distance": DISTANCE}
+_NEEDS = {  # primitive kind -> target fields that must / may be given
+    "pose": ({"position"}, {"quaternion", "rpy"}),
+    "orientation": (set(), {"quaternion", "rpy"}),
+    "translation": ({"position"}, set()),
+    "distance": ({"distance"}, set()),
+}
 
 
 class PrimitiveTask(Task):
-    """A CDTS primitive driven to a fixed target ``h_des``."""
+    """A CDTS primitive driven to a target ``h_des`` (its coefficients, in the primitive's unit)."""
+
+    spec_names = tuple(PRIMITIVES)
 
     def __init__(self, name: str, primitive: Primitive, target: np.ndarray, gain: float,
                  weight: float = 1.0, priority: int = 1, tolerance: float = 1e-3):
@@ -44,3 +62,76 @@ class PrimitiveTask(Task):
         else:  # σ = −1
             e, N = he + self._one, NC[1].dot(J)
         return TaskTerms(self.name, e, N, self.gain, self.weight, self.dof)
+
+    # ---------------------------------------------------------------- what the type owns
+    @property
+    def spec_name(self) -> str:
+        return self.primitive.name
+
+    @property
+    def unit(self) -> str:
+        return self.primitive.unit
+
+    @property
+    def primitives(self) -> tuple[str, ...]:
+        return (self.primitive.name,)
+
+    def plan(self, n: int) -> Plan | None:
+        kind = _PLAN_KIND.get(self.primitive.kind)
+        if kind is None:
+            return None
+        if kind == INVARIANT:
+            return Plan(kind, self.primitive.size, self.primitive.reads, np.zeros(0), self.invariant_map)
+        return Plan(kind, self.primitive.size, self.primitive.reads, self.target.ravel())
+
+    def with_coefficients(self, target: np.ndarray) -> PrimitiveTask:
+        prim = self.primitive
+        v = self._checked(target, (prim.size,), f"the coefficients of {prim.name} [{prim.unit}]")
+        if prim.kind in ("pose", "orientation") and abs(float(np.linalg.norm(v[:4])) - 1.0) > 1e-6:
+            raise InputError("set_target", f"targets.{self.name}", f"a unit {prim.kind} (‖P‖ = 1 ± 1e-6)",
+                             f"‖P‖ = {np.linalg.norm(v[:4]):.6g}")
+        if prim.kind == "translation" and v[0] != 0.0:
+            raise InputError("set_target", f"targets.{self.name}", "a pure quaternion [0, x, y, z] [m]", f"w = {v[0]}")
+        if prim.kind == "distance" and v[0] <= 0.0:
+            raise InputError("set_target", f"targets.{self.name}", "a squared distance > 0 [m²]", repr(v[0]))
+        return PrimitiveTask(self.name, prim, v, **self.common())
+
+    @classmethod
+    def check_target(cls, spec_name: str, target: Target | None) -> None:
+        kind = PRIMITIVES[spec_name].kind
+        given = set() if target is None else target.given()
+        must, may = _NEEDS[kind]
+        if not must <= given or not given <= must | may or (may and not must and not given & may) \
+                or {"quaternion", "rpy"} <= given:
+            need = " + ".join(sorted(must)) + (" + one of quaternion|rpy" if may else "")
+            raise ValueError(f"{spec_name} needs a target with {need}; got {sorted(given) or 'none'}")
+        if kind == "pose" and not given & may:
+            raise ValueError(f"{spec_name} needs an orientation too (quaternion or rpy)")
+
+    @classmethod
+    def from_spec(cls, spec_name: str, name: str, target: Target | None, common: dict[str, float],
+                  ctx: BuildContext) -> PrimitiveTask:
+        prim = PRIMITIVES[spec_name]()
+        assert target is not None  # check_target requires one
+        start = prim.value(ctx.start()) if target.relative else None
+        return cls(name, prim, target_coefficients(prim, target, start), **common)
+
+
+def target_coefficients(prim: Primitive, t: Target, start: np.ndarray | None) -> np.ndarray:
+    """The coefficients of ``t`` for primitive ``prim``: absolute, or relative to ``start`` (the
+    primitive's value that a relative target refers to): translations and distances add,
+    rotations compose on the right."""
+    kind = prim.kind
+    if kind == "pose":
+        offset = dq.from_rt(t.rotation(), np.asarray(t.position))
+        return dq.mul(start, offset) if start is not None else offset
+    if kind == "orientation":
+        r = t.rotation()
+        return dq.qmul(start, r) if start is not None else r
+    if kind == "translation":
+        p = np.concatenate([[0.0], t.position])
+        return start + p if start is not None else p
+    d = float(t.distance)
+    if start is not None:
+        d += float(np.sqrt(start[0]))
+    return np.array([d * d])  # the primitive is the squared distance [m²]

@@ -1,3 +1,87 @@
-"""cdtsqp: two-arm control in the cooperative dual task-space (CDTS), closed-form and QP."""
+"""cdtsqp: two-arm control in the cooperative dual task-space (CDTS), closed-form and QP.
+
+The public API, in the order of one tick (docs/design.md §1)::
+
+    import cdtsqp
+    robot = cdtsqp.load_robot("nao_h25")
+    tasks = [cdtsqp.PrimitiveTask("tray", "absolute_pose", x_des, gain=10.0), ...]
+    step = cdtsqp.ControlStep(robot, tasks, cdtsqp.QpConfig(damping="sri"), dt=0.005)
+    qdot = step(theta).command.qdot  # [rad/s]
+
+Names are imported on first use, so ``import cdtsqp`` (and the CLI's start-up) stays light.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
+
+_API: dict[str, str] = {  # public name -> module that defines it
+    # robots and kinematics
+    "Robot": "cdtsqp.robot.model", "load_robot": "cdtsqp.robot.model", "shipped_robots": "cdtsqp.robot.model",
+    "ArmPoses": "cdtsqp.robot.kinematics", "arm_poses": "cdtsqp.robot.kinematics",
+    # the cooperative dual task-space
+    "dq": "cdtsqp", "Cdts": "cdtsqp.cdts.space", "CdtsTracker": "cdtsqp.cdts.space", "cdts": "cdtsqp.cdts.space",
+    "PRIMITIVES": "cdtsqp.cdts.primitives",
+    # tasks
+    "Task": "cdtsqp.tasks.base", "TASK_TYPES": "cdtsqp.tasks.base", "TaskTerms": "cdtsqp.tasks.terms",
+    "Target": "cdtsqp.tasks.target", "PrimitiveTask": "cdtsqp.tasks.primitive",
+    "PostureTask": "cdtsqp.tasks.joint", "JointLimitCentering": "cdtsqp.tasks.joint",
+    "Manipulability": "cdtsqp.tasks.manipulability",
+    # limits and constraints
+    "VelocityBox": "cdtsqp.limits.velocity_box", "LinearConstraint": "cdtsqp.limits.constraint",
+    "Constraint": "cdtsqp.limits.constraint", "FixedRows": "cdtsqp.limits.constraint",
+    # controllers and the tick
+    "ClosedFormConfig": "cdtsqp.control.config", "QpConfig": "cdtsqp.control.config",
+    "make_controller": "cdtsqp.control.factory", "Command": "cdtsqp.control.base",
+    "ControlStep": "cdtsqp.control.step", "StepResult": "cdtsqp.control.step",
+    # scenarios, runs, recordings
+    "load_scenario": "cdtsqp.scenario.scenario", "Scenario": "cdtsqp.scenario.scenario",
+    "make_simulator": "cdtsqp.sim", "run": "cdtsqp.run.runner", "RunResult": "cdtsqp.run.runner",
+    "RunLog": "cdtsqp.run.runlog", "read_recording": "cdtsqp.recording.reader",
+    # errors
+    "CdtsqpError": "cdtsqp.errors", "InputError": "cdtsqp.errors",
+}
+__all__ = sorted(_API) + ["__version__"]
+
+
+def __getattr__(name: str) -> Any:
+    module = _API.get(name)
+    if module is None:
+        raise AttributeError(f"module 'cdtsqp' has no attribute {name!r}")
+    value = importlib.import_module(f"cdtsqp.{name}") if module == "cdtsqp" else \
+        getattr(importlib.import_module(module), name)
+    globals()[name] = value  # later look-ups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__
+
+
+if TYPE_CHECKING:  # for type checkers and editors; not executed
+    from cdtsqp import dq  # noqa: F401
+    from cdtsqp.cdts.primitives import PRIMITIVES  # noqa: F401
+    from cdtsqp.cdts.space import Cdts, CdtsTracker, cdts  # noqa: F401
+    from cdtsqp.control.base import Command  # noqa: F401
+    from cdtsqp.control.config import ClosedFormConfig, QpConfig  # noqa: F401
+    from cdtsqp.control.factory import make_controller  # noqa: F401
+    from cdtsqp.control.step import ControlStep, StepResult  # noqa: F401
+    from cdtsqp.errors import CdtsqpError, InputError  # noqa: F401
+    from cdtsqp.limits.constraint import Constraint, FixedRows, LinearConstraint  # noqa: F401
+    from cdtsqp.limits.velocity_box import VelocityBox  # noqa: F401
+    from cdtsqp.recording.reader import read_recording  # noqa: F401
+    from cdtsqp.robot.kinematics import ArmPoses, arm_poses  # noqa: F401
+    from cdtsqp.robot.model import Robot, load_robot, shipped_robots  # noqa: F401
+    from cdtsqp.run.runlog import RunLog  # noqa: F401
+    from cdtsqp.run.runner import RunResult, run  # noqa: F401
+    from cdtsqp.scenario.scenario import Scenario, load_scenario  # noqa: F401
+    from cdtsqp.sim import make_simulator  # noqa: F401
+    from cdtsqp.tasks.base import TASK_TYPES, Task  # noqa: F401
+    from cdtsqp.tasks.joint import JointLimitCentering, PostureTask  # noqa: F401
+    from cdtsqp.tasks.manipulability import Manipulability  # noqa: F401
+    from cdtsqp.tasks.primitive import PrimitiveTask  # noqa: F401
+    from cdtsqp.tasks.target import Target  # noqa: F401
+    from cdtsqp.tasks.terms import TaskTerms  # noqa: F401

@@ -28,12 +28,20 @@ _NEEDS = {  # primitive kind -> target fields that must / may be given
 
 
 class PrimitiveTask(Task):
-    """A CDTS primitive driven to a target ``h_des`` (its coefficients, in the primitive's unit)."""
+    """A CDTS primitive driven to a target ``h_des`` (its coefficients, in the primitive's unit).
+
+    ``primitive`` is a :class:`~cdtsqp.cdts.primitives.Primitive` or its name
+    (``"absolute_pose"``, ``"relative_distance"``, … — the keys of ``PRIMITIVES``).
+    """
 
     spec_names = tuple(PRIMITIVES)
 
-    def __init__(self, name: str, primitive: Primitive, target: np.ndarray, gain: float,
+    def __init__(self, name: str, primitive: Primitive | str, target: np.ndarray, gain: float,
                  weight: float = 1.0, priority: int = 1, tolerance: float = 1e-3):
+        if isinstance(primitive, str):
+            if primitive not in PRIMITIVES:
+                raise InputError("PrimitiveTask", "primitive", f"one of {', '.join(PRIMITIVES)}", repr(primitive))
+            primitive = PRIMITIVES[primitive]()
         self.name, self.primitive = name, primitive
         self.target = np.asarray(target, dtype=float)
         self.gain, self.weight, self.priority, self.tolerance = gain, weight, priority, tolerance

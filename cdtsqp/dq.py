@@ -1,4 +1,4 @@
-"""Dual-quaternion algebra on numpy arrays (ours; DESIGN.md §2).
+"""Dual-quaternion algebra on numpy arrays (ours; docs/design.md §2).
 
 Quaternions are 4-vectors ``[w, x, y, z]``. Dual quaternions ``x = P + ε D`` are 8-vectors
 ``vec8(x) = [η, μ1, μ2, μ3, η', μ1', μ2', μ3']`` (DQ Robotics' order). A pose is

@@ -26,7 +26,7 @@
   FK gives R_wrist,L(q_A) = RotX(-pi/2) and R_wrist,R(q_A) = RotX(+pi/2) exactly, so the site
   quats are RotX(+pi/2) = [w x y z] = [0.7071067811865476 0.7071067811865476 0 0] (left) and
   RotX(-pi/2) = [0.7071067811865476 -0.7071067811865476 0 0] (right), written at full double
-  precision. The relative rotation of the grasp is then the identity, far from pi (DESIGN.md §3).
+  precision. The relative rotation of the grasp is then the identity, far from pi (docs/design.md §3.2).
   In the hand frame x runs along the forearm; the grip axis (wrist z, along which thumb and
   fingers close) is +y of the left hand frame and -y of the right one, so at pose A it points
   outward (world +Y on the left, -Y on the right), away from the tray the hands squeeze.

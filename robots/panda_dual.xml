@@ -31,7 +31,7 @@
       arm 2 q = [ 1.39, 0.03,  0.08, -2.26, -1.64, 1.64, -0.86]   (the mirror image of arm 1)
   both tool frames have the world orientation: site quat = R_flange(q_home)^T, computed by
   forward kinematics and written at full double precision. The relative rotation at home is then
-  the identity, far from pi (DESIGN.md section 3). At home the flange z axes point at each other
+  the identity, far from pi (docs/design.md section 3.2). At home the flange z axes point at each other
   (arm 1 toward +y, arm 2 toward -y) and the tool points sit at (0.4987, -+0.1485, 0.3978) m,
   0.297 m apart.
 -->

@@ -1,4 +1,4 @@
-"""CDTS kinematics against central finite differences on every shipped robot (DESIGN.md §3)."""
+"""CDTS kinematics against central finite differences on every shipped robot (docs/design.md §3)."""
 
 import numpy as np
 import pinocchio as pin
@@ -68,7 +68,7 @@ def paper_absolute_jacobian(c):
 
 
 def test_paper_absolute_jacobian_is_only_approximate(robot):
-    """The trap DESIGN.md §3 names: ours matches differences, the printed one does not."""
+    """The trap docs/design.md §3.1 names: ours matches differences, the printed one does not."""
     rel = []
     for theta in random_configs(robot, 30, seed=1):
         q0, c = quantities(robot, theta)

@@ -1,4 +1,4 @@
-"""The design's equivalences on real robot configurations (DESIGN.md §5), 200 each:
+"""The design's equivalences on real robot configurations (docs/design.md §5.4), 200 each:
 QP-DLS ≡ closed-form DLS, QP-SRI ≡ closed-form SRI (no bound active), for every solver; and the
 strict two-level QP without damping ≡ the null-space law (8) with the paper's least-squares input."""
 

@@ -1,4 +1,4 @@
-"""The fast per-tick path (kinematics, CDTS, task terms) against the plain formulas of DESIGN.md.
+"""The fast per-tick path (kinematics, CDTS, task terms) against the plain formulas of docs/design.md.
 
 The fast path builds its operators from lookup tables and multiplies quaternions as floats; here
 every output is recomputed the slow, readable way (numpy operators, an explicit matrix inverse)
@@ -55,7 +55,7 @@ def robot(request, tmp_path_factory):
 
 
 def reference_arm_poses(robot, theta):
-    """Poses and Jacobians from the formulas of DESIGN.md §2, with numpy operators."""
+    """Poses and Jacobians from the formulas of docs/design.md §2, with numpy operators."""
     q = robot.q_neutral.copy()
     q[robot.q_idx] = theta
     model, data = robot.model, robot.data

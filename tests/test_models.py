@@ -1,6 +1,6 @@
 """Fidelity of the shipped models: NAO against its published numbers, Panda against its DH
 table, and Pinocchio against MuJoCo on random configurations (one model for controller and
-simulator, DESIGN.md §6)."""
+simulator, docs/design.md §6)."""
 
 import mujoco
 import numpy as np

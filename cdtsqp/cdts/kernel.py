@@ -1,4 +1,4 @@
-"""The cooperative dual task-space (paper §II-B, DESIGN.md §3): x_r, x_a and their exact Jacobians.
+"""The cooperative dual task-space (paper §II-B, docs/design.md §3): x_r, x_a and their exact Jacobians.
 
 ``x_r = x2* x1`` (eq. 2) and ``x_a = x2 x_r/2`` (eq. 3), where ``x_r/2 = s + ε ¼ p_r s`` with
 ``s = P(x_r)^½`` (half the angle, half the translation). ``J_r`` is eq. (5). ``J_a`` is **exact**:

@@ -1,7 +1,7 @@
 """The cooperative primitives of Lemmas 1–5 as small objects: a value and its Jacobian.
 
 Each primitive reads a :class:`~cdtsqp.cdts.kernel.Cdts` and returns ``h`` and ``J_h`` with
-``vec(ḣ) = J_h Θ̇``. ``kind`` says how a task builds its error (DESIGN.md §4):
+``vec(ḣ) = J_h Θ̇``. ``kind`` says how a task builds its error (docs/design.md §4):
 ``"pose"`` (unit DQ, 8 rows, invariant error), ``"orientation"`` (unit quaternion, 4 rows,
 invariant error), ``"translation"`` (pure quaternion [m], 4 rows, difference) and
 ``"distance"`` (squared distance [m²], 1 row, difference). ``dof`` is the intrinsic rank;

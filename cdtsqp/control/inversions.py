@@ -1,16 +1,16 @@
-"""Inverses of a task matrix N, always through its SVD (paper §III-C, DESIGN.md §4–§5).
+"""Inverses of a task matrix N, always through its SVD (paper §III-C, docs/design.md §4, §5.1).
 
 Every method is a filter on the singular triplets of ``N = Σ σ_i u_i v_iᵀ``:
 
     N⁺ b = Σ_i φ_i v_i (u_iᵀ b),   φ_i = σ_i / (σ_i² + λ_i²)
 
 never the written ``Nᵀ(NNᵀ + …)⁻¹``: with 13 rows of rank 10, ``NNᵀ`` has near-zero eigenvalues
-and that form loses about six digits (DESIGN.md §5).
+and that form loses about six digits (docs/design.md §5.1).
 
 Only the first ``dof`` triplets are *intrinsic* (``dof`` = sum of the primitives' DOF, capped by
 min(m, n)); the ones past ``dof`` are structural zeros of unit (dual) quaternion constraints.
 They are dropped by every method (for pinv/tsvd dividing by them would explode; for DLS/SRI they
-would add noise of order σ_struct/λ² ≈ 1e-8) and never count as σ_min (DESIGN.md §4).
+would add noise of order σ_struct/λ² ≈ 1e-8) and never count as σ_min (docs/design.md §4).
 
 The null-space projector returned with every inversion is the *orthogonal* projector
 ``P = V_null V_nullᵀ`` onto the complement of the directions the inverse acts on

@@ -8,7 +8,7 @@ qpsolvers rebuilds the solver at every call (8–15 µs) and drops warm starts
 qpsolvers knows goes through ``qpsolvers.solve_qp`` (``"qpsolvers:<name>"`` forces that path).
 
 Iterative solvers (proxqp, osqp, clarabel, piqp) run at ``tolerance`` (QpConfig default 1e-10): at their
-defaults they are off by 1e-3 rad/s (DESIGN.md §5). Even at 1e-9 their error is about
+defaults they are off by 1e-3 rad/s (docs/design.md §5.6). Even at 1e-9 their error is about
 tolerance/λ_min(H), and a redundant level damped by λ = 1e-4 has λ_min(H) = 1e-8: measured on
 200 tray-like problems, osqp was off by up to 0.2 and proxqp by 2e-2 (relative). ``make_solver``
 therefore runs the native iterative solvers on the whitened QP (``Whitened``: H = I, the box as

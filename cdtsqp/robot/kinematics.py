@@ -1,7 +1,7 @@
 """Per-tick kinematics: both end-effector poses as unit dual quaternions, with their Jacobians.
 
 Pinocchio gives the frame Jacobians in ``LOCAL_WORLD_ALIGNED`` (``J = [Jv; Jω]``, 6×n); the
-dual-quaternion Jacobian follows in closed form (DESIGN.md §2), no finite differences:
+dual-quaternion Jacobian follows in closed form (docs/design.md §2), no finite differences:
 ``J_P = ½ H⁻₄(r) [0; Jω]`` and ``J_D = ½ (H⁻₄(r) [0; Jv] + H⁺₄(p) J_P)`` for ``d = ½ p r``.
 
 That is ``J = M(x) J6`` with the 8×6 map

@@ -1,6 +1,6 @@
 """YAML task specs: the pydantic schema, and loading with errors that name file, line and field.
 
-A spec is parsed and validated once, before anything runs (DESIGN.md §1); ``cdtsqp schema``
+A spec is parsed and validated once, before anything runs (docs/design.md §1.1); ``cdtsqp schema``
 prints the JSON Schema for editor completion, ``cdtsqp validate`` checks a file.
 """
 

@@ -1,7 +1,7 @@
 """The simulator interface: what the run loop (and so the controller) may know about a simulator.
 
 The controller sends a joint velocity command q̇ and gets back the *measured* Θ, whichever
-simulator (kinematic, MuJoCo, a real robot) is behind it (DESIGN.md §1).
+simulator (kinematic, MuJoCo, a real robot) is behind it (docs/design.md §1.1).
 Also here: the joint-stop rule and stop-event bookkeeping that both simulators share.
 """
 

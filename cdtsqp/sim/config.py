@@ -1,6 +1,6 @@
 """Typed simulator specs: the ``sim:`` block of a task spec, a union discriminated on ``type``.
 
-Parsed and validated once, before anything runs (DESIGN.md §1). ``{type: kinematic}`` needs no
+Parsed and validated once, before anything runs (docs/design.md §1.1). ``{type: kinematic}`` needs no
 parameters; ``{type: mujoco, ...}`` carries the timestep, actuation override, measurement noise,
 disturbances and offscreen rendering.
 """

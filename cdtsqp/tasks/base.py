@@ -1,4 +1,4 @@
-"""Tasks: a primitive with a target, a gain, a weight and a priority level (DESIGN.md §4).
+"""Tasks: a primitive with a target, a gain, a weight and a priority level (docs/design.md §4).
 
 Every task returns :class:`~cdtsqp.tasks.terms.TaskTerms` with ``ė = −N q̇``:
 

@@ -12,7 +12,7 @@ from cdtsqp.tasks.terms import TaskTerms
 
 
 def intrinsic_volume(N: np.ndarray, dof: int) -> float:
-    """``Π_{i≤dof} σ_i(N)``: ``√det(N Nᵀ)`` without the structural zeros (DESIGN.md §4)."""
+    """``Π_{i≤dof} σ_i(N)``: ``√det(N Nᵀ)`` without the structural zeros (docs/design.md §4)."""
     s = np.linalg.svd(N, compute_uv=False)
     return float(np.prod(s[: min(dof, s.size)]))
 

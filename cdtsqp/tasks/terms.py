@@ -1,6 +1,6 @@
 """What a task hands to a controller at one tick: its error, task matrix and gains.
 
-Every task obeys the paper's error dynamics ``ė = −N q̇`` (DESIGN.md §4), so the closed-form law
+Every task obeys the paper's error dynamics ``ė = −N q̇`` (docs/design.md §4), so the closed-form law
 ``q̇ = N⁺ K e`` gives ``ė = −K e`` and the QP term ``w ‖N q̇ − K e‖²`` asks for the same.
 """
 
@@ -20,7 +20,7 @@ class TaskTerms(NamedTuple):
     gain: K  # [1/s]
     weight: QP weight w ≥ 0  # [1]
     dof: intrinsic rank of N (6 for a pose, 3 orientation/translation, 1 distance, n posture);
-         the singular value of index dof (capped by n) is the task's σ_min (DESIGN.md §4).
+         the singular value of index dof (capped by n) is the task's σ_min (docs/design.md §4).
     """
 
     name: str

@@ -8,8 +8,8 @@ Hamilton operators satisfy ``vec(a b) = H⁺(a) vec(b) = H⁻(b) vec(a)``.
 ``log x = ½ φ n + ε ½ p`` (pure primary and dual parts), so ``x^a`` has angle ``aφ`` and
 translation ``a p``.
 
-Speed (the per-tick path calls these thousands of times): a small numpy call costs 0.3–1 µs
-whatever its size, so products of single (dual) quaternions run on Python floats
+Speed (the per-tick path calls these thousands of times): a small numpy call has a fixed overhead
+far above its arithmetic, so products of single (dual) quaternions run on Python floats
 (:func:`qmul_list`, :func:`mul_list`), and every Hamilton-type operator, whose entries are each
 ± one coefficient of its argument, is one fancy index into that argument with a precomputed
 table (:func:`linear_table`, built once from the readable definitions below).

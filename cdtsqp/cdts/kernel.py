@@ -7,7 +7,7 @@ the paper's eq. (6) (and DQ Robotics) uses ``ṡ = ½ ṙ s*``, true only when `
 
 Speed: every operator (``H⁺₈(x2*)``, ``H⁻₈(x1) C8``, …) comes out of a table built once from its
 definition here (:func:`cdtsqp.dq.linear_table`), and a tick is one numba-compiled call
-(:func:`_tick_into`: four table lookups and eight 8×8 products, ≈3 µs instead of ≈17 in numpy);
+(:func:`_tick_into`: four table lookups and eight 8×8 products, instead of many small numpy calls);
 :meth:`CdtsTracker.track` runs it in the same compiled call as the DQ kinematics.
 """
 
@@ -180,7 +180,7 @@ def _tick_into(x1, x2, J1, J2, ref, has_ref, v, Js):
 @njit(cache=True, nogil=True)
 def _tick(x1, x2, J1, J2, ref, has_ref):
     """``(ok, v, Js)`` of :func:`_tick_into` for given arm poses, with J1, J2 copied to ``Js[5:7]``
-    as in :func:`_track` (two arrays out, not nine: numba spends ≈0.4 µs boxing each one)."""
+    as in :func:`_track` (two arrays out, not nine: numba boxes each returned array)."""
     v = np.zeros(60)
     Js = np.zeros((7, 8, J1.shape[1]))
     Js[5] = J1

@@ -14,7 +14,7 @@ if TYPE_CHECKING:
 
 
 class _cached:
-    """``functools.cached_property`` without its lock (which costs ≈0.5 µs at each first access)."""
+    """``functools.cached_property`` without its lock (taken at each first access, and not needed here)."""
 
     def __init__(self, fn):
         self.fn, self.name, self.__doc__ = fn, fn.__name__, fn.__doc__

@@ -37,7 +37,7 @@ def _terms_finite(e: np.ndarray, N: np.ndarray) -> bool:
 
 
 def all_finite(x: np.ndarray) -> bool:
-    """True when the 1-D array x holds no NaN or ±inf (one compiled pass, ≈0.3 µs with the call)."""
+    """True when the 1-D array x holds no NaN or ±inf (one compiled pass)."""
     return _all_finite(x)
 
 

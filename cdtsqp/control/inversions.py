@@ -104,7 +104,7 @@ class Svd(NamedTuple):
 
 
 def svd(N: np.ndarray) -> Svd:
-    """SVD of N through LAPACK dgesvd (≈15 µs for 13×10; numpy's gufunc adds ≈2 µs)."""
+    """SVD of N through LAPACK dgesvd, called directly (numpy's gufunc adds its own overhead)."""
     m, n = N.shape
     full = m < n  # the null-space basis needs all n right singular vectors
     U, s, Vt, info = lapack.dgesvd(N, compute_uv=1, full_matrices=int(full))

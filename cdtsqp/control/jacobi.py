@@ -1,6 +1,6 @@
 """The SVD of a task matrix that changes a little each tick: one-sided Jacobi, warm-started.
 
-LAPACK's dgesvd of the NAO tray task's 13×10 matrix costs 13–25 µs (most of a closed-form tick),
+LAPACK's dgesvd of the NAO tray task's 13×10 matrix is most of a closed-form tick,
 whatever the driver, because it starts from scratch. A control loop's task matrix barely moves
 between ticks, so its previous right singular vectors ``V`` nearly diagonalise it: the columns of
 ``B = N V`` are almost orthogonal, and Hestenes' one-sided Jacobi method (rotate pairs of columns

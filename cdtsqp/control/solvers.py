@@ -3,8 +3,8 @@
 Every solver answers ``min ½ xᵀHx + gᵀx  s.t.  lb ≤ x ≤ ub (box, optional),  cl ≤ C x ≤ cu
 (optional)`` with dense H. The native wrappers keep their workspace across ticks (set up once,
 then update + solve, warm-started from the previous tick where the solver can), because
-qpsolvers rebuilds the solver at every call (8–15 µs) and drops warm starts
-(shared/notes/stack-probe.md §4). A change of dimensions re-runs the setup. Any other solver
+qpsolvers rebuilds the solver at every call and drops warm starts
+(docs/design.md §5.6). A change of dimensions re-runs the setup. Any other solver
 qpsolvers knows goes through ``qpsolvers.solve_qp`` (``"qpsolvers:<name>"`` forces that path).
 
 Iterative solvers (proxqp, osqp, clarabel, piqp) run at ``tolerance`` (QpConfig default 1e-10): at their
@@ -100,7 +100,7 @@ class DaqpSolver(_Stateful):
     daqp works on an explicit inverse Cholesky factor, so its error grows as cond(H)·eps·O(10):
     1.6e-7 relative on a redundant level with λ = 1e-4 (cond 1e8). One step of iterative
     refinement therefore follows a solve: the correction δ of ``min ½δᵀHδ + (Hx + g)ᵀδ`` on the
-    shifted bounds, warm-started on the same active set (one iteration, ≈3–5 µs), which brings it
+    shifted bounds, warm-started on the same active set (one iteration), which brings it
     back to the level of a backward-stable solve (1e-9). The step is skipped when the caller
     vouches for ``cond(H) ≤ REFINE_COND`` (argument ``cond``): the error is then ≤ 1e-9 anyway.
     daqp takes ±inf bounds as "no bound", so the box goes in as is.

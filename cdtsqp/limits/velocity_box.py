@@ -60,7 +60,7 @@ class VelocityBox:
     def __call__(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Bounds ``(lb, ub)`` on q̇ [rad/s] at joint positions ``q`` [rad] (finite; (n,), or (T, n)
         for a whole trajectory)."""
-        if q.ndim == 1:  # one tick: one compiled call (≈1 µs instead of ≈8 in numpy)
+        if q.ndim == 1:  # one tick: one compiled call (no numpy temporaries)
             if q.shape[0] != self._v.shape[0]:
                 raise InputError("velocity_box", "q", f"{self._v.shape[0]} joint positions [rad]", f"{q.shape[0]}")
             box = _tick_box(np.asarray(q, dtype=np.float64), self._kq_min, self._kq_max, self.k, self._v)

@@ -161,7 +161,7 @@ def body_tracks(model: mujoco.MjModel, qadr: np.ndarray, q: np.ndarray) -> tuple
     xpos = np.empty((T, model.nbody, 3))
     xquat = np.empty((T, model.nbody, 4))
     d_qpos, d_xpos, d_xquat, kinematics = data.qpos, data.xpos, data.xquat, mujoco.mj_kinematics
-    for i in range(T):  # ~2 µs a tick; a numpy version of the recursion is no faster at NAO size
+    for i in range(T):  # one mj_kinematics call a tick; a numpy version of the recursion is no faster at NAO size
         d_qpos[:] = qpos[i]
         kinematics(model, data)
         xpos[i] = d_xpos

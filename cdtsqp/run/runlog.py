@@ -1,6 +1,6 @@
 """The run log: one row per control tick in preallocated numpy buffers, plus sparse text events.
 
-The run loop calls :meth:`RunLog.append` once per tick (about 2 µs, no allocation except a rare
+The run loop calls :meth:`RunLog.append` once per tick (no allocation except a rare
 doubling of the buffers when ``capacity`` was too small). After the run the log is summarised
 (:mod:`cdtsqp.run.summary`) and written to a Rerun recording (:mod:`cdtsqp.recording.recorder`), which
 :mod:`cdtsqp.recording.reader` reads back into an identical RunLog.

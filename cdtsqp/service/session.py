@@ -3,7 +3,7 @@
 A session owns a :class:`~cdtsqp.run.runner.ControlStep` (x_r branch, solver warm start) on its own
 copy of the scenario's task list, so sessions never share state. Every request is checked in
 full before anything changes: a refused request (:class:`Refused`) leaves the session exactly
-as it was. Accepted ticks are appended to a :class:`~cdtsqp.run.runlog.RunLog` (≈2 µs); the
+as it was. Accepted ticks are appended to a :class:`~cdtsqp.run.runlog.RunLog` (no allocation); the
 service writes the log to a Rerun recording when the session closes.
 """
 

@@ -7,8 +7,8 @@ cdtsqp/tasks.py), their norms and the level merged into one task — ``N = [s_k 
 ``e = [s_k K_k e_k]``, gain 1, weight 1, with ``s_k = √w_k`` for a controller that weights its
 rows, else 1, the form ``LevelStack.fill`` takes as it is — come out of one numba call on the
 tick arrays ``(v, Js)`` of :func:`cdtsqp.cdts.kernel._tick_into` (``cdts.TICK_LAYOUT`` says where each
-quantity is). A Python tick spends ≈3 µs per task and ≈9 µs stacking; this call costs a few µs
-for the whole level. ``tests/test_level_kernel.py`` checks it against the Python path.
+quantity is). The Python path evaluates the tasks one by one and then stacks them; this call does
+both for the whole level at once. ``tests/test_level_kernel.py`` checks it against the Python path.
 
 Any other task (manipulability, user subclasses), a negative weight or a tick without complete
 arrays (``P(x_r) = −1``) leaves the level to the Python path; so does a non-finite result, so the

@@ -1,6 +1,6 @@
 <!--
   NAO H25 (V5/V6) torso and two 5-DOF arms, written from scratch from published numbers
-  (/work/shared/robots/nao-h25-facts.md: Aldebaran "H25 Links/Joints/Masses" pages and the
+  (Aldebaran's "H25 - Links", "H25 - Joints" and "Masses" documentation pages and the
   BSD-3-Clause ros-naoqi nao_description numbers). No third-party model file is copied.
 
   Frames: the root body is the NAO "Torso" point, +X forward, +Y to NAO's left, +Z up.
@@ -10,10 +10,10 @@
 
   Inertials: explicit <inertial> from the V5/V6 table (CoM in the link frame, inertia about the
   CoM, fullinertia = ixx iyy izz ixy ixz iyz). The right arm is the exact mirror of the left arm
-  (CoM y, ixy and iyz negated), as the facts file recommends. Geoms carry no mass
+  (CoM y, ixy and iyz negated). Geoms carry no mass
   (inertiafromgeom="false"), so MuJoCo and Pinocchio use the same inertials.
 
-  Pinocchio-compatibility rules (stack-probe.md §3): ONE top-level body under <worldbody>
+  Pinocchio-compatibility rules (docs/design.md §6): ONE top-level body under <worldbody>
   (the fixed torso, no freejoint) holding both arms, no <frame>, no joint ref, unit axes,
   explicit inertials everywhere, angles in radians, limited ranges (mechanical stops in MuJoCo).
   No actuators: the simulator adds them from the descriptor (nao_h25.yaml, block "actuation").

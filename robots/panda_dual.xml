@@ -1,7 +1,7 @@
 <!--
   Two Franka Emika Panda arms (7 DOF each), written from scratch from the modified (Craig) DH
-  table and the joint limits of the Franka Control Interface documentation
-  (/work/shared/robots/panda-facts.md). No third-party model file is copied.
+  table and the joint limits of the Franka Control Interface documentation ("Robot and interface
+  specifications"). No third-party model file is copied.
 
   Kinematics: link_i sits in link_{i-1} at T = RotX(alpha_{i-1}) TransX(a_{i-1}) TransZ(d_i), i.e.
   pos = (a, -sin(alpha) d, cos(alpha) d) and quat = RotX(alpha) (alpha = 0 or +-pi/2, written as

@@ -12,7 +12,7 @@ from cdtsqp.robot.model import load_robot, shipped_robots
 PI = np.pi
 CONFIGS = 250
 
-# --- published NAO H25 V5/V6 numbers (/work/shared/robots/nao-h25-facts.md §1, §3) ----------
+# --- published NAO H25 V5/V6 numbers (Aldebaran "H25 - Joints", "Masses" pages) ---------------
 NAO_RANGES = {  # [rad]
     "LShoulderPitch": (-2.08567, 2.08567), "LShoulderRoll": (-0.314159, 1.32645),
     "LElbowYaw": (-2.08567, 2.08567), "LElbowRoll": (-1.54462, -0.0349066),
@@ -25,7 +25,7 @@ NAO_VELOCITY = {"ShoulderPitch": 8.26797, "ShoulderRoll": 7.19407, "ElbowYaw": 8
                 "ElbowRoll": 7.19407, "WristYaw": 24.6229}  # [rad/s]
 NAO_MASSES = {"torso": 1.04956, "Shoulder": 0.09304, "Bicep": 0.15777, "Elbow": 0.06483,
               "ForeArm": 0.07761, "_wrist": 0.18533}  # [kg]
-# Hand points [m] in the torso frame (facts §2), left arm; the right arm is the mirror.
+# Hand points [m] in the torso frame (from the published link offsets), left arm; the right arm is the mirror.
 NAO_POSES = {
     "zero": ([0, 0, 0, 0, 0], (0.2187, 0.1130, 0.0877)),
     "A": ([1.0, 0, -PI / 2, -1.0, 0], (0.1704, 0.1007, 0.0116)),
@@ -35,7 +35,7 @@ NAO_POSES = {
 MIRROR_Q = np.array([1, -1, -1, -1, -1])  # L -> R: keep Pitch, negate Roll and Yaw
 HAND = np.array([0.05775, 0.0, -0.01231])  # hand point in the WristYaw frame [m]
 
-# --- published Panda numbers (/work/shared/robots/panda-facts.md) -------------------------------
+# --- published Panda numbers (Franka Control Interface documentation) ------------------------
 PANDA_DH = [(0, 0.333, 0), (0, 0, -PI / 2), (0, 0.316, PI / 2), (0.0825, 0, PI / 2),
             (-0.0825, 0.384, -PI / 2), (0, 0, PI / 2), (0.088, 0, PI / 2)]  # (a_{i-1}, d_i, α_{i-1})
 PANDA_LIMITS = [(-2.8973, 2.8973), (-1.7628, 1.7628), (-2.8973, 2.8973), (-3.0718, -0.0698),
@@ -84,7 +84,7 @@ def random_thetas(robot, k, seed=0):
 
 # ------------------------------------------------------------------------------------ NAO
 def nao_chain_fk(q, side):
-    """Hand-point placement from the joint table of facts §1 (URDF-style chain)."""
+    """Hand-point placement from the published joint table (URDF-style chain, ros-naoqi nao_description)."""
     s = 1.0 if side == "L" else -1.0
     Y, Z, X = [0, 1, 0], [0, 0, 1], [1, 0, 0]
     T = tr(0, s * 0.098, 0.100) * se3(rot(Y, q[0]))
@@ -96,7 +96,7 @@ def nao_chain_fk(q, side):
 
 
 def nao_dh_fk(q, side):
-    """Hand-point placement from the modified-DH table of facts §4 (Kofinas), in metres."""
+    """Hand-point placement from Kofinas' modified-DH table (kouretes NAOKinematics), in metres."""
     s = 1.0 if side == "L" else -1.0
     rows = [(0, -PI / 2, 0, q[0]), (0, PI / 2, 0, q[1] + PI / 2), (s * 0.015, PI / 2, 0.105, q[2]),
             (0, -PI / 2, 0, q[3]), (0, PI / 2, 0.05595, q[4])]
@@ -152,7 +152,7 @@ def test_nao_masses_are_the_published_ones_and_the_right_arm_mirrors_the_left(na
         key = "torso" if name == "torso" else next(k for k in NAO_MASSES if name.endswith(k))
         assert m == pytest.approx(NAO_MASSES[key], abs=1e-12), name
     arm = sum(m for n, m in masses.items() if n != "torso")
-    assert arm / 2 == pytest.approx(0.57858, abs=1e-9)  # whole-arm mass, facts §3
+    assert arm / 2 == pytest.approx(0.57858, abs=1e-9)  # whole-arm mass, published masses table
     model = nao.model
     M = np.diag([1.0, -1.0, 1.0])
     for jl, jr in zip(nao.arm_joints[0], nao.arm_joints[1]):

@@ -1,7 +1,7 @@
 """Offscreen PNG frames of a MuJoCo model, rendered in a subprocess (EGL, falling back to OSMesa).
 
 MuJoCo reads ``MUJOCO_GL`` once, at import, and with no usable GL platform a headless render is
-a fatal error (stack-probe.md §2c). So frames are never rendered in the simulating process: the
+a fatal error (docs/design.md §7). So frames are never rendered in the simulating process: the
 model is saved as MJB, the recorded qpos go to a file, and ``_render_worker.py`` renders them
 with ``MUJOCO_GL`` set to each backend in turn. Without GL libraries this raises
 :class:`RenderError` naming the Debian packages to install; the run itself is unaffected.

@@ -85,7 +85,7 @@ _QMUL_IDX, _QMUL_COEF = _QMUL.idx.ravel(), _QMUL.coef.ravel()
 
 # Where each primitive's quantity lives in the tick arrays ``(v, Js)`` of :func:`_tick_into`:
 # name -> (offset in v, slot in Js, first row of its Jacobian in that slot); 8 rows for poses, 4 for
-# translations (an orientation reads the first 4 rows of its pose). cdtsqp/level_kernel.py reads them.
+# translations (an orientation reads the first 4 rows of its pose). cdtsqp/tasks/kernel.py reads them.
 TICK_LAYOUT: dict[str, tuple[int, int, int]] = {
     "x_r": (17, 0, 0),  # relative pose, J_r (eq. 5)
     "p_r": (35, 1, 4),  # relative translation, J_pr (Lemma 2)

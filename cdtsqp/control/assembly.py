@@ -91,7 +91,7 @@ class LevelStack:
         """Copy the tasks in; row block k is multiplied by √(w_k·scale_k) if weighted, else 1.
 
         One task with gain 1 (and weight 1 if weighted) is already in stacked form (a level merged
-        by the caller, cdtsqp/level_kernel.py): its own arrays are returned, not copied. (The dtype
+        by the caller, cdtsqp/tasks/kernel.py): its own arrays are returned, not copied. (The dtype
         is checked by its type: numba's arrays carry their own dtype objects.)
         """
         if len(terms) == 1 and scale is None:

@@ -4,7 +4,7 @@
     (8)    q̇ = N⁺ K e + P z,           z = (N_s P)⁺ (K_s e_s − N_s N⁺ K e)
     (9)    q̇ = N⁺ K e + P (χ z₁ + (1 − χ) z₂),   z_i as in (8) for secondary task i   (10)
 
-``N⁺`` is pinv / tsvd / DLS / SRI (cdtsqp/inversions.py); a secondary task's ``K_s e_s`` plays the
+``N⁺`` is pinv / tsvd / DLS / SRI (cdtsqp/control/inversions.py); a secondary task's ``K_s e_s`` plays the
 part of the paper's ``ṡ_null`` and its ``N_s`` of ``J_null``. The paper's (10) prints
 ``ṡ_null − N⁺ K e``: a typo (a task-space vector minus a joint-space one); the least-squares
 derivation just above it gives ``ṡ_null − J_null N⁺ K e``, which is what is computed here.

@@ -1,9 +1,9 @@
-"""The common front of the controllers: problem, command, protocol, config models and factory.
+"""The controllers' config models (problem, command and protocol: control/base.py; factory: control/factory.py).
 
-A controller maps one tick's task terms (``ė = −N q̇``, cdtsqp/terms.py) and the joint-velocity
-box (cdtsqp/limits.py) to a joint-velocity command. Two families share this front:
-``closed_form`` (the paper's laws (7)–(10), cdtsqp/closed_form.py) and ``qp`` (hard limits,
-soft or strict priorities, cdtsqp/qp.py). Configs are pydantic models, a union discriminated
+A controller maps one tick's task terms (``ė = −N q̇``, cdtsqp/tasks/terms.py) and the joint-velocity
+box (cdtsqp/limits/velocity_box.py) to a joint-velocity command. Two families share this front:
+``closed_form`` (the paper's laws (7)–(10), cdtsqp/control/closed_form.py) and ``qp`` (hard limits,
+soft or strict priorities, cdtsqp/control/qp.py). Configs are pydantic models, a union discriminated
 on ``type``, validated once when a spec is read.
 """
 

@@ -39,7 +39,7 @@ stack with λ²I or β²I in D, from a Cholesky solve with one refinement step. 
 
 Per tick, only what changes is computed: buffers are kept per level, and where H is level 0's
 own ``AᵀA + D`` its spectrum is known from the SVD (``_cond``), so daqp may skip its refinement
-step (cdtsqp/solvers.py). Every other operation is the same as written above, bit for bit.
+step (cdtsqp/control/solvers.py). Every other operation is the same as written above, bit for bit.
 """
 
 from __future__ import annotations

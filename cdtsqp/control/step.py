@@ -54,7 +54,7 @@ class ControlStep:
         # One level holding every task in the spec's order, ungrouped: the terms list is the level.
         self._flat = self._levels == [list(range(len(scenario.tasks)))] and not self._grouping[0]
         self._level_index = [np.array(idx, dtype=np.intp) for idx in self._levels]
-        # the levels' compiled kernels (cdtsqp/level_kernel.py) for the task list they were built from
+        # the levels' compiled kernels (cdtsqp/tasks/kernel.py) for the task list they were built from
         self._kernels: tuple[tuple, list[LevelKernel] | None] = ((), None)
         self._weighted = bool(self.controller.weighted)  # how the kernels merge the main level
 

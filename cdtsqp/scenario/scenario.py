@@ -135,7 +135,7 @@ def task_target(ts: TaskSpec, start: np.ndarray) -> np.ndarray:
     """The target coefficients of CDTS-primitive task ``ts`` (a validated TaskSpec).
 
     ``start`` is the primitive's value that a relative target refers to. Public for targets
-    sent at runtime (cdtsqp/retarget.py), so they are converted exactly as a spec's are.
+    sent at runtime (cdtsqp/scenario/retarget.py), so they are converted exactly as a spec's are.
     """
     return _target(ts, start, Path(ts.name), 0)
 

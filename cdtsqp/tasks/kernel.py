@@ -3,7 +3,7 @@
 The per-tick form of ``[task.terms(c, Θ) for task in level]`` followed by
 :meth:`cdtsqp.control.assembly.LevelStack.fill`: for a level made only of :class:`PrimitiveTask`,
 :class:`PostureTask` and :class:`JointLimitCentering`, every task's error and task matrix (as in
-cdtsqp/tasks.py), their norms and the level merged into one task — ``N = [s_k N_k]``,
+cdtsqp/tasks/primitive.py and joint.py), their norms and the level merged into one task — ``N = [s_k N_k]``,
 ``e = [s_k K_k e_k]``, gain 1, weight 1, with ``s_k = √w_k`` for a controller that weights its
 rows, else 1, the form ``LevelStack.fill`` takes as it is — come out of one numba call on the
 tick arrays ``(v, Js)`` of :func:`cdtsqp.cdts.kernel._tick_into` (``cdts.TICK_LAYOUT`` says where each

@@ -35,7 +35,8 @@ optimum −H⁻¹g lies inside the box (by SHORTCUT_MARGIN) it is the QP's solut
 called (solve_us = 0, status "ok"). For one soft DLS or SRI level it is the closed-form DLS / SRI
 law on the level's warm SVD, in one compiled call (``WarmSvd.apply``); on strict level 0 it comes
 from the SVD made for D (``_svd_optimum``: the same law over every triplet); for a merged soft
-stack with λ²I or β²I in D, from a Cholesky solve with one refinement step. It agrees with the solvers to their own accuracy (tests/test_qp_shortcut.py).
+stack with λ²I or β²I in D, from a Cholesky solve with one refinement step. It agrees with the
+solvers to their own accuracy (tests/test_qp_shortcut.py). The rule behind it is docs/design.md §5.4.
 
 Per tick, only what changes is computed: buffers are kept per level, and where H is level 0's
 own ``AᵀA + D`` its spectrum is known from the SVD (``_cond``), so daqp may skip its refinement

@@ -15,7 +15,8 @@ class TaskTerms(NamedTuple):
     """One task's contribution at one tick.
 
     name: task name (from the spec).
-    e: error vector (m,)  # unit of the primitive: [1] for (dual) quaternions, [m] translations, [m²] distance, [rad] posture
+    e: error vector (m,)  # unit of the primitive: [1] for (dual) quaternions, [m] translations,
+       [m²] distance, [rad] posture
     N: task matrix (m, n) with ė = −N q̇.
     gain: K  # [1/s]
     weight: QP weight w ≥ 0  # [1]

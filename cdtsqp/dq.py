@@ -1,4 +1,4 @@
-"""Dual-quaternion algebra on numpy arrays (ours; DESIGN.md §2).
+"""Dual-quaternion algebra on numpy arrays (ours; docs/design.md §2).
 
 Quaternions are 4-vectors ``[w, x, y, z]``. Dual quaternions ``x = P + ε D`` are 8-vectors
 ``vec8(x) = [η, μ1, μ2, μ3, η', μ1', μ2', μ3']`` (DQ Robotics' order). A pose is
@@ -8,8 +8,8 @@ Hamilton operators satisfy ``vec(a b) = H⁺(a) vec(b) = H⁻(b) vec(a)``.
 ``log x = ½ φ n + ε ½ p`` (pure primary and dual parts), so ``x^a`` has angle ``aφ`` and
 translation ``a p``.
 
-Speed (the per-tick path calls these thousands of times): a small numpy call costs 0.3–1 µs
-whatever its size, so products of single (dual) quaternions run on Python floats
+Speed (the per-tick path calls these thousands of times): a small numpy call has a fixed overhead
+far above its arithmetic, so products of single (dual) quaternions run on Python floats
 (:func:`qmul_list`, :func:`mul_list`), and every Hamilton-type operator, whose entries are each
 ± one coefficient of its argument, is one fancy index into that argument with a precomputed
 table (:func:`linear_table`, built once from the readable definitions below).

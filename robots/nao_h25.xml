@@ -1,6 +1,6 @@
 <!--
   NAO H25 (V5/V6) torso and two 5-DOF arms, written from scratch from published numbers
-  (/work/shared/robots/nao-h25-facts.md: Aldebaran "H25 Links/Joints/Masses" pages and the
+  (Aldebaran's "H25 - Links", "H25 - Joints" and "Masses" documentation pages and the
   BSD-3-Clause ros-naoqi nao_description numbers). No third-party model file is copied.
 
   Frames: the root body is the NAO "Torso" point, +X forward, +Y to NAO's left, +Z up.
@@ -10,10 +10,10 @@
 
   Inertials: explicit <inertial> from the V5/V6 table (CoM in the link frame, inertia about the
   CoM, fullinertia = ixx iyy izz ixy ixz iyz). The right arm is the exact mirror of the left arm
-  (CoM y, ixy and iyz negated), as the facts file recommends. Geoms carry no mass
+  (CoM y, ixy and iyz negated). Geoms carry no mass
   (inertiafromgeom="false"), so MuJoCo and Pinocchio use the same inertials.
 
-  Pinocchio-compatibility rules (stack-probe.md §3): ONE top-level body under <worldbody>
+  Pinocchio-compatibility rules (docs/design.md §6): ONE top-level body under <worldbody>
   (the fixed torso, no freejoint) holding both arms, no <frame>, no joint ref, unit axes,
   explicit inertials everywhere, angles in radians, limited ranges (mechanical stops in MuJoCo).
   No actuators: the simulator adds them from the descriptor (nao_h25.yaml, block "actuation").
@@ -26,7 +26,7 @@
   FK gives R_wrist,L(q_A) = RotX(-pi/2) and R_wrist,R(q_A) = RotX(+pi/2) exactly, so the site
   quats are RotX(+pi/2) = [w x y z] = [0.7071067811865476 0.7071067811865476 0 0] (left) and
   RotX(-pi/2) = [0.7071067811865476 -0.7071067811865476 0 0] (right), written at full double
-  precision. The relative rotation of the grasp is then the identity, far from pi (DESIGN.md §3).
+  precision. The relative rotation of the grasp is then the identity, far from pi (docs/design.md §3.2).
   In the hand frame x runs along the forearm; the grip axis (wrist z, along which thumb and
   fingers close) is +y of the left hand frame and -y of the right one, so at pose A it points
   outward (world +Y on the left, -Y on the right), away from the tray the hands squeeze.

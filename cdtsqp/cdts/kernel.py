@@ -1,4 +1,4 @@
-"""The cooperative dual task-space (paper §II-B, DESIGN.md §3): x_r, x_a and their exact Jacobians.
+"""The cooperative dual task-space (paper §II-B, docs/design.md §3): x_r, x_a and their exact Jacobians.
 
 ``x_r = x2* x1`` (eq. 2) and ``x_a = x2 x_r/2`` (eq. 3), where ``x_r/2 = s + ε ¼ p_r s`` with
 ``s = P(x_r)^½`` (half the angle, half the translation). ``J_r`` is eq. (5). ``J_a`` is **exact**:
@@ -7,7 +7,7 @@ the paper's eq. (6) (and DQ Robotics) uses ``ṡ = ½ ṙ s*``, true only when `
 
 Speed: every operator (``H⁺₈(x2*)``, ``H⁻₈(x1) C8``, …) comes out of a table built once from its
 definition here (:func:`cdtsqp.dq.linear_table`), and a tick is one numba-compiled call
-(:func:`_tick_into`: four table lookups and eight 8×8 products, ≈3 µs instead of ≈17 in numpy);
+(:func:`_tick_into`: four table lookups and eight 8×8 products, instead of many small numpy calls);
 :meth:`CdtsTracker.track` runs it in the same compiled call as the DQ kinematics.
 """
 
@@ -85,7 +85,7 @@ _QMUL_IDX, _QMUL_COEF = _QMUL.idx.ravel(), _QMUL.coef.ravel()
 
 # Where each primitive's quantity lives in the tick arrays ``(v, Js)`` of :func:`_tick_into`:
 # name -> (offset in v, slot in Js, first row of its Jacobian in that slot); 8 rows for poses, 4 for
-# translations (an orientation reads the first 4 rows of its pose). cdtsqp/level_kernel.py reads them.
+# translations (an orientation reads the first 4 rows of its pose). cdtsqp/tasks/kernel.py reads them.
 TICK_LAYOUT: dict[str, tuple[int, int, int]] = {
     "x_r": (17, 0, 0),  # relative pose, J_r (eq. 5)
     "p_r": (35, 1, 4),  # relative translation, J_pr (Lemma 2)
@@ -180,7 +180,7 @@ def _tick_into(x1, x2, J1, J2, ref, has_ref, v, Js):
 @njit(cache=True, nogil=True)
 def _tick(x1, x2, J1, J2, ref, has_ref):
     """``(ok, v, Js)`` of :func:`_tick_into` for given arm poses, with J1, J2 copied to ``Js[5:7]``
-    as in :func:`_track` (two arrays out, not nine: numba spends ≈0.4 µs boxing each one)."""
+    as in :func:`_track` (two arrays out, not nine: numba boxes each returned array)."""
     v = np.zeros(60)
     Js = np.zeros((7, 8, J1.shape[1]))
     Js[5] = J1

@@ -3,12 +3,12 @@
 Every solver answers ``min ½ xᵀHx + gᵀx  s.t.  lb ≤ x ≤ ub (box, optional),  cl ≤ C x ≤ cu
 (optional)`` with dense H. The native wrappers keep their workspace across ticks (set up once,
 then update + solve, warm-started from the previous tick where the solver can), because
-qpsolvers rebuilds the solver at every call (8–15 µs) and drops warm starts
-(shared/notes/stack-probe.md §4). A change of dimensions re-runs the setup. Any other solver
+qpsolvers rebuilds the solver at every call and drops warm starts
+(docs/design.md §5.6). A change of dimensions re-runs the setup. Any other solver
 qpsolvers knows goes through ``qpsolvers.solve_qp`` (``"qpsolvers:<name>"`` forces that path).
 
 Iterative solvers (proxqp, osqp, clarabel, piqp) run at ``tolerance`` (QpConfig default 1e-10): at their
-defaults they are off by 1e-3 rad/s (DESIGN.md §5). Even at 1e-9 their error is about
+defaults they are off by 1e-3 rad/s (docs/design.md §5.6). Even at 1e-9 their error is about
 tolerance/λ_min(H), and a redundant level damped by λ = 1e-4 has λ_min(H) = 1e-8: measured on
 200 tray-like problems, osqp was off by up to 0.2 and proxqp by 2e-2 (relative). ``make_solver``
 therefore runs the native iterative solvers on the whitened QP (``Whitened``: H = I, the box as
@@ -100,7 +100,7 @@ class DaqpSolver(_Stateful):
     daqp works on an explicit inverse Cholesky factor, so its error grows as cond(H)·eps·O(10):
     1.6e-7 relative on a redundant level with λ = 1e-4 (cond 1e8). One step of iterative
     refinement therefore follows a solve: the correction δ of ``min ½δᵀHδ + (Hx + g)ᵀδ`` on the
-    shifted bounds, warm-started on the same active set (one iteration, ≈3–5 µs), which brings it
+    shifted bounds, warm-started on the same active set (one iteration), which brings it
     back to the level of a backward-stable solve (1e-9). The step is skipped when the caller
     vouches for ``cond(H) ≤ REFINE_COND`` (argument ``cond``): the error is then ≤ 1e-9 anyway.
     daqp takes ±inf bounds as "no bound", so the box goes in as is.

@@ -39,12 +39,16 @@ _API: dict[str, str] = {  # public name -> module that defines it
     "ControlStep": "cdtsqp.control.step", "StepResult": "cdtsqp.control.step",
     # scenarios, runs, recordings
     "load_scenario": "cdtsqp.scenario.scenario", "Scenario": "cdtsqp.scenario.scenario",
-    "make_simulator": "cdtsqp.sim", "run": "cdtsqp.run.runner", "RunResult": "cdtsqp.run.runner",
+    "make_simulator": "cdtsqp.sim", "run_scenario": "cdtsqp.run.runner", "RunResult": "cdtsqp.run.runner",
     "RunLog": "cdtsqp.run.runlog", "read_recording": "cdtsqp.recording.reader",
+    "write_recording": "cdtsqp.recording.recorder",
     # errors
     "CdtsqpError": "cdtsqp.errors", "InputError": "cdtsqp.errors",
 }
 __all__ = sorted(_API) + ["__version__"]
+
+
+_RENAMED = {"run_scenario": "run"}  # (cdtsqp.run is the subpackage of runs; its run() is exported as this)
 
 
 def __getattr__(name: str) -> Any:
@@ -52,7 +56,7 @@ def __getattr__(name: str) -> Any:
     if module is None:
         raise AttributeError(f"module 'cdtsqp' has no attribute {name!r}")
     value = importlib.import_module(f"cdtsqp.{name}") if module == "cdtsqp" else \
-        getattr(importlib.import_module(module), name)
+        getattr(importlib.import_module(module), _RENAMED.get(name, name))
     globals()[name] = value  # later look-ups skip this function
     return value
 
@@ -73,10 +77,12 @@ if TYPE_CHECKING:  # for type checkers and editors; not executed
     from cdtsqp.limits.constraint import Constraint, FixedRows, LinearConstraint  # noqa: F401
     from cdtsqp.limits.velocity_box import VelocityBox  # noqa: F401
     from cdtsqp.recording.reader import read_recording  # noqa: F401
+    from cdtsqp.recording.recorder import write_recording  # noqa: F401
     from cdtsqp.robot.kinematics import ArmPoses, arm_poses  # noqa: F401
     from cdtsqp.robot.model import Robot, load_robot, shipped_robots  # noqa: F401
     from cdtsqp.run.runlog import RunLog  # noqa: F401
-    from cdtsqp.run.runner import RunResult, run  # noqa: F401
+    from cdtsqp.run.runner import RunResult  # noqa: F401
+    from cdtsqp.run.runner import run as run_scenario  # noqa: F401
     from cdtsqp.scenario.scenario import Scenario, load_scenario  # noqa: F401
     from cdtsqp.sim import make_simulator  # noqa: F401
     from cdtsqp.tasks.base import TASK_TYPES, Task  # noqa: F401

@@ -236,7 +236,7 @@ def test_targets_change_the_command_like_a_rebuilt_task_and_bad_ones_change_noth
             targets = new if k == 20 else None
             if targets:  # the in-process equivalent: fresh tasks with the new targets, relative to this q
                 start = lambda q=q, xr=last_xr: cdts(arm_poses(tray.robot, q), xr)
-                ref.scenario.tasks[:] = retargeted(ref.scenario.tasks, {n: Target(**v) for n, v in targets.items()},
+                ref.tasks[:] = retargeted(ref.tasks, {n: Target(**v) for n, v in targets.items()},
                                                    tray, start)
             got.append(c.tick(q, k * tray.dt, targets=targets).qdot)
             res = ref(q)

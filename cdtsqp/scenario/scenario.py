@@ -125,12 +125,12 @@ def build_scenario(spec: Spec, path: Path) -> Scenario:
     tasks: list[Task] = []
     groups: dict[str, str] = {}
     scenario = Scenario(spec, path, robot, theta0, tasks, int(round(spec.duration / spec.dt)), groups)
-    start = _cached(lambda: cdts(arm_poses(robot, theta0)))
+    c0 = cdts(arm_poses(robot, theta0))  # (also loads the compiled kernels before the first tick)
     for i, ts in enumerate(spec.tasks):
         tol = ts.tolerance if ts.tolerance is not None else (1e-3 if ts.priority == 1 else float("inf"))
         common = dict(gain=ts.gain, weight=ts.weight, priority=ts.priority, tolerance=tol)
         groups[ts.name] = ts.group or ts.name
-        ctx = BuildContext(robot, theta0, start, scenario.main_matrix, str(path), f"tasks[{i}].target", SpecError)
+        ctx = BuildContext(robot, theta0, lambda: c0, scenario.main_matrix, str(path), f"tasks[{i}].target", SpecError)
         tasks.append(task_type(ts.primitive).from_spec(ts.primitive, ts.name, ts.target, common, ctx))
     secondary = {groups[t.name] for t in tasks if t.priority == 2}
     if len(secondary) > 2 and any(c.type == "closed_form" for c in spec.controllers.values()):
@@ -138,15 +138,3 @@ def build_scenario(spec: Spec, path: Path) -> Scenario:
                                        "(the paper's laws (8) and (9–10)); tasks sharing a 'group' count once",
                         f"{len(secondary)} groups")
     return scenario
-
-
-def _cached(f: Callable[[], Cdts]) -> Callable[[], Cdts]:
-    """``f`` evaluated once, on the first call."""
-    box: list[Cdts] = []
-
-    def get() -> Cdts:
-        if not box:
-            box.append(f())
-        return box[0]
-
-    return get

@@ -6,7 +6,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from cdtsqp.cdts.kernel import _tick, _track, _translation
+from cdtsqp.cdts.kernel import TICK, _tick, _track, _translation
 from cdtsqp.robot.kinematics import FA, FB, ArmPoses, KinematicsPlan, pinocchio_terms
 
 if TYPE_CHECKING:
@@ -14,7 +14,7 @@ if TYPE_CHECKING:
 
 
 class _cached:
-    """``functools.cached_property`` without its lock (which costs ≈0.5 µs at each first access)."""
+    """``functools.cached_property`` without its lock (taken at each first access)."""
 
     def __init__(self, fn):
         self.fn, self.name, self.__doc__ = fn, fn.__name__, fn.__doc__
@@ -28,6 +28,22 @@ class _cached:
 
 
 # ---------------------------------------------------------------- the CDTS at one tick
+def _value(name: str):
+    """``(v, Js) -> v[…]``: the value of a quantity of :data:`cdtsqp.cdts.kernel.TICK`."""
+    sl = TICK[name].values
+    return lambda v, Js: v[sl]
+
+
+def _jacobian(name: str):
+    """``(v, Js) -> Js[…]``: the Jacobian of a quantity of :data:`cdtsqp.cdts.kernel.TICK`."""
+    slot, rows = TICK[name].js, TICK[name].rows
+    return lambda v, Js: Js[slot, rows]
+
+
+_X1, _X2, _XR, _PR, _PA = (_value(k) for k in ("x1", "x2", "x_r", "p_r", "p_a"))
+_J1, _J2, _JR, _JPR, _JPA = (_jacobian(k) for k in ("x1", "x2", "x_r", "p_r", "p_a"))
+
+
 class _TickView:
     """A Cdts quantity read from its tick arrays ``(v, Js)`` by ``pick`` on first use, then cached.
     (``x1`` … ``J_r`` of a Cdts without tick arrays are set by its ``__init__``.)"""
@@ -64,39 +80,37 @@ class Cdts:
 
     @classmethod
     def from_tick(cls, v: np.ndarray, Js: np.ndarray) -> Cdts:
-        """The Cdts of a complete tick (``_tick_into``'s layout, arm poses in v[0:16], J1, J2 in Js[5:7])."""
+        """The Cdts of a complete tick (laid out by :data:`cdtsqp.cdts.kernel.TICK`, arm poses included)."""
         c = cls.__new__(cls)
-        c.tick = (v, Js)  # (TICK_LAYOUT says where what is)
+        c.tick = (v, Js)
         return c
 
     @property
     def n(self) -> int:
         return self.J1.shape[1]
 
-    x1 = _TickView(lambda v, Js: v[0:8], "Pose of end-effector 1 (8,).")
-    x2 = _TickView(lambda v, Js: v[8:16], "Pose of end-effector 2 (8,).")
-    J1 = _TickView(lambda v, Js: Js[5], "Jacobian of x1 (8×n).")
-    J2 = _TickView(lambda v, Js: Js[6], "Jacobian of x2 (8×n).")
-    x_r = _TickView(lambda v, Js: v[17:25], "Relative pose ``x_r = x2* x1`` (8,), eq. (2), on the tracked branch.")
-    J_r = _TickView(lambda v, Js: Js[0], "Eq. (5): ``J_r = H⁺₈(x2*) J1 + H⁻₈(x1) C8 J2`` (8×n), sign-matched to x_r.")
-    x_r_half = _TickView(lambda v, Js: v[40:48], "``x_r/2`` (8,): half the relative rotation and translation.")
-    J_r_half = _TickView(lambda v, Js: Js[2], "Exact Jacobian of ``x_r/2`` (8×n).")
-    x_a = _TickView(lambda v, Js: v[48:56], "Absolute pose ``x_a = x2 x_r/2`` (8,), eq. (3).")
-    J_a = _TickView(lambda v, Js: Js[3], "Exact absolute-pose Jacobian ``H⁺₈(x2) J_{x_r/2} + H⁻₈(x_r/2) J2`` (8×n).")
+    x1 = _TickView(_X1, "Pose of end-effector 1 (8,).")
+    x2 = _TickView(_X2, "Pose of end-effector 2 (8,).")
+    J1 = _TickView(_J1, "Jacobian of x1 (8×n).")
+    J2 = _TickView(_J2, "Jacobian of x2 (8×n).")
+    x_r = _TickView(_XR, "Relative pose ``x_r = x2* x1`` (8,), eq. (2), on the tracked branch.")
+    J_r = _TickView(_JR, "Eq. (5): ``J_r = H⁺₈(x2*) J1 + H⁻₈(x1) C8 J2`` (8×n), sign-matched to x_r.")
+    x_r_half = _TickView(_value("x_r_half"), "``x_r/2`` (8,): half the relative rotation and translation.")
+    J_r_half = _TickView(_jacobian("x_r_half"), "Exact Jacobian of ``x_r/2`` (8×n).")
+    x_a = _TickView(_value("x_a"), "Absolute pose ``x_a = x2 x_r/2`` (8,), eq. (3).")
+    J_a = _TickView(_jacobian("x_a"), "Exact absolute-pose Jacobian ``H⁺₈(x2) J_{x_r/2} + H⁻₈(x_r/2) J2`` (8×n).")
 
     # --- primitives' raw quantities (Lemmas 1–5) ----------------------------------
     # (each pair is computed together, whichever of the two is asked for first)
     def _relative(self) -> None:
         if self.tick is not None:
-            v, Js = self.tick
-            self.relative_translation, self.relative_translation_jacobian = v[35:39], Js[1, 4:]
+            self.relative_translation, self.relative_translation_jacobian = _PR(*self.tick), _JPR(*self.tick)
         else:
             self.relative_translation, self.relative_translation_jacobian = _translation(self.x_r, self.J_r)
 
     def _absolute(self) -> None:
         if self.tick is not None:
-            v, Js = self.tick
-            self.absolute_translation, self.absolute_translation_jacobian = v[56:60], Js[4, :4]
+            self.absolute_translation, self.absolute_translation_jacobian = _PA(*self.tick), _JPA(*self.tick)
         else:  # x_a raises: x_r/2 is not unique
             self.absolute_translation, self.absolute_translation_jacobian = _translation(self.x_a, self.J_a)
 
@@ -160,10 +174,10 @@ class CdtsTracker:
         return (_NO_REF, False) if ref is None else (ref, True)
 
     def _cdts(self, ok: bool, v: np.ndarray, Js: np.ndarray) -> Cdts:
-        self._prev = x_r = v[17:25]
+        self._prev = x_r = _XR(v, Js)
         if ok:
             return Cdts.from_tick(v, Js)
-        return Cdts(ArmPoses(v[0:8], v[8:16], Js[5], Js[6]), x_r, Js[0])  # x_r/2 is not unique
+        return Cdts(ArmPoses(_X1(v, Js), _X2(v, Js), _J1(v, Js), _J2(v, Js)), x_r, _JR(v, Js))  # x_r/2 is not unique
 
 
 

@@ -1,7 +1,7 @@
 """Per-tick kinematics: both end-effector poses as unit dual quaternions, with their Jacobians.
 
 Pinocchio gives the frame Jacobians in ``LOCAL_WORLD_ALIGNED`` (``J = [Jv; Jω]``, 6×n); the
-dual-quaternion Jacobian follows in closed form (DESIGN.md §2), no finite differences:
+dual-quaternion Jacobian follows in closed form (docs/design.md §2), no finite differences:
 ``J_P = ½ H⁻₄(r) [0; Jω]`` and ``J_D = ½ (H⁻₄(r) [0; Jv] + H⁺₄(p) J_P)`` for ``d = ½ p r``.
 
 That is ``J = M(x) J6`` with the 8×6 map
@@ -149,7 +149,7 @@ def dq_poses_into(xq1, xq2, J6_1, J6_2, LT, FA, FB, X, J):
     """Both poses into ``X`` (2, 8) and their Jacobians into ``J`` (2, 8, n, zero on entry) from
     Pinocchio's XYZQUAT (7,) and 6×n world-aligned Jacobians: ``[vec M(x), x] = F LT`` with
     ``F = v[FA] v[FB]``, then ``J = M(x) J6``. Compiled, and callable from other kernels
-    (cdtsqp/cdts.py runs it and the CDTS in one call)."""
+    (cdtsqp.cdts.kernel._track runs it and the CDTS in one call)."""
     v = np.empty(15)
     v[0:7] = xq1
     v[7:14] = xq2

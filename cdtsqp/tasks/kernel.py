@@ -1,18 +1,19 @@
-"""One priority level's tasks, evaluated and stacked in one compiled call.
+"""One priority level's tasks, evaluated and stacked in one compiled call (docs/design.md §4).
 
 The per-tick form of ``[task.terms(c, Θ) for task in level]`` followed by
-:meth:`cdtsqp.control.assembly.LevelStack.fill`: for a level made only of :class:`PrimitiveTask`,
-:class:`PostureTask` and :class:`JointLimitCentering`, every task's error and task matrix (as in
-cdtsqp/tasks/primitive.py and joint.py), their norms and the level merged into one task — ``N = [s_k N_k]``,
-``e = [s_k K_k e_k]``, gain 1, weight 1, with ``s_k = √w_k`` for a controller that weights its
-rows, else 1, the form ``LevelStack.fill`` takes as it is — come out of one numba call on the
-tick arrays ``(v, Js)`` of :func:`cdtsqp.cdts.kernel._tick_into` (``cdts.TICK_LAYOUT`` says where each
-quantity is). The Python path evaluates the tasks one by one and then stacks them; this call does
-both for the whole level at once. ``tests/test_level_kernel.py`` checks it against the Python path.
+:meth:`cdtsqp.control.assembly.LevelStack.fill`: for a level whose every task has a
+:class:`~cdtsqp.tasks.plan.Plan` (``Task.plan``: CDTS primitives, posture, joint-limit
+centring), every task's error and task matrix, their norms and the level merged into one task —
+``N = [s_k N_k]``, ``e = [s_k K_k e_k]``, gain 1, weight 1, with ``s_k = √w_k`` for a controller
+that weights its rows, else 1, the form ``LevelStack.fill`` takes as it is — come out of one
+numba call on the tick arrays ``(v, Js)`` of :func:`cdtsqp.cdts.kernel._tick_into`
+(``TICK_LAYOUT`` says where each quantity is). The targets are arrays passed to that call, so a
+new target is written in place (:meth:`LevelKernel.retarget`). ``tests/test_level_kernel.py``
+checks it against the Python path.
 
-Any other task (manipulability, user subclasses), a negative weight or a tick without complete
-arrays (``P(x_r) = −1``) leaves the level to the Python path; so does a non-finite result, so the
-controllers' own checks report it.
+A task without a plan (manipulability, user subclasses), a negative weight or a tick without
+complete arrays (``P(x_r) = −1``) leaves its level to the Python path; so does a non-finite
+result, so the controllers' own checks report it.
 """
 
 from __future__ import annotations

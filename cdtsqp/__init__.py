@@ -16,7 +16,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
-__version__ = "0.1.0"
+from cdtsqp.version import __version__
 
 _API: dict[str, str] = {  # public name -> module that defines it
     # robots and kinematics

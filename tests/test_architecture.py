@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "cdtsqp"
 # Layers from the bottom up: a module may import its own layer or lower ones, never higher.
 LAYERS = [
-    {"errors", "dq", "data"},
+    {"errors", "dq", "data", "version"},
     {"robot"},
     {"cdts"},
     {"tasks"},
@@ -115,3 +115,9 @@ def test_import_cdtsqp_is_light():
     code = "import sys, cdtsqp; print(sorted(m for m in ('numba', 'mujoco', 'rerun', 'pinocchio', 'scipy') if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+def test_the_version_is_the_projects():
+    import tomllib
+
+    assert cdtsqp.__version__ == tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]

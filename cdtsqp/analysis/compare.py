@@ -18,7 +18,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from cdtsqp import __version__
+from cdtsqp.version import __version__
 from cdtsqp.analysis.metrics import (
     STEADY_FRACTION,
     RunMetrics,

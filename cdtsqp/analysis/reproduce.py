@@ -15,7 +15,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from cdtsqp import __version__
+from cdtsqp.version import __version__
 from cdtsqp.analysis import claims as C
 from cdtsqp.analysis.compare import (
     Comparison,

@@ -14,7 +14,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from cdtsqp import __version__
+from cdtsqp.version import __version__
 
 #: Solver status names that count as success; any other status counts as a solver failure.
 SUCCESS_STATUSES = frozenset({"ok"})

@@ -7,6 +7,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from cdtsqp.errors import InputError
+from cdtsqp.limits.constraint import LinearConstraint
 from cdtsqp.tasks.terms import TaskTerms
 
 
@@ -17,7 +18,9 @@ class ControlProblem(NamedTuple):
     lb: np.ndarray | None  # lower joint-velocity bounds from velocity_box  [rad/s] (None: not needed)
     ub: np.ndarray | None  # upper joint-velocity bounds  [rad/s] (None for controllers without uses_bounds)
     chi: float = 1.0  # χ ∈ [0, 1], blend of the two secondary tasks, eq. (9)  [1]
-
+    # general rows lower ≤ C q̇ ≤ upper beyond the box (cdtsqp/limits/constraint.py); enforced by
+    # controllers with uses_constraints (the QP), ignored by the closed form
+    constraints: tuple[LinearConstraint, ...] = ()
 
 
 class Command(NamedTuple):
@@ -38,6 +41,7 @@ class Controller(Protocol):
 
     name: str
     uses_bounds: bool  # whether compute() reads problem.lb/ub (if not, they may be None)
+    uses_constraints: bool  # whether compute() enforces problem.constraints (if not, they are ignored)
     weighted: bool  # whether it scales task rows by √w (the QP) or not (the closed form)
 
     def compute(self, problem: ControlProblem) -> Command: ...

@@ -23,7 +23,9 @@ Choices (documented because the paper leaves them open):
   configuration) makes z grow as 1/‖N_s P‖: 0.5 mrad of encoder noise then gave 300–1500 rad/s
   bursts. Damped, z stays bounded, and the strict QP with the same damping on its lower level
   (the SVD of ``A_ℓ Z``) reproduces this law too.
-- The closed form ignores the velocity box (it is the paper's law); the run loop reports violations.
+- The closed form ignores the velocity box and the general rows of ``ControlProblem.constraints``
+  (it is the paper's law; an explicit law cannot enforce inequalities): use the QP for those. The
+  run loop reports box violations.
 """
 
 from __future__ import annotations
@@ -37,18 +39,24 @@ from cdtsqp.control.inversions import (
     Inversion,
     Method,
     Pinv,
+    Svd,
     apply_inverse,
-    filter_gains,
     invert,
 )
 from cdtsqp.control.jacobi import WarmSvd
 
 # rank tolerance of (N_s P)⁺: singular values below SECONDARY_RCOND·‖N_s‖_F count as zero  [1]
 SECONDARY_RCOND = 1e-10
+_ONE = np.ones((1, 1))  # U of a 1-row matrix's SVD
 
 
 def main_law(inv: Inversion, Ke: np.ndarray) -> np.ndarray:
-    """Law (7): ``q̇ = N⁺ K e``  [rad/s]."""
+    """Law (7), ``q̇ = N⁺ K e``  [rad/s], for an inversion already built (laws 8–10 need its P).
+
+    The same product as :func:`cdtsqp.control.inversions.law7` (``filtered_product`` with the
+    inversion's filter factors); without secondary tasks the controller calls ``law7`` itself,
+    fused with the warm SVD (``WarmSvd.apply``).
+    """
     return inv.apply(Ke)
 
 
@@ -65,14 +73,12 @@ def null_space_step(V_null: np.ndarray, N_s: np.ndarray, r_s: np.ndarray, dof: i
     B = N_s @ V_null  # (m_s, k)
     if float(np.abs(B).max()) <= SECONDARY_RCOND * float(np.abs(N_s).max()):
         return np.zeros(n)  # the secondary task has no component in the free directions
-    if B.shape[0] == 1:  # 1-row secondary task: σ = ‖b‖, u = 1, v = b/‖b‖
+    factors = None
+    if B.shape[0] == 1:  # 1-row secondary task: its SVD is σ = ‖b‖, u = 1, v = b/‖b‖ (no LAPACK call)
         b = B[0]
         sigma = float(np.sqrt(b @ b))
-        gains, r, _ = filter_gains(np.array([sigma]), 1, method)
-        if r == 0:
-            return np.zeros(n)
-        return V_null @ (b * (float(gains[0]) * float(r_s[0]) / sigma))
-    return V_null @ apply_inverse(B, dof, method, r_s).x
+        factors = Svd(_ONE, np.array([sigma]), (b / sigma)[None, :])
+    return V_null @ apply_inverse(B, dof, method, r_s, factors).x
 def secondary_residual(N_s: np.ndarray, Ke_s: np.ndarray, qdot_main: np.ndarray) -> np.ndarray:
     """``K_s e_s − N_s N⁺ K e``: what the secondary task still asks for after the main task."""
     return Ke_s - N_s @ qdot_main
@@ -101,9 +107,14 @@ def law9(
 
 
 class ClosedFormController:
-    """Laws (7), (8) or (9–10) depending on how many secondary tasks level 1 holds (0, 1, 2)."""
+    """Laws (7), (8) or (9–10) depending on how many secondary tasks level 1 holds (0, 1, 2).
+
+    Ignores the velocity box and ``ControlProblem.constraints``: the laws cannot enforce
+    inequalities (``uses_bounds = uses_constraints = False``); the QP path does.
+    """
 
     uses_bounds = False  # the paper's laws ignore the velocity box (ControlProblem.lb/ub may be None)
+    uses_constraints = False  # nor the general rows (ControlProblem.constraints are not read)
     weighted = False  # the laws stack tasks as they are (weights are the QP's)
 
     def __init__(self, name: str, config: ClosedFormConfig):

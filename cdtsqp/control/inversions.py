@@ -104,7 +104,7 @@ class Svd(NamedTuple):
 
 
 def svd(N: np.ndarray) -> Svd:
-    """SVD of N through LAPACK dgesvd (≈15 µs for 13×10; numpy's gufunc adds ≈2 µs)."""
+    """SVD of N through LAPACK dgesvd (numpy's gufunc adds its own overhead)."""
     m, n = N.shape
     full = m < n  # the null-space basis needs all n right singular vectors
     U, s, Vt, info = lapack.dgesvd(N, compute_uv=1, full_matrices=int(full))
@@ -154,8 +154,8 @@ class Inversion(NamedTuple):
     V_null: np.ndarray  # (n, n − r_P) orthonormal basis of the projector's range, P = V_null V_nullᵀ
 
     def apply(self, b: np.ndarray) -> np.ndarray:
-        """``N⁺ b`` in O((m+n) r) without forming N⁺."""
-        return np.dot(self.Vt.T, self.gains * np.dot(self.U.T, b))  # (np.dot(X.T, y): same bits as @, cheaper)
+        """``N⁺ b`` in O((m+n) r) without forming N⁺ (:func:`filtered_product`)."""
+        return filtered_product(self.U, self.gains, self.Vt, _f64(b))
 
     def matrix(self) -> np.ndarray:
         """``N⁺`` (n, m), for tests and reports (the laws use ``apply``)."""
@@ -226,6 +226,45 @@ def filter_gains(s: np.ndarray, d: int, method: Method) -> tuple[np.ndarray, int
     return filter_code(np.ascontiguousarray(s, dtype=np.float64), d, *method_code(method))
 
 
+@njit(cache=True, nogil=True)
+def filtered_product(U: np.ndarray, gains: np.ndarray, Vt: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``Σ_{i<r} v_i φ_i (u_iᵀ b)`` with r = len(gains): ``N⁺ b`` for ``N⁺ = V diag(φ) Uᵀ`` (compiled).
+
+    U (m, ≥ r) and Vt (≥ r, n) are the singular vectors, ``gains`` the filter factors φ of the
+    first r triplets. The one product behind law (7) (:func:`law7`), ``Inversion.apply`` and the
+    QP's unconstrained optimum on an SVD (cdtsqp/control/optimum.py, there φ_i = σ_i/h_i).
+    """
+    n = Vt.shape[1]
+    x = np.zeros(n)
+    for i in range(gains.shape[0]):
+        c = 0.0
+        for k in range(U.shape[0]):
+            c += U[k, i] * b[k]
+        c *= gains[i]
+        for k in range(n):
+            x[k] += c * Vt[i, k]
+    return x
+
+
+@njit(cache=True, nogil=True)
+def law7(U: np.ndarray, s: np.ndarray, Vt: np.ndarray, d: int, kind: int, p0: float, p1: float, p2: float,
+         b: np.ndarray):
+    """Law (7), ``q̇ = N⁺ K e``, on the SVD ``N = U diag(s) Vt`` with N⁺ by the method
+    ``(kind, p0, p1, p2)`` (:func:`method_code`) on the d intrinsic triplets (compiled).
+
+    Returns ``(N⁺ b, σ_min, damping)`` [rad/s for b = K e], [unit of N], [unit of N]. The only
+    implementation of law (7): :func:`apply_inverse` calls it on LAPACK's SVD, and
+    :meth:`cdtsqp.control.jacobi.WarmSvd.apply` inside the same compiled call as the warm SVD.
+    """
+    gains, r, damping = filter_code(s, d, kind, p0, p1, p2)
+    return filtered_product(U, gains, Vt, b), s[d - 1], damping
+
+
+def _f64(b: np.ndarray) -> np.ndarray:
+    """b as float64 (one compiled signature for the kernels; no copy when it already is)."""
+    return b if b.dtype.type is np.float64 else b.astype(np.float64)
+
+
 class Applied(NamedTuple):
     """``N⁺ b`` and what a Command reports of the inversion that made it."""
 
@@ -235,20 +274,16 @@ class Applied(NamedTuple):
 
 
 def apply_inverse(N: np.ndarray, dof: int, method: Method, b: np.ndarray, factors: Svd | None = None) -> Applied:
-    """``N⁺ b`` for the (m, n) task matrix N of intrinsic rank ``dof``: ``invert(N, dof,
-    method).apply(b)`` without building the Inversion (the per-tick path of law (7)).
+    """``N⁺ b`` for the (m, n) task matrix N of intrinsic rank ``dof``: :func:`law7` (the same as
+    ``invert(N, dof, method).apply(b)`` without building the Inversion).
 
     ``factors`` reuses an SVD already computed for N (e.g. by :class:`cdtsqp.control.jacobi.WarmSvd`).
     """
     m, n = N.shape
     d = intrinsic_index(dof, m, n)
     U, s, Vt = factors if factors is not None else svd(N)
-    gains, r, damping = filter_gains(s, d, method)
-    if r < U.shape[1]:  # (no views to make when every triplet is used, as for the tray task)
-        U, Vt = U[:, :r], Vt[:r]
-    elif r < Vt.shape[0]:
-        Vt = Vt[:r]
-    return Applied(np.dot(Vt.T, gains * np.dot(U.T, b)), float(s[d - 1]), float(damping))  # V diag(φ) Uᵀ b
+    x, sigma_min, damping = law7(U, s, Vt, d, *method_code(method), _f64(b))
+    return Applied(x, float(sigma_min), float(damping))
 
 
 def invert(N: np.ndarray, dof: int, method: Method, factors: Svd | None = None) -> Inversion:

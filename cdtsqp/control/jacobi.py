@@ -1,7 +1,7 @@
 """The SVD of a task matrix that changes a little each tick: one-sided Jacobi, warm-started.
 
-LAPACK's dgesvd of the NAO tray task's 13×10 matrix costs 13–25 µs (most of a closed-form tick),
-whatever the driver, because it starts from scratch. A control loop's task matrix barely moves
+LAPACK's dgesvd of the NAO tray task's 13×10 matrix is most of a closed-form tick, whatever the
+driver, because it starts from scratch. A control loop's task matrix barely moves
 between ticks, so its previous right singular vectors ``V`` nearly diagonalise it: the columns of
 ``B = N V`` are almost orthogonal, and Hestenes' one-sided Jacobi method (rotate pairs of columns
 of B until every pair is orthogonal, accumulating the rotations into V) converges in two or three
@@ -27,8 +27,8 @@ from cdtsqp.control.inversions import (
     Method,
     Svd,
     apply_inverse,
-    filter_code,
     intrinsic_index,
+    law7,
     method_code,
     svd,
 )
@@ -131,24 +131,16 @@ def _warm_svd(N: np.ndarray, Vt_prev: np.ndarray, tol: float, max_sweeps: int, r
 
 @njit(cache=True, nogil=True)
 def _warm_apply(N, Vt_state, tol, max_sweeps, reorth, d, kind, p0, p1, p2, rhs):
-    """Law (7) in one call: ``(N⁺ rhs, ok, σ_min, damping)`` with N⁺ by the method
-    ``(kind, p0, p1, p2)`` (:func:`cdtsqp.control.inversions.method_code`) on the warm SVD seeded by
-    ``Vt_state``, which is overwritten by the new V when ok (one array less to hand back)."""
+    """:func:`cdtsqp.control.inversions.law7` on the warm SVD of N, in one compiled call:
+    ``(N⁺ rhs, ok, σ_min, damping)`` with N⁺ by the method ``(kind, p0, p1, p2)``
+    (:func:`cdtsqp.control.inversions.method_code`), the SVD seeded by ``Vt_state``, which is
+    overwritten by the new V when ok (one array less to hand back)."""
     U, s, Vt, ok = _warm_svd(N, Vt_state, tol, max_sweeps, reorth)
-    n = N.shape[1]
-    x = np.zeros(n)
     if not ok:
-        return x, False, 0.0, 0.0
+        return np.zeros(N.shape[1]), False, 0.0, 0.0
     Vt_state[:, :] = Vt
-    gains, r, damping = filter_code(s, d, kind, p0, p1, p2)
-    for i in range(r):  # x = V diag(φ) Uᵀ rhs
-        c = 0.0
-        for k in range(U.shape[0]):
-            c += U[k, i] * rhs[k]
-        c *= gains[i]
-        for k in range(n):
-            x[k] += c * Vt[i, k]
-    return x, True, s[d - 1], damping
+    x, sigma_min, damping = law7(U, s, Vt, d, kind, p0, p1, p2, rhs)
+    return x, True, sigma_min, damping
 
 
 class WarmSvd:
@@ -186,7 +178,9 @@ class WarmSvd:
         return Svd(U, s, Vt)
 
     def apply(self, N: np.ndarray, dof: int, method: Method, b: np.ndarray) -> Applied:
-        """``N⁺ b`` as :func:`cdtsqp.control.inversions.apply_inverse`, on the warm SVD (one compiled call)."""
+        """Law (7), ``N⁺ b`` as :func:`cdtsqp.control.inversions.apply_inverse`, on the warm SVD (one
+        compiled call; LAPACK's SVD and the same :func:`~cdtsqp.control.inversions.law7` for a wide
+        N or when the sweeps fail)."""
         m, n = N.shape
         d = intrinsic_index(dof, m, n)
         if m >= n:

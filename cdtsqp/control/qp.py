@@ -26,16 +26,28 @@ Priorities:
   the level's own null directions W (no task there): without it the round-off of g along W,
   ~1e-16‖g‖, would be amplified by 1/ε₁. With active bounds ε₂ is the (tiny) price of using W.
   In soft mode with several levels W is unknown (no SVD of the merged stack) and only ε₁ acts.
-A failed, non-finite or out-of-box (> BOUND_TOL) solution is never returned: the configured
-fallback is (dls: closed-form DLS clipped to the box; zero), flagged with the solver status.
-Violations ≤ BOUND_TOL (iterative solvers' tolerance) are clipped into the box.
+
+General rows (ControlProblem.constraints, cdtsqp/limits/constraint.py): ``lower ≤ C q̇ ≤ upper``
+go to the solver as its general rows ``cl ≤ C x ≤ cu`` at every level, next to the box (which
+stays bounds). On a strict lower level they become ``lower − C q̇_prev ≤ C Z y ≤ upper − C q̇_prev``,
+relaxed to contain y = 0 and widened by STRICT_SLACK·‖C_i‖₁ like the box rows (the slack in
+joint-velocity terms: the change of row i when q̇ moves by STRICT_SLACK per joint). Rows that
+fail validation (shape, NaN, lower > upper) give the fallback, with the reason as status.
+
+A failed, non-finite or infeasible solution (out of the box, or violating a row, by more than
+BOUND_TOL, rows measured as the per-joint change of q̇ that would remove the violation) is never
+returned: the configured fallback is (dls: closed-form DLS clipped to the box; zero), flagged
+with the solver status. The fallback ignores the general rows (it is the closed-form law).
+Box violations ≤ BOUND_TOL (iterative solvers' tolerance) are clipped into the box.
 
 Shortcut (QpConfig.shortcut, on by default): H is positive definite, so when the unconstrained
-optimum −H⁻¹g lies inside the box (by SHORTCUT_MARGIN) it is the QP's solution and no solver is
-called (solve_us = 0, status "ok"). For one soft DLS or SRI level it is the closed-form DLS / SRI
-law on the level's warm SVD, in one compiled call (``WarmSvd.apply``); on strict level 0 it comes
-from the SVD made for D (``_svd_optimum``: the same law over every triplet); for a merged soft
-stack with λ²I or β²I in D, from a Cholesky solve with one refinement step. It agrees with the solvers to their own accuracy (tests/test_qp_shortcut.py).
+optimum −H⁻¹g satisfies the box and every row with a margin (``optimum.admissible``) it is the
+QP's solution and no solver is called (solve_us = 0, status "ok"). It is computed by one of
+three routes, each one function of cdtsqp/control/optimum.py: ``fused_optimum`` (one soft DLS or
+SRI level: law (7) on the warm SVD, one compiled call), ``optimum_from_svd`` (strict level 0, or
+one soft level with the regulariser: the SVD made for D) and ``optimum_from_cholesky`` (a merged
+soft stack with λ²I or β²I in D). It agrees with the solvers to their own accuracy
+(tests/test_qp_shortcut.py, tests/test_constraints.py).
 
 Per tick, only what changes is computed: buffers are kept per level, and where H is level 0's
 own ``AᵀA + D`` its spectrum is known from the SVD (``_cond``), so daqp may skip its refinement
@@ -48,30 +60,37 @@ import math
 from typing import Callable, NamedTuple
 
 import numpy as np
-from scipy.linalg import lapack
 
-from cdtsqp.control.assembly import LevelStack, all_finite, inside, valid_box
+from cdtsqp.control.assembly import LevelStack, all_finite, valid_box
 from cdtsqp.control.base import Command, ControlProblem, check_levels, zero_command
 from cdtsqp.control.config import QpConfig
 from cdtsqp.control.inversions import (
     Dls,
     Sri,
+    apply_inverse,
     intrinsic_index,
-    invert,
     singular_values,
     sri_damping,
     svd,
 )
 from cdtsqp.control.jacobi import WarmSvd
+from cdtsqp.control.optimum import (  # noqa: F401 - SHORTCUT_MARGIN: re-exported, part of the QP's policy
+    EPS_NULL,
+    EPS_REG,
+    SHORTCUT_MARGIN,
+    admissible,
+    fused_optimum,
+    optimum_from_cholesky,
+    optimum_from_svd,
+)
 from cdtsqp.control.solvers import DaqpSolver, QpResult, QpSolver, make_solver
+from cdtsqp.errors import InputError
+from cdtsqp.limits.constraint import StackedRows, stack_rows, worst_violation
 from cdtsqp.tasks.terms import TaskTerms
 
-EPS_REG = 1e-12  # isotropic regulariser where H is singular, relative to trace(AᵀA)/n  [1]
-EPS_NULL = 1e-6  # regulariser on the level's own null directions W, relative to σ_1²  [1]
 NO_REG = (0.0, 0.0, None)
 STRICT_SLACK = 1e-7  # widening of the rows lb − q̇ ≤ Z y ≤ ub − q̇ (clipped away at the end)  [rad/s]
-BOUND_TOL = 1e-6  # largest box violation clipped instead of rejected  [rad/s]
-SHORTCUT_MARGIN = 1e-12  # distance to the box under which the unconstrained optimum is not trusted  [rad/s]
+BOUND_TOL = 1e-6  # largest box (or row) violation accepted, the box's clipped  [rad/s]
 BAD_BOX = "invalid velocity box (need lb ≤ ub, shape (n,))"
 
 
@@ -94,52 +113,11 @@ def _cond(s: np.ndarray, d: int, k: int, floor: float, lam2: float) -> float:
     return (float(s[0]) ** 2 + floor + lam2) / low
 
 
-def _svd_optimum(U: np.ndarray, s: np.ndarray, Vt: np.ndarray, b: np.ndarray, floor: float, lam: float,
-                 d: int, eps2: float) -> np.ndarray:
-    """The unconstrained optimum ``−H⁻¹g`` of a level whose H is ``MᵀM + D (+ ε₂ W Wᵀ)``, from
-    M's SVD: in the basis V, H = diag(σ_i² + floor + λ² [i = d] + ε₂ [i > d]) and
-    −g = V diag(σ) Uᵀ b, so q̇ = Σ v_i σ_i (u_iᵀ b) / h_i over every triplet (the closed-form
-    DLS / SRI law when all triplets are intrinsic). Directions past min(m, n) have g = 0: q̇ = 0."""
-    k = s.shape[0]
-    h = s * s
-    h += floor
-    if lam > 0:
-        h[d - 1] += lam * lam
-    if eps2 > 0 and d < k:
-        h[d:] += eps2
-    c = np.dot(U.T, b)
-    c *= s
-    c /= h
-    return np.dot(Vt[:k].T, c) if k < Vt.shape[0] else np.dot(Vt.T, c)
-
-
-def _cholesky_optimum(H: np.ndarray, g: np.ndarray) -> np.ndarray | None:
-    """``−H⁻¹g`` by Cholesky with one step of iterative refinement (H up to cond 1e8 gives
-    ≈1e-16·cond before the step, backward-stable after it); None if H is not positive definite."""
-    c, info = lapack.dpotrf(H)
-    if info != 0:
-        return None
-    x, info = lapack.dpotrs(c, g)
-    if info != 0:
-        return None
-    x *= -1.0
-    r = np.dot(H, x)
-    r += g  # H x + g: the residual of H x = −g
-    dx, info = lapack.dpotrs(c, r)
-    x -= dx
-    return x
-
-
-def _inside(x: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> bool:
-    """lb + SHORTCUT_MARGIN ≤ x ≤ ub − SHORTCUT_MARGIN everywhere (False for NaN): then the box is
-    inactive at the unconstrained optimum, which is the QP's solution (H positive definite)."""
-    return inside(x, lb, ub, SHORTCUT_MARGIN)
-
-
 class QpController:
     """Soft or strict prioritised QP on a stateful solver (one per level, warm-started)."""
 
     uses_bounds = True  # reads ControlProblem.lb/ub
+    uses_constraints = True  # enforces ControlProblem.constraints (general rows lower ≤ C q̇ ≤ upper)
     weighted = True  # rows scaled by √w: the least-squares form of Σ w‖N q̇ − K e‖²
 
     def __init__(self, name: str, config: QpConfig, solver_factory: Callable[[], QpSolver] | None = None):
@@ -151,7 +129,7 @@ class QpController:
         m = self.method
         # H is singular on a redundant level without damping, or with SRI's β = 0: regularised
         self._needs_reg = m is None or (isinstance(m, Sri) and m.beta == 0)
-        # one DLS or SRI level: its unconstrained optimum is one compiled call (WarmSvd.apply)
+        # one DLS or SRI level: its unconstrained optimum is one compiled call (optimum.fused_optimum)
         self._fused = config.shortcut and isinstance(m, (Dls, Sri)) and not self._needs_reg
         self.reset()
 
@@ -226,24 +204,6 @@ class QpController:
         H += eps2 * (W @ W.T)
         return sigma_min, lam, (eps1, eps2, W), math.inf
 
-    def _svd_shortcut(self, U: np.ndarray, s: np.ndarray, Vt: np.ndarray, b: np.ndarray, d: int,
-                      k: int) -> tuple[np.ndarray, float]:
-        """(−H⁻¹g, λ on v_min) for the level's own ``H = MᵀM + D`` (plus the regulariser of
-        ``_damping``: ε₁ from tr H = Σσ² + λ², ε₂ on W), from M's SVD, without forming H."""
-        m = self.method
-        lam = eps2 = 0.0
-        if isinstance(m, Dls):  # D = λ²I: λ on every direction, none extra on v_min
-            return _svd_optimum(U, s, Vt, b, m.lam * m.lam, 0.0, d, 0.0), m.lam
-        floor = 0.0
-        if isinstance(m, Sri):
-            lam = sri_damping(float(s[d - 1]), m)
-            floor = m.beta * m.beta
-        if floor == 0.0:  # none, or sri with β = 0
-            floor = EPS_REG * max((float(np.dot(s, s)) + lam * lam) / k, 1e-300)
-            if d < k:
-                eps2 = EPS_NULL * float(s[0]) ** 2
-        return _svd_optimum(U, s, Vt, b, floor, lam, d, eps2), lam
-
     def _work(self, key: int, k: int) -> _Work:
         w = self._H.get(key)
         if w is None or w.H.shape[0] != k:
@@ -265,11 +225,17 @@ class QpController:
         n = levels[0][0].N.shape[1]
         if not (lb.ndim == ub.ndim == 1 and lb.shape[0] == n and valid_box(lb, ub)):  # (NaN bounds fail too)
             return self._finish_fallback(None, None, lb, ub, n, BAD_BOX)
+        rows = None
+        if problem.constraints:
+            try:
+                rows = stack_rows(problem.constraints, n)
+            except InputError as exc:
+                return self._finish_fallback(None, None, lb, ub, n, f"invalid constraint rows: {exc}")
         if self.config.priority == "soft" or len(levels) == 1:
-            return self._soft(levels, problem, lb, ub, n)
-        return self._strict(levels, problem, lb, ub, n)
+            return self._soft(levels, problem, lb, ub, n, rows)
+        return self._strict(levels, problem, lb, ub, n, rows)
 
-    def _soft(self, levels, problem, lb, ub, n) -> Command:
+    def _soft(self, levels, problem, lb, ub, n, rows: StackedRows | None) -> Command:
         if len(levels) == 1:
             terms, scale = levels[0], None
         else:
@@ -287,14 +253,12 @@ class QpController:
         else:
             m0 = sum(t.N.shape[0] for t in levels[0])
             A0, b0, dof0 = A[:m0], b[:m0], sum(t.dof for t in levels[0] if t.weight > 0)
-        # H = AᵀA + λ²I (dls) or AᵀA + β²I + λ_SRI² v_min v_minᵀ (sri): its unconstrained optimum is
-        # the closed-form DLS / SRI step on A, one compiled call (cdtsqp.control.jacobi), on the intrinsic
-        # triplets (past them σ is a structural zero: exactly 0 in exact arithmetic); inside the box
-        # it is the QP's solution
+        # the shortcut's three routes to −H⁻¹g (cdtsqp/control/optimum.py): fused (one DLS / SRI level),
+        # from the SVD made for D (one level with the regulariser), from a Cholesky solve (a merged stack)
         fused = self._fused and len(levels) == 1
         if fused:
-            x, sigma_min, lam = self._svd.apply(A0, dof0, self.method, b)
-            if _inside(x, lb, ub):
+            x, sigma_min, lam = fused_optimum(self._svd, A0, dof0, self.method, b)
+            if admissible(x, lb, ub, rows):
                 return Command(x, sigma_min, lam, "ok", False, 0.0, 0)
         d0 = intrinsic_index(dof0, A0.shape[0], n)
         needs_reg = self._needs_reg
@@ -304,8 +268,8 @@ class QpController:
             U0, s, Vt = None, singular_values(A0), None
         single = Vt is not None and len(levels) == 1  # H = V diag(h) Vᵀ: the SVD gives −H⁻¹g
         if self.config.shortcut and single and not fused:  # (the fused call already tried this optimum)
-            x, lam = self._svd_shortcut(U0, s, Vt, b, d0, n)
-            if _inside(x, lb, ub):  # (finite and inside: _finish would return it as is)
+            x, lam = optimum_from_svd(U0, s, Vt, b, d0, self.method)
+            if admissible(x, lb, ub, rows):  # (finite and inside: _finish would return it as is)
                 return Command(x, float(s[d0 - 1]), lam, "ok", False, 0.0, 0)
         w = self._work(0, n)
         np.dot(A.T, A, out=w.H)  # (BLAS syrk: exactly symmetric)
@@ -316,15 +280,18 @@ class QpController:
         g *= -1.0  # g = −Aᵀb
         if self.config.shortcut and not single and not needs_reg:
             # H ≥ λ²I or β²I: cond ≤ ≈1e8 (with ε₁ alone, −H⁻¹g would be round-off: left to the solver)
-            x = _cholesky_optimum(w.H, g)
-            if x is not None and _inside(x, lb, ub):
+            x = optimum_from_cholesky(w.H, g)
+            if x is not None and admissible(x, lb, ub, rows):
                 return Command(x, sigma_min, lam, "ok", False, 0.0, 0)
-        res = self._run(0, w.H, g, lb, ub, cond=cond)
+        if rows is None:
+            res = self._run(0, w.H, g, lb, ub, cond=cond)
+        else:
+            res = self._run(0, w.H, g, lb, ub, rows.C, rows.lower, rows.upper, cond=cond)
         if not res.ok:
             return self._finish_fallback(A0, b0, lb, ub, n, res.status, d0, res.solve_us)
-        return self._finish(res.x, A0, b0, lb, ub, sigma_min, lam, res.status, res.solve_us, res.iterations, d0)
+        return self._finish(res.x, A0, b0, lb, ub, sigma_min, lam, res.status, res.solve_us, res.iterations, d0, rows)
 
-    def _strict(self, levels, problem, lb, ub, n) -> Command:
+    def _strict(self, levels, problem, lb, ub, n, rows: StackedRows | None) -> Command:
         solve_us, iters = 0.0, 0
         qdot = None
         Z = None  # orthonormal basis of the null space of the levels above (n, k)
@@ -351,8 +318,8 @@ class QpController:
             d = intrinsic_index(dof, M.shape[0], k)
             U, s, Vt = svd(M)
             if ell == 0 and self.config.shortcut:
-                x, lam = self._svd_shortcut(U, s, Vt, r, d, k)
-                if _inside(x, lb, ub):  # level 0 solved without the solver
+                x, lam = optimum_from_svd(U, s, Vt, r, d, self.method)
+                if admissible(x, lb, ub, rows):  # level 0 solved without the solver
                     sigma0, lam0, d0 = float(s[d - 1]), lam, d
                     qdot, Z = x, Vt[d:].T
                     continue
@@ -364,7 +331,10 @@ class QpController:
             g *= -1.0  # g = −Mᵀr
             if ell == 0:
                 sigma0, lam0, d0 = sigma, lam, d
-                res = self._run(0, H, g, lb, ub, cond=cond)
+                if rows is None:
+                    res = self._run(0, H, g, lb, ub, cond=cond)
+                else:
+                    res = self._run(0, H, g, lb, ub, rows.C, rows.lower, rows.upper, cond=cond)
             else:
                 if eps1 > 0:  # gradient of the regulariser at y = 0: minimum-norm q̇ overall
                     zq = Z.T @ qdot
@@ -373,7 +343,14 @@ class QpController:
                         g += eps2 * (W_reg @ (W_reg.T @ zq))
                 cl = np.minimum(lb - qdot, 0.0) - STRICT_SLACK
                 cu = np.maximum(ub - qdot, 0.0) + STRICT_SLACK
-                res = self._run(ell, H, g, None, None, Z, cl, cu)
+                if rows is None:
+                    res = self._run(ell, H, g, None, None, Z, cl, cu)
+                else:  # the general rows on q̇_prev + Z y, relaxed and widened as the box rows
+                    Cq = rows.C @ qdot
+                    slack = STRICT_SLACK * rows.scale
+                    res = self._run(ell, H, g, None, None, np.vstack([Z, rows.C @ Z]),
+                                    np.concatenate([cl, np.minimum(rows.lower - Cq, 0.0) - slack]),
+                                    np.concatenate([cu, np.maximum(rows.upper - Cq, 0.0) + slack]))
             solve_us += res.solve_us
             iters += res.iterations
             if not res.ok:
@@ -382,16 +359,19 @@ class QpController:
             qdot = res.x if ell == 0 else qdot + Z @ res.x
             W = Vt[d:].T  # directions of this level's coordinates it leaves free
             Z = W if ell == 0 else Z @ W
-        return self._finish(qdot, A0, b0, lb, ub, sigma0, lam0, status, solve_us, iters, d0)
+        return self._finish(qdot, A0, b0, lb, ub, sigma0, lam0, status, solve_us, iters, d0, rows)
 
     # -- results ------------------------------------------------------------------------------
-    def _finish(self, x, A0, b0, lb, ub, sigma, lam, status, solve_us, iters, d0) -> Command:
+    def _finish(self, x, A0, b0, lb, ub, sigma, lam, status, solve_us, iters, d0,
+                rows: StackedRows | None = None) -> Command:
         # x clipped into the box (lb ≤ ub was checked in compute); dx = 0 unless x is outside
         # the box by more than ~1e-162, or non-finite (then dx·dx is inf or NaN)
         y = np.maximum(x, lb)
         np.minimum(y, ub, out=y)
         dx = y - x
         if dx.dot(dx) == 0.0:  # the common case: x finite and (numerically) inside the box
+            if rows is not None:
+                return self._check_rows(y, rows, A0, b0, lb, ub, sigma, lam, status, solve_us, iters, d0)
             return Command(y, sigma, lam, "ok", False, solve_us, iters)  # the solver's word is in fallbacks only
         n = x.shape[0]
         if not all_finite(x):
@@ -400,17 +380,27 @@ class QpController:
         if not viol <= BOUND_TOL:
             return self._finish_fallback(A0, b0, lb, ub, n, f"solution leaves the box by {viol:.2e} ({status})", d0, solve_us)
         x = np.minimum(np.maximum(x, lb), ub)  # within BOUND_TOL: clipped into the box
+        if rows is not None:
+            return self._check_rows(x, rows, A0, b0, lb, ub, sigma, lam, status, solve_us, iters, d0)
+        return Command(x, sigma, lam, "ok", False, solve_us, iters)
+
+    def _check_rows(self, x, rows: StackedRows, A0, b0, lb, ub, sigma, lam, status, solve_us, iters, d0) -> Command:
+        """x if it satisfies every general row to BOUND_TOL (as a per-joint change of q̇), else the fallback."""
+        viol, i = worst_violation(rows, x)
+        if not viol <= BOUND_TOL:
+            why = f"solution violates constraint {rows.names[rows.index[i]]!r} by {viol:.2e} rad/s ({status})"
+            return self._finish_fallback(A0, b0, lb, ub, n=x.shape[0], why=why, d0=d0, solve_us=solve_us)
         return Command(x, sigma, lam, "ok", False, solve_us, iters)
 
     def _finish_fallback(self, A0, b0, lb, ub, n, why, d0=1, solve_us=0.0) -> Command:
         if self.config.fallback == "zero" or A0 is None:
             c = zero_command(n, f"fallback zero: {why}")
             return c._replace(solve_us=solve_us)
-        try:
-            inv = invert(A0, d0, self._fallback)
-            q = np.minimum(np.maximum(inv.apply(b0), lb), ub)
+        try:  # law (7) with DLS, clipped to the box (the general rows are not enforced)
+            law = apply_inverse(A0, d0, self._fallback, b0)
+            q = np.minimum(np.maximum(law.x, lb), ub)
         except Exception:  # any numerical failure of the fallback itself: stand still
             q = None
         if q is None or not all_finite(q):
             return zero_command(n, f"fallback zero (dls failed): {why}")._replace(solve_us=solve_us)
-        return Command(q, inv.sigma_min, inv.damping, f"fallback dls: {why}", True, solve_us)
+        return Command(q, law.sigma_min, law.damping, f"fallback dls: {why}", True, solve_us)

@@ -3,7 +3,7 @@
 Every solver answers ``min ½ xᵀHx + gᵀx  s.t.  lb ≤ x ≤ ub (box, optional),  cl ≤ C x ≤ cu
 (optional)`` with dense H. The native wrappers keep their workspace across ticks (set up once,
 then update + solve, warm-started from the previous tick where the solver can), because
-qpsolvers rebuilds the solver at every call (8–15 µs) and drops warm starts
+qpsolvers rebuilds the solver at every call and drops warm starts
 (shared/notes/stack-probe.md §4). A change of dimensions re-runs the setup. Any other solver
 qpsolvers knows goes through ``qpsolvers.solve_qp`` (``"qpsolvers:<name>"`` forces that path).
 
@@ -100,7 +100,7 @@ class DaqpSolver(_Stateful):
     daqp works on an explicit inverse Cholesky factor, so its error grows as cond(H)·eps·O(10):
     1.6e-7 relative on a redundant level with λ = 1e-4 (cond 1e8). One step of iterative
     refinement therefore follows a solve: the correction δ of ``min ½δᵀHδ + (Hx + g)ᵀδ`` on the
-    shifted bounds, warm-started on the same active set (one iteration, ≈3–5 µs), which brings it
+    shifted bounds, warm-started on the same active set (one iteration), which brings it
     back to the level of a backward-stable solve (1e-9). The step is skipped when the caller
     vouches for ``cond(H) ≤ REFINE_COND`` (argument ``cond``): the error is then ≤ 1e-9 anyway.
     daqp takes ±inf bounds as "no bound", so the box goes in as is.
@@ -390,8 +390,11 @@ class QpsolversSolver(_Stateful):
         import qpsolvers
 
         G = h = None
-        if C is not None:
-            G, h = np.vstack([C, -C]), np.concatenate([cu, -cl])
+        if C is not None:  # G x ≤ h: the finite upper rows as C, the finite lower rows as −C
+            up, lo = np.isfinite(cu), np.isfinite(cl)
+            G, h = np.vstack([C[up], -C[lo]]), np.concatenate([cu[up], -cl[lo]])
+            if h.shape[0] == 0:
+                G = h = None
         init = self._x if self._x is not None and self._x.shape == g.shape else None
         t0 = time.perf_counter_ns()
         try:
@@ -440,9 +443,13 @@ class Whitened:
 
     Iterative solvers stop on residuals, so their error in x is about tolerance/λ_min(H); on a
     redundant level with λ = 1e-4 that is tolerance·1e8 (0.1 rad/s at 1e-9). Whitened, H is I
-    and the error in q̇ drops to about tolerance/√λ_min(H). Only box-constrained QPs are
-    whitened: with general rows (strict lower levels) the whitened rows ``C L⁻ᵀ`` are
-    ill-conditioned and the solvers failed more often (measured), so those pass through.
+    and the error in q̇ drops to about tolerance/√λ_min(H). QPs with a box are whitened, with
+    their general rows (ControlProblem.constraints) if any: on tray problems with an active row
+    proxqp went from 3e-2 to 5e-8 relative error and osqp to 9e-7. QPs without a box (strict
+    lower levels, rows ``Z``) pass through: their whitened rows ``C L⁻ᵀ`` are ill-conditioned and
+    the solvers failed more often (measured). The interior-point solvers (clarabel, piqp) stay
+    inaccurate (≈0.1–0.5 relative) with an active general row on a redundant level whose H has
+    β² = 1e-8 eigenvalues, whitened or not (qpsolvers' own calls too): use daqp or quadprog there.
     """
 
     def __init__(self, inner: QpSolver):
@@ -455,7 +462,7 @@ class Whitened:
     def solve(self, H, g, lb, ub, C=None, cl=None, cu=None) -> QpResult:
         from scipy.linalg import solve_triangular
 
-        if C is not None:  # general rows (strict lower levels): measured worse whitened, pass through
+        if C is not None and lb is None:  # strict lower levels' rows: measured worse whitened, pass through
             return self.inner.solve(H, g, lb, ub, C, cl, cu)
         n = g.shape[0]
         t0 = time.perf_counter_ns()

@@ -390,8 +390,11 @@ class QpsolversSolver(_Stateful):
         import qpsolvers
 
         G = h = None
-        if C is not None:
-            G, h = np.vstack([C, -C]), np.concatenate([cu, -cl])
+        if C is not None:  # G x ≤ h: the finite upper rows as C, the finite lower rows as −C
+            up, lo = np.isfinite(cu), np.isfinite(cl)
+            G, h = np.vstack([C[up], -C[lo]]), np.concatenate([cu[up], -cl[lo]])
+            if h.shape[0] == 0:
+                G = h = None
         init = self._x if self._x is not None and self._x.shape == g.shape else None
         t0 = time.perf_counter_ns()
         try:
@@ -440,9 +443,13 @@ class Whitened:
 
     Iterative solvers stop on residuals, so their error in x is about tolerance/λ_min(H); on a
     redundant level with λ = 1e-4 that is tolerance·1e8 (0.1 rad/s at 1e-9). Whitened, H is I
-    and the error in q̇ drops to about tolerance/√λ_min(H). Only box-constrained QPs are
-    whitened: with general rows (strict lower levels) the whitened rows ``C L⁻ᵀ`` are
-    ill-conditioned and the solvers failed more often (measured), so those pass through.
+    and the error in q̇ drops to about tolerance/√λ_min(H). QPs with a box are whitened, with
+    their general rows (ControlProblem.constraints) if any: on tray problems with an active row
+    proxqp went from 3e-2 to 5e-8 relative error and osqp to 9e-7. QPs without a box (strict
+    lower levels, rows ``Z``) pass through: their whitened rows ``C L⁻ᵀ`` are ill-conditioned and
+    the solvers failed more often (measured). The interior-point solvers (clarabel, piqp) stay
+    inaccurate (≈0.1–0.5 relative) with an active general row on a redundant level whose H has
+    β² = 1e-8 eigenvalues, whitened or not (qpsolvers' own calls too): use daqp or quadprog there.
     """
 
     def __init__(self, inner: QpSolver):
@@ -455,7 +462,7 @@ class Whitened:
     def solve(self, H, g, lb, ub, C=None, cl=None, cu=None) -> QpResult:
         from scipy.linalg import solve_triangular
 
-        if C is not None:  # general rows (strict lower levels): measured worse whitened, pass through
+        if C is not None and lb is None:  # strict lower levels' rows: measured worse whitened, pass through
             return self.inner.solve(H, g, lb, ub, C, cl, cu)
         n = g.shape[0]
         t0 = time.perf_counter_ns()

@@ -134,3 +134,21 @@ def test_a_level_without_a_plan_alone_goes_through_python():
         assert len(a.levels[0]) == 1 and len(b.levels[0]) == 3  # the main level merged by its kernel
         close(a.err_norms, b.err_norms)
         close(a.command.qdot, b.command.qdot, 1e-9)
+
+
+def test_constraints_given_to_the_step_reach_the_qp_and_the_closed_form_ignores_them():
+    """A row that caps the sum of the first arm's joint speeds: the QP keeps it, the closed form does not."""
+    s = load_scenario(TASKS / "nao_tray.yaml")
+    n = s.robot.n
+    C = np.zeros((1, n))
+    C[0, :5] = 1.0
+    free_qp = ControlStep(s.robot, list(s.tasks), {"type": "qp"}, s.dt)
+    free = free_qp(s.theta0).command.qdot
+    cap = 0.5 * abs(float(C[0] @ free))  # cuts through the unconstrained optimum
+    rows = cdtsqp.FixedRows("arm1_speed", C, [-cap], [cap], unit="rad/s")
+    qp = ControlStep(s.robot, list(s.tasks), {"type": "qp"}, s.dt, constraints=[rows])
+    cf = ControlStep(s.robot, list(s.tasks), {"type": "closed_form", "inversion": "sri"}, s.dt, constraints=[rows])
+    a, b = qp(s.theta0), cf(s.theta0)
+    assert abs(float(C[0] @ a.command.qdot)) <= cap * (1 + 1e-6) + 1e-9
+    assert abs(float(C[0] @ free)) > 1.9 * cap  # the row was active
+    assert abs(float(C[0] @ b.command.qdot)) > cap  # the closed form cannot enforce it

@@ -15,8 +15,8 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 import pinocchio as pin
 
@@ -24,6 +24,9 @@ from cdtsqp import dq
 from cdtsqp.data import ROBOTS_DIR
 from cdtsqp.errors import InputError, RobotError
 from cdtsqp.robot.descriptor import ActuationSpec, Descriptor, read_descriptor
+
+if TYPE_CHECKING:  # MuJoCo is imported where a model is compiled (≈0.4 s; not needed for URDF robots)
+    import mujoco
 
 
 def shipped_robots() -> list[str]:
@@ -116,6 +119,8 @@ class Robot:
 
     def mujoco_model(self) -> mujoco.MjModel:
         """The model file compiled by MuJoCo, with the root bodies moved to ``base``."""
+        import mujoco
+
         try:
             mj = mujoco.MjModel.from_xml_path(str(self.model_path))
         except ValueError as e:
@@ -159,6 +164,8 @@ def _parse_model(model_path: Path, src: str) -> pin.Model:
     mj = None
     try:
         if suffix == ".xml":
+            import mujoco
+
             mj = mujoco.MjModel.from_xml_path(str(model_path))
             model = pin.buildModelFromMJCF(str(model_path))
         else:

@@ -9,19 +9,10 @@ from pathlib import Path
 from typing import Annotated, Iterator, Optional
 
 import typer
-from cdtsqp.cli.common import jsonable, user_errors
+from cdtsqp.cli.common import Spec, Wide, controller_names, jsonable, spec_path, user_errors, wide_console
 from rich.console import Console
-from rich.progress import (
-    BarColumn,
-    MofNCompleteColumn,
-    Progress,
-    TextColumn,
-    TimeElapsedColumn,
-)
 from rich.table import Table
 from rich.text import Text
-
-from cdtsqp.errors import InputError
 
 Out = Annotated[Optional[Path], typer.Option("--out", help="output directory (must be new or empty)")]
 Force = Annotated[bool, typer.Option("--force", help="write into an output directory that is not empty")]
@@ -30,6 +21,8 @@ Force = Annotated[bool, typer.Option("--force", help="write into an output direc
 @contextmanager
 def _progress(console: Console, total_runs: int | None = None) -> Iterator:
     """A rich progress display; yields the library's ``progress(label, ticks) -> on_tick`` hook."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn(), console=console, transient=False) as bar:
         overall = bar.add_task("runs", total=total_runs) if total_runs else None
@@ -55,22 +48,15 @@ def _progress(console: Console, total_runs: int | None = None) -> Iterator:
                 bar.advance(overall)
 
 
-def _controllers(value: Optional[str]) -> list[str] | None:
-    if value is None:
-        return None
-    names = [v.strip() for v in value.split(",") if v.strip()]
-    if not names:
-        raise InputError("--controllers", "", "a comma-separated list of controller names", repr(value))
-    return names
-
-
 def compare(
-    spec: Annotated[Path, typer.Argument(help="a task spec (YAML)")],
-    controllers: Annotated[Optional[str], typer.Option(
-        "--controllers", "-c", help="comma-separated controller names from the spec (default: all)")] = None,
+    spec: Spec,
+    controllers: Annotated[Optional[list[str]], typer.Option(
+        "--controller", "--controllers", "-c",
+        help="controller name from the spec (repeat, or a,b, for several; default: all)")] = None,
     sim: Annotated[Optional[str], typer.Option("--sim", help="override the simulator: kinematic | mujoco")] = None,
     out: Out = None,
     force: Force = False,
+    wide: Wide = False,
 ) -> None:
     """Run one spec under several controllers; write report.md/.html, plots, metrics and one .rrd."""
     from cdtsqp.analysis.compare import compare as run_compare
@@ -79,31 +65,32 @@ def compare(
 
     console = Console(stderr=True)
     with user_errors():
-        names = _controllers(controllers)
-        s = with_simulator(load_scenario(spec), sim)
+        names = controller_names(controllers)
+        path = spec_path(spec)
+        s = with_simulator(load_scenario(path), sim)
         n = len(select_controllers(s, names))  # fail before the progress bar on a bad name
         with _progress(console, n) as hook:
-            result = run_compare(spec, names, sim, out, force, progress=hook)
-    _print_metrics(result.metrics)
+            result = run_compare(path, names, sim, out, force, progress=hook)
+    _print_metrics(result.metrics, wide)
     typer.echo(f"report: {result.files['report.html']}  (also report.md, metrics.csv, metrics.json, runs.rrd)")
 
 
-def _print_metrics(metrics) -> None:
+def _print_metrics(metrics, wide: bool = False) -> None:
     from cdtsqp.analysis.report import fmt
 
     t = Table(title="comparison")
     for col in ("controller", "converged at [s]", "min σ_min", "max |q̇| [rad/s]", "stops", "violations",
                 "fallbacks", "tick median / p99 [µs]"):
-        t.add_column(Text(col))
+        t.add_column(Text(col), overflow="fold")
     for r in metrics:
         t.add_row(Text(r.controller), Text(fmt(r.converge_time, 3) if r.converged else "never"),
                   Text(fmt(r.sigma_min_min, 3)), Text(fmt(r.qdot_max, 3)), Text(str(r.stop_events)),
                   Text(f"{r.position_violations} / {r.velocity_violations}"), Text(str(r.fallbacks)),
                   Text(f"{fmt(r.tick_us_median, 3)} / {fmt(r.tick_us_p99, 3)}"))
-    Console().print(t)
+    Console(width=200 if wide else None).print(t)
 
 
-def reproduce(out: Out = None, force: Force = False) -> None:
+def reproduce(out: Out = None, force: Force = False, wide: Wide = False) -> None:
     """Run the paper's experiments (tasks/paper/) plus the QP controllers; report each claim's verdict."""
     from cdtsqp.analysis.reproduce import count_runs
     from cdtsqp.analysis.reproduce import reproduce as run_reproduce
@@ -119,7 +106,7 @@ def reproduce(out: Out = None, force: Force = False) -> None:
     for c in result.claims:
         style = {"holds": "green", "does not hold": "red"}.get(c.verdict, "yellow")
         table.add_row(c.key, Text(c.claim), Text(c.verdict, style=style))
-    Console().print(table)
+    Console(width=200 if wide else None).print(table)
     typer.echo(f"report: {result.files['report.html']}  ({time.perf_counter() - t0:.0f} s)")
 
 
@@ -133,6 +120,7 @@ def bench(
     json: Annotated[bool, typer.Option("--json", help="print one JSON document")] = False,
     out: Out = None,
     force: Force = False,
+    wide: Wide = False,
 ) -> None:
     """Per-tick timing breakdown (median, p99) for NAO and the dual Panda, and its growth with size."""
     from cdtsqp.analysis import bench as B
@@ -152,6 +140,6 @@ def bench(
         typer.echo(_json.dumps(jsonable(result.to_dict() | {"files": {k: str(v) for k, v in files.items()}}),
                                indent=2, allow_nan=False))
         return
-    Console(width=200).print(rich_tables(result))
+    wide_console(7, wide=wide).print(rich_tables(result))
     for k, v in files.items():
         typer.echo(f"{k}: {v}")

@@ -6,22 +6,18 @@ import json as _json
 import math
 from collections import Counter
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import TYPE_CHECKING, Annotated, Optional
 
 import typer
-from cdtsqp.cli.common import wide_console
+from cdtsqp.cli.common import Wide, wide_console
 from rich.console import Console
 from rich.table import Table
 from rich.text import Text
 
 from cdtsqp.errors import CdtsqpError
-from cdtsqp.recording.reader import (
-    RecordingInfo,
-    export_csv,
-    read_recording,
-    recording_info,
-)
-from cdtsqp.run.summary import summarize, summary_table
+
+if TYPE_CHECKING:  # the library (Rerun's reader) is imported inside the command (start-up time)
+    from cdtsqp.recording.reader import RecordingInfo
 
 
 def _jsonable(x):
@@ -57,10 +53,14 @@ def inspect(
     recordings: Annotated[list[Path], typer.Argument(help="cdtsqp recordings (.rrd)")],
     json: Annotated[bool, typer.Option("--json", help="print one JSON document")] = False,
     csv: Annotated[Optional[Path], typer.Option(
-        "--csv", help="export joints/tasks/controller/poses CSV files to DIR "
-                      "(DIR/<file stem>/ when several recordings)", metavar="DIR")] = None,
+        "--csv", "--out", help="export joints/tasks/controller/poses CSV files to DIR "
+                               "(DIR/<file stem>/ when several recordings)", metavar="DIR")] = None,
+    wide: Wide = False,
 ) -> None:
     """Summarise recordings: convergence, σ_min, damping, limits, timing (side by side)."""
+    from cdtsqp.recording.reader import export_csv, read_recording, recording_info
+    from cdtsqp.run.summary import summarize, summary_table
+
     err = Console(stderr=True)
     try:
         logs = [read_recording(p) for p in recordings]
@@ -82,7 +82,7 @@ def inspect(
             for p, s, i, log in zip(recordings, summaries, infos, logs)]}
         typer.echo(_json.dumps(_jsonable(doc), indent=2, allow_nan=False))
         return
-    out = wide_console(len(recordings))
+    out = wide_console(len(recordings), wide=wide)
     titles = [p.name if [q.name for q in recordings].count(p.name) == 1 else str(p)
               for p in recordings]
     out.print(summary_table(summaries, titles))

@@ -1,6 +1,13 @@
-"""The `cdtsqp` command line (Typer). Thin: every command calls the library and formats output."""
+"""The `cdtsqp` command line (Typer). Thin: every command calls the library and formats output.
+
+The command modules import only typer and rich at module level (the library is imported inside
+each command), so `cdtsqp --help` and `cdtsqp --version` start without numpy, pinocchio, MuJoCo,
+numba or Rerun (benchmarks/bench_startup.py times them).
+"""
 
 from __future__ import annotations
+
+from typing import Annotated
 
 import typer
 from cdtsqp.cli.compare_cmd import bench, compare, reproduce
@@ -11,6 +18,35 @@ from cdtsqp.cli.serve_cmd import serve
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
                   help="Two-arm control in the cooperative dual task-space: closed-form and QP.")
+
+
+def version() -> str:
+    """The installed distribution's version, else the package's own (a checkout on sys.path)."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+
+    try:
+        return dist_version("cdtsqp")
+    except PackageNotFoundError:
+        import cdtsqp
+
+        return cdtsqp.__version__
+
+
+def _print_version(value: bool) -> None:
+    if value:
+        typer.echo(f"cdtsqp {version()}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    _version: Annotated[bool, typer.Option("--version", callback=_print_version, is_eager=True,
+                                           help="print the version and exit")] = False,
+) -> None:
+    """Two-arm control in the cooperative dual task-space: closed-form and QP."""
+
+
 app.command()(robots)
 app.command()(kinematics)
 app.command()(validate)

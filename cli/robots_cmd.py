@@ -3,23 +3,26 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import TYPE_CHECKING, Annotated, Optional
 
-import numpy as np
 import typer
-from cdtsqp.cli.common import print_json, user_errors
+from cdtsqp.cli.common import Wide, print_json, user_errors
 from rich.console import Console
 from rich.table import Table
 
-from cdtsqp.cdts.primitives import PRIMITIVES
-from cdtsqp.cdts.space import Cdts, cdts
 from cdtsqp.errors import InputError
-from cdtsqp.robot.kinematics import arm_poses
-from cdtsqp.robot.model import Robot, load_robot, shipped_robots
+
+if TYPE_CHECKING:  # the library is imported inside the commands (start-up time)
+    import numpy as np
+
+    from cdtsqp.cdts.space import Cdts
+    from cdtsqp.robot.model import Robot
 
 
-def robots(json: Annotated[bool, typer.Option("--json", help="print JSON")] = False) -> None:
+def robots(json: Annotated[bool, typer.Option("--json", help="print JSON")] = False, wide: Wide = False) -> None:
     """List the shipped robots: DOF, arms, end-effector frames, descriptor."""
+    from cdtsqp.robot.model import load_robot, shipped_robots
+
     with user_errors():
         rows = []
         for name in shipped_robots():
@@ -37,11 +40,13 @@ def robots(json: Annotated[bool, typer.Option("--json", help="print JSON")] = Fa
     for row in rows:
         arms = [f"{a['name']}: {len(a['joints'])} joints → {a['end_effector']}" for a in row["arms"]]
         t.add_row(row["name"], str(row["dof"]), *arms, row["descriptor"])
-    Console().print(t)
+    Console(width=200 if wide else None).print(t)
 
 
 def parse_q(text: str, robot: Robot, source: str) -> np.ndarray:
     """Θ from 'v1,...,vn' [rad]; InputError naming ``source`` on a wrong length or a non-number."""
+    import numpy as np
+
     parts = [p.strip() for p in text.split(",") if p.strip()]
     try:
         values = np.array([float(p) for p in parts])
@@ -67,6 +72,8 @@ def read_q_file(path: Path, robot: Robot) -> list[np.ndarray]:
 
 def kinematics_doc(robot: Robot, theta: np.ndarray, c: Cdts) -> dict:
     """x1, x2, x_r, x_a and their Jacobians, plus every primitive (value and Jacobian)."""
+    from cdtsqp.cdts.primitives import PRIMITIVES
+
     doc = {"q": theta, "x1": c.x1, "x2": c.x2, "x_r": c.x_r, "x_a": c.x_a,
            "J1": c.J1, "J2": c.J2, "J_r": c.J_r, "J_a": c.J_a}
     for name, P in PRIMITIVES.items():
@@ -82,6 +89,13 @@ def kinematics(
     json: Annotated[bool, typer.Option("--json", help="print JSON (a list with --q-file)")] = False,
 ) -> None:
     """Print x1, x2, x_r, x_a, the primitives and all Jacobians at a configuration."""
+    import numpy as np
+
+    from cdtsqp.cdts.primitives import PRIMITIVES
+    from cdtsqp.cdts.space import cdts
+    from cdtsqp.robot.kinematics import arm_poses
+    from cdtsqp.robot.model import load_robot
+
     with user_errors():
         r = load_robot(robot)
         if q is not None and q_file is not None:

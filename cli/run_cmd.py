@@ -5,48 +5,33 @@ from __future__ import annotations
 import json as _json
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import TYPE_CHECKING, Annotated, Optional
 
-import numpy as np
 import typer
-from cdtsqp.cli.common import print_json, user_errors, wide_console
-from cdtsqp.cli.robots_cmd import parse_q
+from cdtsqp.cli.common import Controllers, Spec, Wide, controller_names, print_json, spec_path, user_errors, wide_console
 from rich.console import Console
 from rich.markup import escape
-from rich.progress import (
-    BarColumn,
-    MofNCompleteColumn,
-    Progress,
-    TextColumn,
-    TimeRemainingColumn,
-)
 from rich.table import Table
 
-from cdtsqp.control.step import ControlStep
-from cdtsqp.errors import InputError
-from cdtsqp.recording.recorder import spawn_viewer, write_recording
-from cdtsqp.run.runner import RunResult
-from cdtsqp.run.runner import run as run_scenario
-from cdtsqp.run.summary import summary_table
-from cdtsqp.scenario.scenario import Scenario, load_scenario
-from cdtsqp.scenario.spec import schema as spec_schema
-from cdtsqp.service.bridge import run_via
-
-Spec = Annotated[Path, typer.Argument(help="a task spec (YAML)")]
-Controllers = Annotated[Optional[list[str]], typer.Option(
-    "--controller", "-c", help="controller name from the spec (repeat for several; default: all)")]
+if TYPE_CHECKING:  # the library is imported inside the commands (start-up time)
+    from cdtsqp.run.runner import RunResult
+    from cdtsqp.scenario.scenario import Scenario
 
 
 def validate(spec: Spec) -> None:
     """Check a spec (schema, robot, joint names, targets) without running it."""
+    from cdtsqp.scenario.scenario import load_scenario
+
     with user_errors():
-        s = load_scenario(spec)
+        s = load_scenario(spec_path(spec))
     typer.echo(f"{spec}: valid — robot {s.robot.name} ({s.robot.n} joints), {len(s.tasks)} tasks, "
                f"{s.ticks} ticks of {s.dt} s, controllers: {', '.join(s.spec.controllers)}")
 
 
 def schema() -> None:
     """Print the JSON Schema of task specs (for editor completion)."""
+    from cdtsqp.scenario.spec import schema as spec_schema
+
     typer.echo(_json.dumps(spec_schema(), indent=2))
 
 
@@ -60,6 +45,8 @@ def _with_simulator(s: Scenario, sim: str | None) -> Scenario:
 
 
 def _chosen(s: Scenario, controllers: list[str] | None) -> list[str]:
+    from cdtsqp.errors import InputError
+
     names = controllers or list(s.spec.controllers)
     for n in names:
         if n not in s.spec.controllers:
@@ -67,20 +54,22 @@ def _chosen(s: Scenario, controllers: list[str] | None) -> list[str]:
     return names
 
 
-def _recording_path(s: Scenario, controller: str, rrd: Path | None, several: bool, stamp: str) -> Path:
+def _recording_path(s: Scenario, controller: str, rrd: Path | None, several: bool, stamp: str,
+                    out: Path | None = None) -> Path:
     if rrd is not None:
         return rrd.with_name(f"{rrd.stem}-{controller}{rrd.suffix or '.rrd'}") if several else rrd
-    return Path(s.spec.output) / f"{s.name}-{controller}-{stamp}.rrd"
+    return (out or Path(s.spec.output)) / f"{s.name}-{controller}-{stamp}.rrd"
 
 
-def _render(s: Scenario, res: RunResult, path: Path | None, name: str, stamp: str, console: Console) -> str | None:
+def _render(s: Scenario, res: RunResult, path: Path | None, name: str, stamp: str, console: Console,
+            out: Path | None = None) -> str | None:
     """PNG frames of a MuJoCo run whose spec asks for them; a missing GL library is a warning."""
     render = getattr(s.spec.simulator, "render", None)
     if render is None:
         return None
     from cdtsqp.sim.render import RenderError
 
-    out = (path.with_suffix("") if path else Path(s.spec.output) / f"{s.name}-{name}-{stamp}").with_name(
+    out = (path.with_suffix("") if path else (out or Path(s.spec.output)) / f"{s.name}-{name}-{stamp}").with_name(
         (path.stem if path else f"{s.name}-{name}-{stamp}") + "-frames")
     try:
         result = res.simulator.render_frames(out)
@@ -95,15 +84,30 @@ def run(
     sim: Annotated[Optional[str], typer.Option("--sim", help="override the spec's simulator: kinematic | mujoco")] = None,
     json: Annotated[bool, typer.Option("--json", help="print the summaries as one JSON document")] = False,
     rrd: Annotated[Optional[Path], typer.Option("--rrd", help="recording path (suffixed per controller when several)")] = None,
+    out: Annotated[Optional[Path], typer.Option("--out", help="recordings folder (default: the spec's output)",
+                                                metavar="DIR")] = None,
     no_log: Annotated[bool, typer.Option("--no-log", help="write no recording")] = False,
     spawn: Annotated[bool, typer.Option("--spawn", help="open the Rerun viewer on the recording")] = False,
     via: Annotated[Optional[str], typer.Option("--via", help="compute the commands in a `cdtsqp serve` at this "
                                                "endpoint (tcp://...); the simulator is the robot")] = None,
+    wide: Wide = False,
 ) -> None:
     """Run a spec under its controllers; print a summary table and write a Rerun recording per run."""
-    console = wide_console(len(controller or []) or 6, stderr=json)
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from cdtsqp.errors import InputError
+    from cdtsqp.recording.recorder import spawn_viewer, write_recording
+    from cdtsqp.run.runner import run as run_scenario
+    from cdtsqp.run.summary import summary_table
+    from cdtsqp.scenario.scenario import load_scenario
+    from cdtsqp.service.bridge import run_via
+
     with user_errors():
-        s = _with_simulator(load_scenario(spec), sim)
+        controller = controller_names(controller)
+        console = wide_console(len(controller or []) or 6, stderr=json, wide=wide)
+        if rrd is not None and out is not None:
+            raise InputError("--rrd/--out", "", "one of --rrd (a file) or --out (a folder), not both")
+        s = _with_simulator(load_scenario(spec_path(spec)), sim)
         names = _chosen(s, controller)
         stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
         results: list[tuple[str, RunResult, Path | None]] = []
@@ -115,11 +119,11 @@ def run(
                 res = run_via(s, name, via, on_tick=on_tick) if via else run_scenario(s, name, on_tick=on_tick)
                 path = None
                 if not no_log:
-                    path = _recording_path(s, name, rrd, len(names) > 1, stamp)
+                    path = _recording_path(s, name, rrd, len(names) > 1, stamp, out)
                     path.parent.mkdir(parents=True, exist_ok=True)
                     write_recording(res.log, path, model_path=s.robot.model_path)
                 results.append((name, res, path))
-                frames = _render(s, res, path, name, stamp, console)
+                frames = _render(s, res, path, name, stamp, console, out)
                 if frames:
                     console.print(f"  {name}: {frames}")
     if json:
@@ -130,7 +134,7 @@ def run(
         console.print(summary_table([r.summary for _, r, _ in results], [n for n, _, _ in results]))
         for n, r, p in results:
             console.print(f"[bold]{n}[/bold]: {escape(r.summary.verdict)}"
-                          + (f" — stopped early: {escape(r.stopped)}" if r.stopped else ""), soft_wrap=True)
+                          + (f" — stopped early: {escape(r.stopped)}" if r.stopped else ""))
             if p:
                 console.print(f"  recording: {p}", soft_wrap=True)
     if spawn:
@@ -142,15 +146,34 @@ def run(
 def tick(
     spec: Spec,
     q: Annotated[Optional[str], typer.Option("--q", help="Θ as 'v1,...,vn' [rad] (default: the spec's initial)")] = None,
-    controller: Annotated[Optional[str], typer.Option("--controller", "-c", help="controller name (default: the first)")] = None,
-    json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
+    controller: Annotated[Optional[list[str]], typer.Option(
+        "--controller", "-c", help="controller name (default: the first; repeat, or a,b, for several)")] = None,
+    json: Annotated[bool, typer.Option("--json", help="print JSON (a list with several -c)")] = False,
 ) -> None:
     """One control step: task errors, singular values of the task matrices, damping, q̇."""
+    from cdtsqp.cli.robots_cmd import parse_q
+    from cdtsqp.scenario.scenario import load_scenario
+
     with user_errors():
-        s = load_scenario(spec)
-        name = _chosen(s, [controller] if controller else None)[0]
+        s = load_scenario(spec_path(spec))
+        chosen = controller_names(controller)
+        names = _chosen(s, chosen) if chosen else _chosen(s, None)[:1]
         theta = parse_q(q, s.robot, "--q") if q else s.theta0
-        res = ControlStep(s, name)(theta)
+        docs = [_tick(s, spec, name, theta) for name in names]
+    if json:
+        print_json(docs if len(docs) > 1 else docs[0])
+        return
+    for doc in docs:
+        _print_tick(s, doc)
+
+
+def _tick(s: Scenario, spec: str, name: str, theta) -> dict:
+    """One ControlStep of controller ``name`` at Θ, with the per-task and per-level terms."""
+    import numpy as np
+
+    from cdtsqp.control.step import ControlStep
+
+    res = ControlStep(s, name)(theta)
     cmd = res.command
     terms = {t.name: t.terms(res.cdts, theta) for t in s.tasks}
     levels = []
@@ -166,20 +189,23 @@ def tick(
            "levels": levels, "chi": res.chi, "sigma_min": cmd.sigma_min, "damping": cmd.damping,
            "status": cmd.status, "fallback": cmd.fallback, "qdot": cmd.qdot,
            "joint_names": list(s.robot.joint_names)}
-    if json:
-        print_json(doc)
-        return
+    return doc
+
+
+def _print_tick(s: Scenario, doc: dict) -> None:
+    import numpy as np
+
     console = Console()
-    t = Table(title=f"{s.name} · {name}: one tick")
+    t = Table(title=f"{s.name} · {doc['controller']}: one tick")
     for col in ("task", "‖e‖", "singular values of N"):
         t.add_column(col, overflow="fold")
     for d in doc["tasks"]:
         t.add_row(d["name"], f"{d['error_norm']:.3e}", np.array2string(d["singular_values"], precision=4))
     console.print(t)
-    console.print(f"σ_min {cmd.sigma_min:.3e} · damping {cmd.damping:.3e} · χ {res.chi:.3f} · status {cmd.status}"
-                  + (" (fallback)" if cmd.fallback else ""))
+    console.print(f"σ_min {doc['sigma_min']:.3e} · damping {doc['damping']:.3e} · χ {doc['chi']:.3f} · "
+                  f"status {doc['status']}" + (" (fallback)" if doc["fallback"] else ""))
     q_table = Table(title="q̇ [rad/s]")
     for j in s.robot.joint_names:
-        q_table.add_column(j)
-    q_table.add_row(*[f"{v:+.4f}" for v in cmd.qdot])
+        q_table.add_column(j, overflow="fold")
+    q_table.add_row(*[f"{v:+.4f}" for v in doc["qdot"]])
     console.print(q_table)

@@ -7,22 +7,18 @@ from pathlib import Path
 from typing import Annotated, Optional
 
 import typer
-from cdtsqp.cli.common import user_errors
+from cdtsqp.cli.common import Spec, spec_path, user_errors
 from rich.console import Console
 
-from cdtsqp.scenario.scenario import load_scenario
-from cdtsqp.service.protocol import MAX_FRAME, PROTOCOL_VERSION
-from cdtsqp.service.server import (
-    DEFAULT_BIND,
-    Service,
-    ServiceConfig,
-    is_loopback,
-    set_realtime,
-)
+# The defaults of cdtsqp.service.server.DEFAULT_BIND and cdtsqp.service.protocol.MAX_FRAME, spelt
+# here so that `cdtsqp --help` need not import the service (ZeroMQ, the scenario); a test checks
+# that they agree.
+DEFAULT_BIND = "tcp://127.0.0.1:5555"
+MAX_FRAME = 64 * 1024
 
 
 def serve(
-    spec: Annotated[Path, typer.Argument(help="a task spec (YAML)")],
+    spec: Spec,
     bind: Annotated[str, typer.Option("--bind", help="ZeroMQ endpoint to listen on (tcp://HOST:PORT; "
                                                      "PORT * picks a free one)")] = DEFAULT_BIND,
     allow_remote: Annotated[bool, typer.Option("--allow-remote", help="allow a --bind address other than "
@@ -32,8 +28,8 @@ def serve(
     timeout: Annotated[float, typer.Option("--timeout", help="close a session idle for this long, in seconds")] = 10.0,
     max_sessions: Annotated[int, typer.Option("--max-sessions", min=1, help="most sessions open at once")] = 32,
     max_frame: Annotated[int, typer.Option("--max-frame", min=256, help="largest request frame, in bytes")] = MAX_FRAME,
-    output: Annotated[Optional[Path], typer.Option("--output", help="recording directory (default: the spec's "
-                                                                    "output)")] = None,
+    output: Annotated[Optional[Path], typer.Option("--out", "--output", help="recording directory (default: "
+                                                                             "the spec's output)", metavar="DIR")] = None,
     no_log: Annotated[bool, typer.Option("--no-log", help="write no recordings")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no per-session lines on stderr")] = False,
     realtime: Annotated[Optional[int], typer.Option("--realtime", help="run under SCHED_FIFO at this priority "
@@ -44,9 +40,13 @@ def serve(
     Prints one line `listening on ENDPOINT` on stdout when ready; SIGINT/SIGTERM stop it after
     every open session's recording is written (exit 0).
     """
+    from cdtsqp.scenario.scenario import load_scenario
+    from cdtsqp.service.protocol import PROTOCOL_VERSION
+    from cdtsqp.service.server import Service, ServiceConfig, is_loopback, set_realtime
+
     err = Console(stderr=True, highlight=False)
     with user_errors():
-        s = load_scenario(spec)
+        s = load_scenario(spec_path(spec))
         cfg = ServiceConfig(bind=bind, allow_remote=allow_remote, controller=controller, timeout=timeout,
                             max_sessions=max_sessions, max_frame=max_frame, record=not no_log, output=output)
         service = Service(s, cfg, log=None if quiet else (lambda m: err.print(m, markup=False, soft_wrap=True)))

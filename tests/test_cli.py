@@ -111,3 +111,126 @@ def test_tick_reports_errors_singular_values_and_qdot(tmp_path):
     assert doc["damping"] >= 0 and doc["status"] == "ok"
     bad = runner.invoke(app, ["tick", str(TASKS / "nao_tray.yaml"), "--q", "1,2,3"])
     assert bad.exit_code == 2
+
+
+# --- start-up, --version, shipped specs by name, consistent options, 80-column tables ------------
+
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+from cdtsqp.cli.common import controller_names  # noqa: E402
+from cdtsqp.data import TASKS_DIR, find_spec, shipped_specs  # noqa: E402
+from cdtsqp.errors import SpecError  # noqa: E402
+
+HEAVY = ("numpy", "scipy", "pinocchio", "mujoco", "numba", "rerun", "matplotlib", "zmq")
+
+
+def _modules_after(argv: list[str]) -> set[str]:
+    """The heavy top-level modules imported by `cdtsqp ARGV` in a fresh interpreter."""
+    code = ("import sys\nfrom cdtsqp.cli.main import app\n"
+            f"try:\n    app({argv!r})\nexcept SystemExit:\n    pass\n"
+            f"print(sorted(m for m in {HEAVY!r} if m in sys.modules), file=sys.stderr)")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    return set(eval(p.stderr.strip().splitlines()[-1]))
+
+
+def test_help_and_version_import_none_of_the_heavy_modules():
+    assert _modules_after(["--help"]) == set()
+    assert _modules_after(["--version"]) == set()
+    assert _modules_after(["run", "--help"]) == set()
+
+
+def test_validate_imports_no_rerun_matplotlib_or_zmq():
+    loaded = _modules_after(["validate", str(TASKS / "nao_tray.yaml")])
+    assert "pinocchio" in loaded  # it does load the robot
+    assert not loaded & {"rerun", "matplotlib", "zmq"}
+
+
+def test_version_prints_the_package_version():
+    r = runner.invoke(app, ["--version"])
+    assert r.exit_code == 0 and r.output.startswith("cdtsqp ") and r.output.split()[1][0].isdigit()
+
+
+def test_find_spec_resolves_files_and_shipped_names(tmp_path):
+    assert find_spec("nao_tray") == TASKS_DIR / "nao_tray.yaml"
+    assert find_spec("nao_tray.yaml") == TASKS_DIR / "nao_tray.yaml"
+    assert find_spec("paper/fig2_dls_vs_sri") == TASKS_DIR / "paper" / "fig2_dls_vs_sri.yaml"
+    own = short_spec(tmp_path)
+    assert find_spec(own) == own and find_spec(str(own)) == own
+    assert {"nao_tray", "panda_box", "paper/fig2_dls_vs_sri"} <= set(shipped_specs())
+    with pytest.raises(SpecError, match="shipped spec name .*nao_tray"):
+        find_spec("nao_tary")
+
+
+def test_commands_take_a_shipped_spec_by_name():
+    r = runner.invoke(app, ["validate", "paper/fig2_dls_vs_sri"])
+    assert r.exit_code == 0 and "valid" in r.output, r.output
+    r = runner.invoke(app, ["tick", "nao_tray", "-c", "cf-sri", "--json"])
+    assert r.exit_code == 0 and json.loads(r.output)["controller"] == "cf-sri"
+    bad = runner.invoke(app, ["validate", "nao_tary"])
+    assert bad.exit_code == 2 and "nao_tray" in bad.output and "Traceback" not in bad.output
+
+
+def test_controller_names_accept_repeats_and_commas():
+    assert controller_names(None) is None and controller_names([]) is None
+    assert controller_names(["cf-sri"]) == ["cf-sri"]
+    assert controller_names(["cf-sri,cf-dls", "qp-sri"]) == ["cf-sri", "cf-dls", "qp-sri"]
+
+
+def test_run_takes_comma_controllers_and_an_out_folder(tmp_path):
+    spec = short_spec(tmp_path)
+    r = runner.invoke(app, ["run", str(spec), "-c", "cf-sri,cf-dls", "--out", str(tmp_path / "recs"), "--json"])
+    assert r.exit_code == 0, r.output
+    runs = json.loads(r.stdout)["runs"]
+    assert [x["controller"] for x in runs] == ["cf-sri", "cf-dls"]
+    assert all(Path(x["recording"]).parent == tmp_path / "recs" for x in runs)
+    both = runner.invoke(app, ["run", str(spec), "--out", str(tmp_path), "--rrd", str(tmp_path / "a.rrd")])
+    assert both.exit_code == 2 and "--rrd" in both.output
+
+
+def test_tick_takes_several_controllers():
+    r = runner.invoke(app, ["tick", str(TASKS / "nao_tray.yaml"), "-c", "cf-sri", "-c", "cf-dls", "--json"])
+    assert r.exit_code == 0, r.output
+    assert [d["controller"] for d in json.loads(r.output)] == ["cf-sri", "cf-dls"]
+
+
+def test_compare_takes_repeated_and_comma_controllers(tmp_path):
+    spec = short_spec(tmp_path)
+    r = runner.invoke(app, ["compare", str(spec), "-c", "cf-sri,cf-dls", "-c", "qp-sri", "--out", str(tmp_path / "cmp")])
+    assert r.exit_code == 0, r.output
+    doc = json.loads((tmp_path / "cmp" / "metrics.json").read_text())
+    assert {"cf-sri", "cf-dls", "qp-sri"} <= set(json.dumps(doc).replace('"', " ").split())
+
+
+def test_serve_defaults_match_the_library():
+    from cdtsqp.cli import serve_cmd
+    from cdtsqp.service.protocol import MAX_FRAME
+    from cdtsqp.service.server import DEFAULT_BIND
+
+    assert (serve_cmd.DEFAULT_BIND, serve_cmd.MAX_FRAME) == (DEFAULT_BIND, MAX_FRAME)
+
+
+def _fits(output: str, width: int = 80) -> None:
+    from rich.cells import cell_len  # terminal cells: the dot of q̇ is a combining character
+
+    long = [line for line in output.splitlines() if cell_len(line) > width]
+    assert not long, "\n".join(long)
+
+
+def test_tables_fit_80_columns(tmp_path):
+    narrow = CliRunner(env={"COLUMNS": "80"})
+    r = narrow.invoke(app, ["robots"])
+    assert r.exit_code == 0 and "panda_dual" in r.output
+    _fits(r.output)
+    r = narrow.invoke(app, ["run", str(TASKS / "nao_tray.yaml"), "-c", "cf-sri", "--no-log"])
+    assert r.exit_code == 0 and "min σ_min" in r.output, r.output
+    _fits(r.output)
+    spec = short_spec(tmp_path)
+    r = runner.invoke(app, ["run", str(spec), "-c", "cf-sri", "-c", "qp-sri", "--json"])
+    recs = [run["recording"] for run in json.loads(r.stdout)["runs"]]
+    r = narrow.invoke(app, ["inspect", *recs, "--out", str(tmp_path / "csv")])
+    assert r.exit_code == 0 and "run summary" in r.output, r.output
+    _fits(r.output.split("CSV of")[0])  # the CSV file list is paths, printed whole
+    assert (tmp_path / "csv").is_dir()
+    wide = runner.invoke(app, ["inspect", *recs, "--wide"])
+    assert wide.exit_code == 0 and max(map(len, wide.output.splitlines())) > 80

@@ -34,12 +34,13 @@ def robots(json: Annotated[bool, typer.Option("--json", help="print JSON")] = Fa
     if json:
         print_json(rows)
         return
-    t = Table(title="shipped robots")
+    folders = sorted({str(Path(row["descriptor"]).parent) for row in rows})
+    t = Table(title="shipped robots", caption=f"descriptors in {', '.join(folders)}")  # the names stay readable
     for col in ("name", "DOF", "arm 1", "arm 2", "descriptor"):
         t.add_column(col, overflow="fold")
     for row in rows:
         arms = [f"{a['name']}: {len(a['joints'])} joints → {a['end_effector']}" for a in row["arms"]]
-        t.add_row(row["name"], str(row["dof"]), *arms, row["descriptor"])
+        t.add_row(row["name"], str(row["dof"]), *arms, Path(row["descriptor"]).name)
     Console(width=200 if wide else None).print(t)
 
 

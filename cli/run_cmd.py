@@ -134,7 +134,8 @@ def run(
         console.print(summary_table([r.summary for _, r, _ in results], [n for n, _, _ in results]))
         for n, r, p in results:
             console.print(f"[bold]{n}[/bold]: {escape(r.summary.verdict)}"
-                          + (f" — stopped early: {escape(r.stopped)}" if r.stopped else ""))
+                          + (f" — stopped early: {escape(r.stopped)}" if r.stopped else ""),
+                          soft_wrap=True)  # prose: the terminal wraps it, a pipe keeps one line per run
             if p:
                 console.print(f"  recording: {p}", soft_wrap=True)
     if spawn:

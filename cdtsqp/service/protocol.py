@@ -7,13 +7,16 @@ them with ``python -m cdtsqp.service.protocol``). Values are SI: positions [rad]
 times [s], compute times [µs].
 
 Numbers are validated strictly (no strings for numbers, no booleans for integers); NaN and ±inf
-pass the models on purpose, so that the service can answer them with their own code
-(``NON_FINITE``) instead of a generic ``BAD_MESSAGE``.
+are answered with their own code (``NON_FINITE``) instead of a generic ``BAD_MESSAGE``: the
+service looks for them in ``q``, ``t`` and ``targets`` before the models (:func:`non_finite_field`),
+so a model that refuses NaN itself (a positive distance, a unit quaternion) cannot turn them into
+``BAD_MESSAGE``. Finite values outside their bound (``WORKSPACE_M``, ``MAX_TIME_S``) get ``OUT_OF_RANGE``.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import sys
 from enum import IntEnum
 from typing import Annotated, Any, Literal, Union
@@ -29,6 +32,15 @@ PROTOCOL_VERSION = 1
 MAX_FRAME = 64 * 1024
 #: Frames above this are never buffered: ZeroMQ drops the sender's connection (ZMQ_MAXMSGSIZE) [bytes].
 HARD_FRAME_LIMIT = 32 * 1024 * 1024
+#: Workspace bound [m]: a target position (or relative offset) or distance longer than this is refused
+#: (OUT_OF_RANGE); no arm the service drives reaches that far, and squaring it stays finite.
+WORKSPACE_M = 10.0
+#: Largest other target number (quaternion/rpy/joint/manipulability values) accepted, in its unit.
+MAX_TARGET_VALUE = 1e3
+#: Largest |t| of a tick [s] (~31.7 years): recordings store time as int64 nanoseconds (limit ~9.2e9 s).
+MAX_TIME_S = 1e9
+#: Longest hello token [characters].
+MAX_TOKEN = 256
 
 
 class Status(IntEnum):
@@ -46,11 +58,15 @@ class Status(IntEnum):
     ROBOT_MISMATCH = 21  # hello: robot name or joint names differ from the spec's
     UNKNOWN_CONTROLLER = 22  # hello: no such controller in the spec
     SERVICE_FULL = 23  # hello: as many sessions open as the service allows
+    CLIENT_LIMIT = 24  # hello: this client (peer address) holds as many sessions as one client may
+    RATE_LIMITED = 25  # hello: this client sent hellos faster than the service allows; retry later
+    UNAUTHORIZED = 26  # hello: the service requires a token and this one is missing or wrong
     UNKNOWN_SESSION = 30  # no open session with this id (never opened, closed, or timed out)
     BAD_LENGTH = 31  # tick: q does not have one value per joint
     NON_FINITE = 32  # tick/set_targets: NaN or ±inf in q, t or a target
     BAD_SEQUENCE = 33  # tick: seq not greater than the last accepted one (repeated or out of order)
     BAD_TARGET = 34  # targets: unknown task, or a target that does not fit the task's primitive
+    OUT_OF_RANGE = 35  # tick/set_targets: a finite value outside its bound (workspace, |t| ≤ MAX_TIME_S)
     INTERNAL = 50  # an unexpected error inside the service (reported, the service keeps serving)
 
     @property
@@ -80,6 +96,8 @@ class Hello(BaseModel):
     robot: str = Field(description="robot name, as the spec's robot descriptor names it")
     joint_names: list[str] = Field(description="joint names in the order q and q̇ use (Θ order of the spec)")
     controller: str | None = Field(None, description="a controller of the spec (default: the service's)")
+    token: str | None = Field(None, max_length=MAX_TOKEN,
+                              description="shared secret, required when the service runs with --token-file")
     ref: Ref
 
 
@@ -90,7 +108,7 @@ class Tick(BaseModel):
     type: Literal["tick"]
     session: SessionId
     seq: Seq
-    t: float = Field(description="robot time of the measurement [s]")
+    t: float = Field(description="robot time of the measurement [s], |t| ≤ MAX_TIME_S")
     q: list[float] = Field(description="measured joint positions Θ [rad], one per joint, in joint_names order")
     targets: Targets | None = None
     ref: Ref
@@ -253,6 +271,36 @@ def decode(frame: bytes, max_frame: int = MAX_FRAME) -> dict[str, Any]:
     return data
 
 
+def non_finite_field(raw: dict[str, Any]) -> str | None:
+    """The first field of a tick or set_targets map holding NaN or ±inf (``q[3]``,
+    ``targets.tray_pose.position[0]``), or None. Looks at ``t``, ``q`` and ``targets`` only, at most 6
+    levels deep (a valid target is 3), so a hostile nesting costs nothing."""
+
+    def walk(x: Any, where: str, depth: int) -> str | None:
+        if isinstance(x, float):
+            return None if math.isfinite(x) else where
+        if depth >= 6:
+            return None
+        if isinstance(x, dict):
+            items = ((f"{where}.{k}", v) for k, v in x.items())
+        elif isinstance(x, list):
+            items = ((f"{where}[{i}]", v) for i, v in enumerate(x))
+        else:
+            return None
+        for w, v in items:
+            bad = walk(v, w, depth + 1)
+            if bad is not None:
+                return bad
+        return None
+
+    for key in ("t", "q", "targets"):
+        if key in raw:
+            bad = walk(raw[key], key, 0)
+            if bad is not None:
+                return bad
+    return None
+
+
 def json_schema() -> dict[str, Any]:
     """JSON Schema of every message (docs/protocol.schema.json is this, pretty-printed)."""
     requests = TypeAdapter(Request).json_schema()
@@ -265,6 +313,8 @@ def json_schema() -> dict[str, Any]:
                        "(robot -> service) or a reply (service -> robot).",
         "x-protocol-version": PROTOCOL_VERSION,
         "x-max-frame-bytes": MAX_FRAME,
+        "x-workspace-m": WORKSPACE_M,
+        "x-max-time-s": MAX_TIME_S,
         "x-status-codes": {s.name: int(s) for s in Status},
         "oneOf": [{"$ref": "#/$defs/request"}, {"$ref": "#/$defs/reply"}],
         "$defs": {"request": requests, "reply": replies, **defs},

@@ -5,6 +5,11 @@ copy of the scenario's task list, so sessions never share state. Every request i
 full before anything changes: a refused request (:class:`Refused`) leaves the session exactly
 as it was. Accepted ticks are appended to a :class:`~cdtsqp.run.runlog.RunLog` (no allocation); the
 service writes the log to a Rerun recording when the session closes.
+
+Memory is bounded per session (docs/protocol.md, "Limits"): the log starts small and grows with
+the ticks actually received, a log handed to the writer is a compact copy of its rows only, a
+log with no tick is never written (no file), and at most ``MAX_EVENTS`` text events are kept per
+log segment (the rest are counted in one closing event).
 """
 
 from __future__ import annotations
@@ -25,10 +30,34 @@ from cdtsqp.run.runner import run_meta
 from cdtsqp.scenario.retarget import NonFiniteTarget, retargeted, target_coefficients
 from cdtsqp.scenario.scenario import Scenario
 from cdtsqp.scenario.spec import Target
-from cdtsqp.service.protocol import Status, Tick
+from cdtsqp.service.protocol import MAX_TARGET_VALUE, MAX_TIME_S, WORKSPACE_M, Status, Tick
 from cdtsqp.tasks.base import Task
 
 _NAN8 = [math.nan] * 8
+#: Rows a session's log starts with; it doubles when full (a session's memory follows its ticks).
+INITIAL_ROWS = 256
+#: Text events kept per log segment (fallbacks, safe stops, target changes); later ones are counted.
+MAX_EVENTS = 1000
+
+
+def compact(log: RunLog) -> RunLog:
+    """A copy of ``log`` holding exactly its rows (what is pickled to the writer, not the capacity)."""
+    arrays = {name: getattr(log, name) for name in RunLog._ARRAYS}
+    return RunLog.from_arrays(log.meta, arrays, list(log.status_names), list(log.events))
+
+
+def _bounded(target: Target, field: str) -> None:
+    """Refuse (OUT_OF_RANGE) a finite target beyond the workspace bound (docs/protocol.md)."""
+    if target.position is not None and math.hypot(*target.position) > WORKSPACE_M:
+        raise Refused(Status.OUT_OF_RANGE, f"targets.{field}.position: a translation of at most {WORKSPACE_M:g} m "
+                                           f"(the workspace bound), got {math.hypot(*target.position):.6g} m")
+    if target.distance is not None and target.distance > WORKSPACE_M:
+        raise Refused(Status.OUT_OF_RANGE, f"targets.{field}.distance: at most {WORKSPACE_M:g} m (the workspace "
+                                           f"bound), got {target.distance:.6g} m")
+    big = [v for v in target.numbers() if abs(v) > MAX_TARGET_VALUE]
+    if big:
+        raise Refused(Status.OUT_OF_RANGE, f"targets.{field}: values of magnitude at most {MAX_TARGET_VALUE:g}, "
+                                           f"got {big[0]:.6g}")
 
 
 class Refused(Exception):
@@ -45,6 +74,7 @@ class Session:
     def __init__(self, sid: str, scenario: Scenario, controller: str, recording: Path | None,
                  segment_ticks: int, now: float):
         self.id, self.controller = sid, controller
+        self.client = b""  # key of the client that opened it (the service's per-client limit)
         self.scenario = dataclasses.replace(scenario, tasks=list(scenario.tasks))  # own task list
         self.step = self.scenario.control_step(controller)
         self.recording, self.segment_ticks = recording, max(int(segment_ticks), 1)
@@ -59,10 +89,25 @@ class Session:
         self.last_seen = now  # [s] monotonic time of the last accepted request
         self.ticks = 0
         self._no_stop = np.zeros(self.n, dtype=bool)
+        self._dropped_events = 0  # events of the current segment not kept (beyond MAX_EVENTS)
 
     def _new_log(self) -> RunLog:
-        cap = min(self.scenario.ticks, self.segment_ticks)
+        cap = min(self.scenario.ticks, self.segment_ticks, INITIAL_ROWS)
         return RunLog(run_meta(self.scenario, self.controller, "remote"), cap)
+
+    def _event(self, tick: int, level: str, text: str) -> None:
+        if len(self.log.events) < MAX_EVENTS:
+            self.log.event(tick, level, text)
+        else:
+            self._dropped_events += 1
+
+    def _finished(self, log: RunLog) -> RunLog:
+        """The current segment's log, compact, with the count of events not kept."""
+        if self._dropped_events:
+            log.event(max(log.ticks - 1, 0), "warn", f"{self._dropped_events} more events not recorded "
+                                                     f"(at most {MAX_EVENTS} per recording)")
+            self._dropped_events = 0
+        return compact(log)
 
     def segment_path(self, index: int) -> Path | None:
         """Recording path of log segment ``index`` (0: the announced path; then ``stem.1.rrd``...)."""
@@ -79,12 +124,21 @@ class Session:
             theta = q if q is not None else (self.last_q if self.last_q is not None else self.scenario.theta0)
             return cdts(arm_poses(r, theta), self.last_x_r)
 
+        for name, target in targets.items():
+            _bounded(target, name)
         try:
-            return retargeted(self.scenario.tasks, targets, self.scenario, start, source="targets")
+            tasks = retargeted(self.scenario.tasks, targets, self.scenario, start, source="targets")
         except NonFiniteTarget as exc:
             raise Refused(Status.NON_FINITE, str(exc)) from None
         except InputError as exc:
             raise Refused(Status.BAD_TARGET, str(exc)) from None
+        except (ArithmeticError, ValueError) as exc:  # a target the task's arithmetic cannot take
+            raise Refused(Status.OUT_OF_RANGE, f"a target the task can compute ({type(exc).__name__}: {exc})") from None
+        for t, old in zip(tasks, self.scenario.tasks):
+            if t is not old and not all(math.isfinite(v) for v in target_coefficients(t)):
+                raise Refused(Status.OUT_OF_RANGE, f"targets.{t.name}: a target whose coefficients are finite "
+                                                   "(it overflows; stay inside the workspace bound)")
+        return tasks
 
     def _checked_q(self, msg: Tick) -> np.ndarray:
         q = np.array(msg.q, dtype=np.float64)
@@ -95,6 +149,9 @@ class Session:
             bad = np.flatnonzero(~np.isfinite(q)).tolist()
             raise Refused(Status.NON_FINITE, f"finite q [rad] and t [s]; non-finite q at joints {bad}"
                           if bad else f"a finite t [s], got {msg.t}")
+        if abs(msg.t) > MAX_TIME_S:
+            raise Refused(Status.OUT_OF_RANGE, f"a tick time |t| ≤ {MAX_TIME_S:g} s (recordings store time in "
+                                               f"int64 nanoseconds), got {msg.t:.6g} s")
         if self.last_seq is not None and msg.seq <= self.last_seq:
             what = "repeated" if msg.seq == self.last_seq else "out of order"
             raise Refused(Status.BAD_SEQUENCE, f"seq {msg.seq} is {what}: the last accepted tick had seq "
@@ -106,7 +163,7 @@ class Session:
     def _apply(self, tasks: list[Task], tick: int) -> dict[str, list[float]]:
         changed = {t.name: target_coefficients(t) for t, old in zip(tasks, self.scenario.tasks) if t is not old}
         self.scenario.tasks[:] = tasks  # the ControlStep reads this list
-        self.log.event(tick, "info", "targets changed: " + ", ".join(changed))
+        self._event(tick, "info", "targets changed: " + ", ".join(changed))
         return changed
 
     def set_targets(self, targets: Mapping[str, Target], now: float) -> dict:
@@ -122,7 +179,7 @@ class Session:
         tasks = self._targets(msg.targets, q) if msg.targets else None
         # ---- accepted: from here on the session changes
         if self.log.ticks >= self.segment_ticks:
-            self.segments.append((self.log, self.segment_path(self.segment_no)))
+            self.segments.append((self._finished(self.log), self.segment_path(self.segment_no)))
             self.segment_no += 1
             self.log = self._new_log()
         k = self.log.ticks
@@ -148,13 +205,13 @@ class Session:
             poses = (c.x1, c.x2, c.x_a, c.x_r)
             self.last_x_r = c.x_r
             if cmd.fallback:
-                self.log.event(k, "warn", f"solver status '{cmd.status}': fallback command used")
+                self._event(k, "warn", f"solver status '{cmd.status}': fallback command used")
         else:
             status, solver = Status.SAFE_STOP, f"safe stop (q̇ = 0): the control step failed ({why})"
             qdot, err, chi = np.zeros(self.n), np.full(len(self.task_names), np.nan), math.nan
             sigma = damping = math.nan
             poses = (np.array(_NAN8),) * 4
-            self.log.event(k, "error", f"tick seq {msg.seq}: {solver}")
+            self._event(k, "error", f"tick seq {msg.seq}: {solver}")
         solve_us = cmd.solve_us if cmd is not None else 0.0
         self.log.append(msg.t, q, qdot, err, sigma, damping, chi, compute_us, solve_us, solver,
                         status != Status.OK, self._no_stop, *poses)
@@ -175,8 +232,17 @@ class Session:
         out, self.segments = self.segments, []
         return [(log, p) for log, p in out if p is not None]
 
+    @property
+    def written(self) -> bool:
+        """True when the session has a recording (it records and computed at least one tick)."""
+        return self.recording is not None and self.ticks > 0
+
     def close(self) -> list[tuple[RunLog, Path]]:
-        """Every log segment not yet written, with its recording path (empty when not recording)."""
-        out = self.segments + [(self.log, self.segment_path(self.segment_no))]
+        """Every log segment not yet written, with its recording path (empty when not recording);
+        a segment without ticks is left out: a session with no tick writes no file. The session
+        keeps no log afterwards."""
+        last = (self._finished(self.log), self.segment_path(self.segment_no)) if self.log.ticks else None
+        out = self.segments + ([last] if last else [])
         self.segments = []
+        self.log = None  # type: ignore[assignment] — closed: nothing retained
         return [(log, p) for log, p in out if p is not None]

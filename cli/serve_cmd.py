@@ -17,6 +17,7 @@ from cdtsqp.service.server import (
     Service,
     ServiceConfig,
     is_loopback,
+    read_token,
     set_realtime,
 )
 
@@ -32,6 +33,13 @@ def serve(
     timeout: Annotated[float, typer.Option("--timeout", help="close a session idle for this long, in seconds")] = 10.0,
     max_sessions: Annotated[int, typer.Option("--max-sessions", min=1, help="most sessions open at once")] = 32,
     max_frame: Annotated[int, typer.Option("--max-frame", min=256, help="largest request frame, in bytes")] = MAX_FRAME,
+    max_sessions_per_client: Annotated[int, typer.Option("--max-sessions-per-client", min=1, help="most sessions "
+                                                         "one client (peer address) holds at once")] = 16,
+    hello_rate: Annotated[float, typer.Option("--hello-rate", min=0.001, help="hellos per second one client may "
+                                              "send, sustained")] = 20.0,
+    hello_burst: Annotated[int, typer.Option("--hello-burst", min=1, help="hellos one client may send at once")] = 40,
+    token_file: Annotated[Optional[Path], typer.Option("--token-file", help="file holding a shared secret every "
+                                                       "hello must carry (use it with --allow-remote)")] = None,
     output: Annotated[Optional[Path], typer.Option("--output", help="recording directory (default: the spec's "
                                                                     "output)")] = None,
     no_log: Annotated[bool, typer.Option("--no-log", help="write no recordings")] = False,
@@ -47,8 +55,11 @@ def serve(
     err = Console(stderr=True, highlight=False)
     with user_errors():
         s = load_scenario(spec)
+        token = read_token(token_file) if token_file is not None else None
         cfg = ServiceConfig(bind=bind, allow_remote=allow_remote, controller=controller, timeout=timeout,
-                            max_sessions=max_sessions, max_frame=max_frame, record=not no_log, output=output)
+                            max_sessions=max_sessions, max_frame=max_frame, record=not no_log, output=output,
+                            max_sessions_per_client=max_sessions_per_client, hello_rate=hello_rate,
+                            hello_burst=hello_burst, token=token)
         service = Service(s, cfg, log=None if quiet else (lambda m: err.print(m, markup=False, soft_wrap=True)))
         if realtime is not None:
             try:
@@ -57,6 +68,9 @@ def serve(
                 service.close()
                 raise
     where = "" if is_loopback(service.endpoint) else "  [not loopback: reachable from the network]"
+    if where and token_file is None:
+        err.print("warning: --allow-remote without --token-file: anyone who reaches the port can command",
+                  markup=False, soft_wrap=True)
     typer.echo(f"listening on {service.endpoint} (protocol v{PROTOCOL_VERSION}, spec {spec}, "
                f"default controller {service.default_controller}){where}")
     sys.stdout.flush()

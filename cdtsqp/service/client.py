@@ -127,12 +127,16 @@ class Client:
 
     # ------------------------------------------------------------------ protocol
 
-    def hello(self, robot: str, joint_names: Sequence[str], controller: str | None = None) -> str:
-        """Open a session for ``robot`` (its joints in Θ order); returns the session id."""
+    def hello(self, robot: str, joint_names: Sequence[str], controller: str | None = None,
+              token: str | None = None) -> str:
+        """Open a session for ``robot`` (its joints in Θ order); returns the session id.
+        ``token``: the service's shared secret, when it runs with ``--token-file``."""
         msg: dict[str, Any] = {"type": "hello", "version": PROTOCOL_VERSION, "robot": robot,
                                "joint_names": list(joint_names)}
         if controller is not None:
             msg["controller"] = controller
+        if token is not None:
+            msg["token"] = token
         self.welcome = self._ok(msg, "welcome")
         self.session, self.seq = self.welcome["session"], -1
         return self.session

@@ -7,16 +7,24 @@ Sessions idle longer than ``timeout`` are closed by a sweep between requests. Re
 written by a worker process (:mod:`cdtsqp.recording.writer`), off the tick path; shutdown (``stop()``, SIGINT, SIGTERM) stops
 reading requests, closes every session and waits for every recording before returning, so a
 stopped service loses no tick it answered.
+
+Limits (docs/protocol.md, "Limits"): a client — the peer's IP address (tcp), else its ZeroMQ
+routing identity — may hold ``max_sessions_per_client`` sessions and open them at
+``hello_rate`` per second (token bucket of ``hello_burst``); with a ``token`` every hello must
+carry it. A closed session leaves nothing behind in this process once its log is handed to the
+writer (per-client state is dropped when its last session closes and its bucket is full again).
 """
 
 from __future__ import annotations
 
 import gc
+import hmac
 import ipaddress
 import math
 import os
 import secrets
 import signal
+import tempfile
 import threading
 import time
 import traceback
@@ -36,6 +44,7 @@ from cdtsqp.scenario.scenario import Scenario
 from cdtsqp.service.protocol import (
     HARD_FRAME_LIMIT,
     MAX_FRAME,
+    MAX_TOKEN,
     PROTOCOL_VERSION,
     REQUESTS,
     Bye,
@@ -46,6 +55,7 @@ from cdtsqp.service.protocol import (
     Tick,
     decode,
     encode,
+    non_finite_field,
 )
 from cdtsqp.service.session import Refused, Session
 
@@ -92,6 +102,17 @@ def set_realtime(priority: int) -> int:
     return len(tids)
 
 
+def read_token(path: Path) -> str:
+    """The shared secret in ``path`` (surrounding whitespace stripped), or InputError naming the file."""
+    try:
+        text = Path(path).read_text(encoding="utf-8").strip()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError("--token-file", "", "a readable UTF-8 file holding the token", f"{str(path)!r} ({exc})") from None
+    if not 8 <= len(text) <= MAX_TOKEN:
+        raise InputError("--token-file", "", f"a token of 8 to {MAX_TOKEN} characters", f"{len(text)} in {str(path)!r}")
+    return text
+
+
 @dataclass(frozen=True)
 class ServiceConfig:
     """How the service runs; every field has a ``cdtsqp serve`` option."""
@@ -106,6 +127,10 @@ class ServiceConfig:
     output: Path | None = None  # recording directory (None: the spec's output)
     segment_ticks: int = 1_000_000  # a session's log is written and restarted every this many ticks
     poll_ms: int = 50  # [ms] longest wait between sweeps / stop checks
+    max_sessions_per_client: int = 16  # sessions one client (peer IP, else routing identity) may hold
+    hello_rate: float = 20.0  # [1/s] hellos one client may send, sustained (token bucket)
+    hello_burst: int = 40  # hellos one client may send at once (bucket size)
+    token: str | None = field(default=None, repr=False)  # shared secret every hello must carry (None: none)
 
 
 class ServiceReport(NamedTuple):
@@ -141,10 +166,20 @@ class Service:
                              repr(config.controller))
         if not (config.timeout > 0 and math.isfinite(config.timeout)):
             raise InputError("--timeout", "", "a finite session timeout > 0 (seconds)", repr(config.timeout))
+        if not (config.hello_rate > 0 and math.isfinite(config.hello_rate)):
+            raise InputError("--hello-rate", "", "a finite hello rate > 0 (per second)", repr(config.hello_rate))
+        if config.hello_burst < 1 or config.max_sessions_per_client < 1:
+            raise InputError("--hello-burst/--max-sessions-per-client", "", "at least 1",
+                             f"{config.hello_burst}/{config.max_sessions_per_client}")
+        if config.token is not None and not config.token:
+            raise InputError("--token-file", "", "a non-empty token", "an empty one")
         self.scenario, self.config = scenario, config
         self.default_controller = config.controller or controllers[0]
         self.output = Path(config.output) if config.output is not None else Path(scenario.spec.output)
+        if config.record:
+            _check_output(self.output, "--output" if config.output is not None else f"{scenario.path}: output")
         self.sessions: dict[str, Session] = {}
+        self._clients: dict[bytes, _Client] = {}  # client key -> open sessions and hello bucket
         self._log = log or (lambda _msg: None)
         self._stop = threading.Event()
         self._counts = _Counts()
@@ -183,7 +218,7 @@ class Service:
                 if sock.poll(self.config.poll_ms):
                     for _ in range(256):  # drain what is queued, then sweep
                         try:
-                            frames = sock.recv_multipart(zmq.NOBLOCK)
+                            frames = sock.recv_multipart(zmq.NOBLOCK, copy=False)
                         except zmq.Again:
                             break
                         self._serve_one(frames)
@@ -201,8 +236,9 @@ class Service:
                 signal.signal(sig, handler)
         return self._shutdown()
 
-    def _serve_one(self, frames: list[bytes]) -> None:
+    def _serve_one(self, zframes: list[zmq.Frame]) -> None:
         t0 = time.perf_counter_ns()
+        frames = [f.bytes for f in zframes]
         ident, body = frames[0], frames[1:]
         envelope = [ident, b""] if len(body) >= 2 and body[0] == b"" else [ident]
         payload = body[-1] if len(body) - (len(envelope) - 1) == 1 else None
@@ -210,7 +246,7 @@ class Service:
             reply = self._error(Status.BAD_FRAME, "one frame per message (a DEALER) or an empty delimiter "
                                                   f"and one frame (a REQ); got {len(body)} frames", None)
         else:
-            reply = self._reply(payload)
+            reply = self._reply(payload, lambda: _client_key(zframes[-1], ident))
             if reply["type"] == "command":
                 reply["diagnostics"]["service_us"] = (time.perf_counter_ns() - t0) * 1e-3
         try:
@@ -224,7 +260,7 @@ class Service:
 
     # ------------------------------------------------------------------ requests
 
-    def _reply(self, payload: bytes) -> dict[str, Any]:
+    def _reply(self, payload: bytes, client: Callable[[], bytes] = lambda: b"") -> dict[str, Any]:
         raw: dict[str, Any] | None = None
         try:
             raw = decode(payload, self.config.max_frame)
@@ -232,13 +268,21 @@ class Service:
             model = REQUESTS.get(kind) if isinstance(kind, str) else None
             if model is None:
                 raise Refused(Status.UNKNOWN_TYPE, f"'type' one of {', '.join(REQUESTS)}, got {kind!r}")
-            if model is Hello and raw.get("version") != PROTOCOL_VERSION:
-                raise Refused(Status.VERSION_MISMATCH, f"protocol version {PROTOCOL_VERSION}, got {raw.get('version')!r}")
+            now = time.monotonic()
+            key = b""
+            if model is Hello:  # the rate limit first: every hello counts, refused ones too
+                key = client()
+                self._take_hello(key, now)
+                if raw.get("version") != PROTOCOL_VERSION:
+                    raise Refused(Status.VERSION_MISMATCH, f"protocol version {PROTOCOL_VERSION}, got {raw.get('version')!r}")
+            elif model is Tick or model is SetTargets:  # NaN/inf get their own code, whatever the models say
+                bad = non_finite_field(raw)
+                if bad is not None:
+                    raise Refused(Status.NON_FINITE, f"finite numbers; '{bad}' is NaN or ±inf")
             try:
                 msg = model.model_validate(raw)
             except ValidationError as exc:
                 raise Refused(Status.BAD_MESSAGE, _validation_text(exc)) from None
-            now = time.monotonic()
             if isinstance(msg, Tick):
                 reply = self._session(msg.session).tick(msg, now)
                 self._counts.ticks += 1
@@ -247,14 +291,14 @@ class Service:
                     self._write_all(s.full_segments())
                 return reply
             if isinstance(msg, Hello):
-                return self._hello(msg, now)
+                return self._hello(msg, now, key)
             if isinstance(msg, SetTargets):
                 return {**self._session(msg.session).set_targets(msg.targets, now), "ref": msg.ref}
             assert isinstance(msg, Bye)
             s = self._session(msg.session)
             self._close(s, "bye")
             return {"type": "goodbye", "status": int(Status.OK), "session": s.id, "ticks": s.ticks,
-                    "recording": str(s.segment_path(s.segment_no)) if s.recording else None, "ref": msg.ref}
+                    "recording": str(s.segment_path(s.segment_no)) if s.written else None, "ref": msg.ref}
         except FrameError as exc:
             return self._error(exc.status, str(exc), raw)
         except Refused as exc:
@@ -282,7 +326,26 @@ class Service:
                                                   "(never opened, closed by bye, or timed out)")
         return s
 
-    def _hello(self, msg: Hello, now: float) -> dict[str, Any]:
+    def _take_hello(self, key: bytes, now: float) -> None:
+        """Spend one hello of client ``key``'s bucket (RATE_LIMITED when it is empty)."""
+        c = self._clients.get(key)
+        if c is None:
+            c = self._clients[key] = _Client(float(self.config.hello_burst), now)
+        cfg = self.config
+        c.bucket = min(float(cfg.hello_burst), c.bucket + (now - c.refilled) * cfg.hello_rate)
+        c.refilled = now
+        if c.bucket < 1.0:
+            wait = (1.0 - c.bucket) / cfg.hello_rate
+            raise Refused(Status.RATE_LIMITED, f"at most {cfg.hello_rate:g} hellos per second from one client "
+                                               f"(bursts of {cfg.hello_burst}); retry in {wait:.3g} s")
+        c.bucket -= 1.0
+
+    def _hello(self, msg: Hello, now: float, key: bytes = b"") -> dict[str, Any]:
+        token = self.config.token
+        if token is not None and not (msg.token is not None and hmac.compare_digest(
+                msg.token.encode("utf-8", "surrogatepass"), token.encode("utf-8", "surrogatepass"))):
+            raise Refused(Status.UNAUTHORIZED, "the service's token in hello.token (serve --token-file); "
+                                               + ("it is missing" if msg.token is None else "it does not match"))
         r = self.scenario.robot
         if msg.robot != r.name or tuple(msg.joint_names) != tuple(r.joint_names):
             raise Refused(Status.ROBOT_MISMATCH, f"robot {r.name!r} with joints [{', '.join(r.joint_names)}] "
@@ -294,10 +357,18 @@ class Service:
             raise Refused(Status.UNKNOWN_CONTROLLER, f"a controller of the spec: {', '.join(controllers)}; got {name!r}")
         if len(self.sessions) >= self.config.max_sessions:
             raise Refused(Status.SERVICE_FULL, f"at most {self.config.max_sessions} open sessions; close one first")
+        client = self._clients.get(key)
+        if client is None:  # a hello that did not pass _take_hello (in-process callers)
+            client = self._clients[key] = _Client(float(self.config.hello_burst), now)
+        if client.sessions >= self.config.max_sessions_per_client:
+            raise Refused(Status.CLIENT_LIMIT, f"at most {self.config.max_sessions_per_client} open sessions per "
+                                               "client (peer address); close one first")
         sid = secrets.token_hex(8)
         stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
         path = self.output / f"{self.scenario.name}-{name}-{sid}-{stamp}.rrd" if self.config.record else None
         s = Session(sid, self.scenario, name, path, self.config.segment_ticks, now)
+        s.client = key
+        client.sessions += 1
         self.sessions[sid] = s
         self._counts.sessions += 1
         self._log(f"session {sid} opened: controller {name}" + (f", recording {path}" if path else ""))
@@ -311,14 +382,22 @@ class Service:
 
     def _close(self, s: Session, reason: str) -> None:
         del self.sessions[s.id]
+        c = self._clients.get(s.client)
+        if c is not None:
+            c.sessions -= 1
         self._counts.closed[reason] = self._counts.closed.get(reason, 0) + 1
         self._write_all(s.close())
-        self._log(f"session {s.id} closed ({reason}) after {s.ticks} ticks")
+        self._log(f"session {s.id} closed ({reason}) after {s.ticks} ticks"
+                  + ("" if s.written or s.recording is None else ", no tick: no recording"))
 
     def _sweep(self, now: float) -> None:
         limit = now - self.config.timeout
         for s in [s for s in self.sessions.values() if s.last_seen < limit]:
             self._close(s, "timeout")
+        # a client with no session whose bucket has refilled is forgotten (its state would be the same)
+        full = self.config.hello_burst / self.config.hello_rate
+        for key in [k for k, c in self._clients.items() if c.sessions <= 0 and now - c.refilled >= full]:
+            del self._clients[key]
 
     def _write_all(self, logs: list[tuple[RunLog, Path]]) -> None:
         if self._writer is not None:
@@ -338,6 +417,38 @@ class Service:
         c = self._counts
         return ServiceReport(c.sessions, dict(c.closed), c.ticks, dict(c.errors),
                              done.written if done else [], done.failed if done else [])
+
+
+@dataclass
+class _Client:
+    """One client's open sessions and hello bucket (hellos it may still send now)."""
+
+    bucket: float
+    refilled: float  # [s] monotonic time the bucket was last brought up to date
+    sessions: int = 0
+
+
+def _client_key(frame: zmq.Frame, ident: bytes) -> bytes:
+    """The client a request comes from: the peer's IP address (tcp), else its routing identity."""
+    try:
+        addr = frame.get("Peer-Address")
+    except (zmq.ZMQError, AttributeError, TypeError):
+        addr = None
+    return b"addr:" + addr.encode() if addr else b"id:" + ident
+
+
+def _check_output(out: Path, what: str) -> None:
+    """Recordings can be written into ``out`` (created if missing), or InputError naming it — at
+    start, not when the first session closes (docs/protocol.md, "Sessions, timeouts, recordings")."""
+    if out.exists() and not out.is_dir():
+        raise InputError(what, "", "a directory for recordings", f"{str(out)!r}, which is a file")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".cdtsqp-write-check-"):
+            pass
+    except OSError as exc:
+        raise InputError(what, "", "a writable directory for recordings",
+                         f"{str(out)!r} ({exc.strerror or exc})") from None
 
 
 def _validation_text(exc: ValidationError) -> str:

@@ -16,21 +16,15 @@ from cdtsqp.cli.robots_cmd import kinematics, robots
 from cdtsqp.cli.run_cmd import run, schema, tick, validate
 from cdtsqp.cli.serve_cmd import serve
 
-app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Two-arm control in the cooperative dual task-space: closed-form and QP.")
 
 
 def version() -> str:
-    """The installed distribution's version, else the package's own (a checkout on sys.path)."""
-    from importlib.metadata import PackageNotFoundError
-    from importlib.metadata import version as dist_version
+    """The package's version (cdtsqp/version.py; a test holds it equal to pyproject.toml's)."""
+    from cdtsqp.version import __version__
 
-    try:
-        return dist_version("cdtsqp")
-    except PackageNotFoundError:
-        import cdtsqp
-
-        return cdtsqp.__version__
+    return __version__
 
 
 def _print_version(value: bool) -> None:

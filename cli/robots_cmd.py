@@ -55,8 +55,10 @@ def read_q_file(path: Path, robot: Robot) -> list[np.ndarray]:
     """One configuration per line (comma-separated); blank lines and # comments are skipped."""
     if not path.is_file():
         raise InputError(path, "", "an existing file with one comma-separated configuration per line")
+    from cdtsqp.data.yaml_io import read_text  # size and UTF-8 limits of every user file
+
     out = []
-    for i, line in enumerate(path.read_text().splitlines(), start=1):
+    for i, line in enumerate(read_text(path, InputError, "text file of configurations").splitlines(), start=1):
         line = line.split("#", 1)[0].strip()
         if line:
             out.append(parse_q(line, robot, f"{path}, line {i}"))

@@ -14,7 +14,6 @@ import re
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import yaml
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -24,6 +23,7 @@ from pydantic import (
     model_validator,
 )
 
+from cdtsqp.data.yaml_io import load_yaml
 from cdtsqp.errors import RobotError
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -159,10 +159,5 @@ def parse_descriptor(raw: Any, source: Path) -> Descriptor:
 
 def read_descriptor(path: Path) -> Descriptor:
     """Read and validate a descriptor YAML file."""
-    if not path.is_file():
-        raise RobotError(str(path), "", "an existing descriptor YAML file")
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except (yaml.YAMLError, UnicodeDecodeError) as e:
-        raise RobotError(str(path), "", "valid YAML", got=_short(str(e), 200)) from None
+    raw = load_yaml(path, RobotError, "descriptor YAML file").data  # limits: cdtsqp/data/yaml_io.py
     return parse_descriptor(raw, path)

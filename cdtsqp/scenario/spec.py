@@ -9,7 +9,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import yaml
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -20,6 +19,7 @@ from pydantic import (
 )
 
 from cdtsqp.control.config import ControllerConfig
+from cdtsqp.data.yaml_io import load_yaml
 from cdtsqp.errors import SpecError
 from cdtsqp.tasks import TASK_TYPES, Target
 from cdtsqp.sim import SimulatorConfig
@@ -118,23 +118,6 @@ def schema() -> dict[str, Any]:
 # ------------------------------------------------------------------ loading with line numbers
 
 
-class _LineLoader(yaml.SafeLoader):
-    """SafeLoader that remembers the line of every mapping key and sequence item."""
-
-
-def _compose_lines(node: yaml.Node, path: tuple, lines: dict[tuple, int]) -> None:
-    lines[path] = node.start_mark.line + 1
-    if isinstance(node, yaml.MappingNode):
-        for k, v in node.value:
-            key = k.value
-            lines[path + (key,)] = k.start_mark.line + 1
-            _compose_lines(v, path + (key,), lines)
-            lines[path + (key,)] = k.start_mark.line + 1
-    elif isinstance(node, yaml.SequenceNode):
-        for i, v in enumerate(node.value):
-            _compose_lines(v, path + (i,), lines)
-
-
 def _field_path(loc: tuple) -> str:
     out = ""
     for part in loc:
@@ -143,23 +126,15 @@ def _field_path(loc: tuple) -> str:
 
 
 def load_spec(path: str | Path) -> Spec:
-    """Parse and validate a spec file; any problem is a SpecError naming file, line and field."""
+    """Parse and validate a spec file; any problem is a SpecError naming file, line and field.
+
+    The file is read by :func:`cdtsqp.data.yaml_io.load_yaml` (size, encoding, alias, depth and
+    duplicate-key limits, stated there)."""
     path = Path(path)
-    if not path.is_file():
-        raise SpecError(path, "", "an existing YAML spec file")
-    text = path.read_text()
-    try:
-        node = yaml.compose(text, Loader=_LineLoader)
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" (line {mark.line + 1})" if mark else ""
-        raise SpecError(f"{path}{where}", "", "valid YAML", str(getattr(exc, "problem", exc))) from None
+    doc = load_yaml(path, SpecError, "YAML spec file")
+    data, lines = doc.data, doc.lines
     if not isinstance(data, dict):
         raise SpecError(path, "", "a YAML mapping with robot, dt, duration, tasks, controllers")
-    lines: dict[tuple, int] = {}
-    if node is not None:
-        _compose_lines(node, (), lines)
     try:
         spec = Spec.model_validate(data)
     except ValidationError as exc:

@@ -17,6 +17,7 @@ from cdtsqp.control.inversions import Dls, Method, Pinv, Sri, Tsvd
 
 _FIELDS = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
 
+# Every float is strict (a number, not a bool or a string) and finite (no .nan/.inf).
 # Defaults are the paper's simulation values (§IV): λ_DLS = 1e-4, λ_Max = 1e-2, μ = 1e-2, β = 1e-4.
 
 
@@ -26,11 +27,11 @@ class ClosedFormConfig(BaseModel):
     model_config = _FIELDS
     type: Literal["closed_form"] = "closed_form"
     inversion: Literal["pinv", "tsvd", "dls", "sri"] = "sri"
-    threshold: float = Field(1e-2, gt=0, description="tsvd: σ_i < threshold are dropped [unit of N]")
-    lambda_: float = Field(1e-4, gt=0, alias="lambda", description="dls: λ_DLS [unit of N]")
-    lambda_max: float = Field(1e-2, gt=0, description="sri: λ_Max of eq. (11) [unit of N]")
-    mu: float = Field(1e-2, gt=0, description="sri: μ, width of the singular region [unit of N]")
-    beta: float = Field(1e-4, ge=0, description="sri: β, constant damping on all directions [unit of N]")
+    threshold: float = Field(1e-2, gt=0, strict=True, allow_inf_nan=False, description="tsvd: σ_i < threshold are dropped [unit of N]")
+    lambda_: float = Field(1e-4, gt=0, strict=True, allow_inf_nan=False, alias="lambda", description="dls: λ_DLS [unit of N]")
+    lambda_max: float = Field(1e-2, gt=0, strict=True, allow_inf_nan=False, description="sri: λ_Max of eq. (11) [unit of N]")
+    mu: float = Field(1e-2, gt=0, strict=True, allow_inf_nan=False, description="sri: μ, width of the singular region [unit of N]")
+    beta: float = Field(1e-4, ge=0, strict=True, allow_inf_nan=False, description="sri: β, constant damping on all directions [unit of N]")
 
     def method(self) -> Method:
         """The typed inversion parameters this config selects."""
@@ -43,15 +44,15 @@ class QpConfig(BaseModel):
     model_config = _FIELDS
     type: Literal["qp"] = "qp"
     damping: Literal["dls", "sri", "none"] = "sri"
-    lambda_: float = Field(1e-4, gt=0, alias="lambda", description="dls: D = λ²I; also the dls fallback [unit of N]")
-    lambda_max: float = Field(1e-2, gt=0, description="sri: λ_Max of eq. (11) [unit of N]")
-    mu: float = Field(1e-2, gt=0, description="sri: μ [unit of N]")
-    beta: float = Field(1e-4, ge=0, description="sri: β [unit of N]")
+    lambda_: float = Field(1e-4, gt=0, strict=True, allow_inf_nan=False, alias="lambda", description="dls: D = λ²I; also the dls fallback [unit of N]")
+    lambda_max: float = Field(1e-2, gt=0, strict=True, allow_inf_nan=False, description="sri: λ_Max of eq. (11) [unit of N]")
+    mu: float = Field(1e-2, gt=0, strict=True, allow_inf_nan=False, description="sri: μ [unit of N]")
+    beta: float = Field(1e-4, ge=0, strict=True, allow_inf_nan=False, description="sri: β [unit of N]")
     solver: str = Field("daqp", description="QP solver by name (cdtsqp.control.solvers.available_solvers())")
     priority: Literal["soft", "strict"] = "soft"
     fallback: Literal["dls", "zero"] = Field("dls", description="command used when the solver fails")
-    limit_gain: float = Field(0.5, gt=0, le=1, description="γ of the position bounds in velocity_box [1]")
-    tolerance: float = Field(1e-10, gt=0, le=1e-3, description="tolerance of iterative solvers (≤ 1e-9 advised) [1]")
+    limit_gain: float = Field(0.5, gt=0, strict=True, allow_inf_nan=False, le=1, description="γ of the position bounds in velocity_box [1]")
+    tolerance: float = Field(1e-10, gt=0, strict=True, allow_inf_nan=False, le=1e-3, description="tolerance of iterative solvers (≤ 1e-9 advised) [1]")
     shortcut: bool = Field(True, description="skip the solver when the unconstrained optimum (closed form from "
                            "the level's SVD) lies inside the box: it is then the QP's solution")
 

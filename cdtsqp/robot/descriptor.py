@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Any, Literal
 
 from pydantic import (
     BaseModel,
@@ -23,12 +23,12 @@ from pydantic import (
     model_validator,
 )
 
+from cdtsqp.data import numbers as _num
 from cdtsqp.data.yaml_io import load_yaml
 from cdtsqp.errors import RobotError
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+# Strict (no bool, no string) and finite numbers; bounds: cdtsqp/data/numbers.py.
+Finite, Positive, NonNegative, Coordinate = _num.Finite, _num.Positive, _num.NonNegative, _num.Coordinate
 Pair = tuple[Finite, Finite]
 
 
@@ -54,7 +54,7 @@ class LimitsSpec(_Strict):
 class BaseSpec(_Strict):
     """World placement of the model root."""
 
-    position: tuple[Finite, Finite, Finite] = (0.0, 0.0, 0.0)  # [m]
+    position: tuple[Coordinate, Coordinate, Coordinate] = (0.0, 0.0, 0.0)  # [m], each within ±10 m
     rpy: tuple[Finite, Finite, Finite] = (0.0, 0.0, 0.0)  # [rad] roll, pitch, yaw (R = Rz Ry Rx)
 
 
@@ -145,8 +145,9 @@ def parse_descriptor(raw: Any, source: Path) -> Descriptor:
     except ValidationError as e:
         errs = e.errors(include_url=False)
         # A union reports every branch; a type mismatch of a branch the input did not take is noise.
-        real = [x for x in errs if not (x["type"].endswith("_type") and any(
-            isinstance(p, str) and _BRANCH.search(p) for p in x["loc"]))]
+        # (The mismatch is at the branch itself, loc ending in its label; one inside it is real.)
+        real = [x for x in errs if not (x["type"].endswith("_type") and x["loc"] and isinstance(x["loc"][-1], str)
+                                        and _BRANCH.search(x["loc"][-1]))]
         errs = real or errs
         first = errs[0]
         expected = _expected(first)

@@ -14,17 +14,21 @@ from pydantic import (
     ConfigDict,
     Field,
     ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
 
 from cdtsqp.control.config import ControllerConfig
+from cdtsqp.data import numbers as _num
 from cdtsqp.data.yaml_io import load_yaml
 from cdtsqp.errors import SpecError
 from cdtsqp.tasks import TASK_TYPES, Target
 from cdtsqp.sim import SimulatorConfig
 
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+# Numbers are strict and finite (no bool, no string, no NaN/inf): cdtsqp/data/numbers.py states the bounds.
+Positive = _num.Positive
+Unit = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=1)]
 
 
 class _Strict(BaseModel):
@@ -41,7 +45,7 @@ class TaskSpec(_Strict):
                            "joint_limits, manipulability)", json_schema_extra={"enum": list(TASK_TYPES)})
     target: Target | None = None
     gain: Positive = Field(description="K [1/s]")
-    weight: Annotated[float, Field(ge=0, allow_inf_nan=False)] = Field(1.0, description="QP weight [1]")
+    weight: _num.NonNegative = Field(1.0, description="QP weight [1]")
     priority: Literal[1, 2] = Field(1, description="1 = main task, 2 = secondary (null space / lower QP level)")
     tolerance: Positive | None = Field(None, description="converged when the error norm stays below this "
                                                          "(unit of the error); default 1e-3 for priority-1 tasks, "
@@ -55,6 +59,21 @@ class TaskSpec(_Strict):
     def _known_type(cls, v: str) -> str:
         if v not in TASK_TYPES:
             raise ValueError(f"a task type: {', '.join(TASK_TYPES)}")
+        return v
+
+    @field_validator("priority", mode="before")
+    @classmethod
+    def _no_bool(cls, v: Any) -> Any:
+        if isinstance(v, bool):  # True == 1 would pass Literal[1, 2]
+            raise ValueError("1 or 2 (a number, not a bool)")
+        return v
+
+    @field_validator("target")
+    @classmethod
+    def _finite(cls, v: Target | None) -> Target | None:
+        bad = v.non_finite() if v is not None else None
+        if bad:
+            raise ValueError(f"finite target numbers (no NaN/inf), got {bad}")
         return v
 
     @model_validator(mode="after")
@@ -71,8 +90,8 @@ class ChiSpec(_Strict):
     """
 
     type: Literal["joint_limit_proximity"]
-    near: Annotated[float, Field(ge=0, lt=0.5)] = 0.05
-    far: Annotated[float, Field(gt=0, le=0.5)] = 0.25
+    near: Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, lt=0.5)] = 0.05
+    far: Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0, le=0.5)] = 0.25
 
     @model_validator(mode="after")
     def _order(self) -> ChiSpec:
@@ -87,15 +106,29 @@ class Spec(_Strict):
     name: str | None = Field(None, description="defaults to the file name")
     description: str = ""
     robot: str = Field(description="a shipped robot name or a path to a descriptor (relative to the spec)")
-    dt: Positive = Field(description="control period [s]")
-    duration: Positive = Field(description="simulated time [s]")
-    initial: Literal["home"] | dict[str, float] | list[float] = Field(
-        "home", description="initial Θ: 'home', joint name -> [rad] (others home), or n values")
+    dt: Annotated[float, Field(strict=True, allow_inf_nan=False, ge=_num.DT_MIN, le=_num.DT_MAX)] = Field(
+        description=f"control period [s], within [{_num.DT_MIN:g}, {_num.DT_MAX:g}] s")
+    duration: Positive = Field(description=f"simulated time [s]; duration / dt at most {_num.MAX_TICKS:.0e} ticks")
+    initial: Literal["home"] | dict[str, _num.Finite] | list[_num.Finite] = Field(
+        "home", description="initial Θ: 'home', joint name -> [rad] (others home), or n values; "
+                            "inside the joint limits unless allow_initial_outside_limits")
+    allow_initial_outside_limits: bool = Field(
+        False, strict=True, description="accept an initial Θ outside the joint position limits (to test "
+                                        "recovery); otherwise such a start is refused, naming the joint")
     tasks: list[TaskSpec] = Field(min_length=1)
-    chi: Annotated[float, Field(ge=0, le=1)] | ChiSpec = Field(1.0, description="χ of eq. (9)")
+    chi: Unit | ChiSpec = Field(1.0, description="χ of eq. (9)")
     controllers: dict[str, ControllerConfig] = Field(min_length=1)
     simulator: SimulatorConfig = Field(default_factory=lambda: {"type": "kinematic"})
     output: str = Field("logs", description="directory for recordings (relative to the current dir)")
+
+    @field_validator("duration")
+    @classmethod
+    def _tick_count(cls, v: float, info: ValidationInfo) -> float:
+        dt = info.data.get("dt")  # (absent when dt itself was refused)
+        if dt and v / dt > _num.MAX_TICKS:
+            raise ValueError(f"duration / dt at most {_num.MAX_TICKS} ticks (a run log is preallocated), "
+                             f"got {v / dt:.3g} ticks ({v:g} s / {dt:g} s)")
+        return v
 
     @model_validator(mode="after")
     def _consistent(self) -> Spec:
@@ -107,6 +140,7 @@ class Spec(_Strict):
             raise ValueError("at least one task with priority 1 (the main task)")
         if self.duration < self.dt:
             raise ValueError("duration ≥ dt")
+
         return self
 
 
@@ -159,4 +193,4 @@ def _spec_error(path: Path, exc: ValidationError, lines: dict[tuple, int]) -> Sp
 
 # pydantic puts union member tags into error locations; they are not fields of the file
 _UNION_TAGS = {"closed_form", "qp", "kinematic", "mujoco", "ChiSpec", "float", "str", "list[float]",
-               "dict[str,float]", "literal['home']", "constrained-float", "Target"}
+               "dict[str,float]", "literal['home']", "literal['model']", "constrained-float", "Target"}

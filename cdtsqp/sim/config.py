@@ -14,20 +14,26 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
-    NonNegativeFloat,
-    PositiveFloat,
-    PositiveInt,
     TypeAdapter,
     ValidationError,
     model_validator,
 )
 
+from cdtsqp.data.numbers import Finite, StrictInt
 from cdtsqp.errors import SpecError
+
+# Every float is strict (a number, not a bool or a string) and finite (no .nan/.inf): data/numbers.py.
+NonNegativeFloat = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0)]
+PositiveFloat = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)]
+PositiveInt = Annotated[int, Field(strict=True, gt=0)]
+NOISE_MAX = 1.0  # [rad] a measurement noise std above this is no measurement
+FORCE_MAX = 1e4  # [N] per component of a push
+TIMESTEP_MIN, TIMESTEP_MAX = 1e-6, 0.1  # [s] MuJoCo step
 
 # A gain given once for every joint or as {joint name: value}, as in the robot descriptor.
 PerJoint = Union[NonNegativeFloat, dict[str, NonNegativeFloat]]
 # A torque limit b (meaning [-b, b]) or [lo, hi], once or per joint.
-ForceRange = Union[PositiveFloat, tuple[float, float]]
+ForceRange = Union[PositiveFloat, tuple[Finite, Finite]]
 
 
 class _Strict(BaseModel):
@@ -52,14 +58,17 @@ class ActuationConfig(_Strict):
 class NoiseConfig(_Strict):
     """Gaussian noise added to every measured joint position."""
 
-    std: NonNegativeFloat  # [rad]
+    std: Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0, le=NOISE_MAX)]  # [rad], at most 1 rad
+
+
+Force = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-FORCE_MAX, le=FORCE_MAX)]
 
 
 class PushConfig(_Strict):
     """A constant force on a body's centre of mass during a time window."""
 
     body: str
-    force: tuple[float, float, float]  # [N], world frame
+    force: tuple[Force, Force, Force]  # [N], world frame, each component within ±1e4 N
     start: NonNegativeFloat = 0.0  # [s]
     duration: PositiveFloat  # [s]
 
@@ -85,8 +94,8 @@ class DisturbanceConfig(_Strict):
 class RenderConfig(_Strict):
     """Offscreen PNG frames, one every ``every`` control ticks."""
 
-    width: Annotated[int, Field(ge=16, le=4096)] = 640  # [px]
-    height: Annotated[int, Field(ge=16, le=4096)] = 480  # [px]
+    width: Annotated[int, Field(strict=True, ge=16, le=4096)] = 640  # [px]
+    height: Annotated[int, Field(strict=True, ge=16, le=4096)] = 480  # [px]
     every: PositiveInt = 10  # [ticks]
 
 
@@ -106,10 +115,11 @@ class MujocoSimConfig(_Strict):
     """
 
     type: Literal["mujoco"]
-    timestep: PositiveFloat | Literal["model"] = 0.001  # [s]
+    timestep: Annotated[float, Field(strict=True, allow_inf_nan=False, ge=TIMESTEP_MIN, le=TIMESTEP_MAX)] | Literal[
+        "model"] = 0.001  # [s], within [1e-6, 0.1] s
     actuation: ActuationConfig | None = None
     noise: NoiseConfig | None = None
-    seed: int = 0
+    seed: StrictInt = 0
     disturbance: DisturbanceConfig | None = None
     render: RenderConfig | None = None
     stop_tol: PositiveFloat = 0.01  # [rad]

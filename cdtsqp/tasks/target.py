@@ -7,28 +7,37 @@ into its coefficients (:meth:`~cdtsqp.tasks.base.Task.from_spec`, ``with_target`
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from cdtsqp import dq
+from cdtsqp.data.numbers import WORKSPACE_M, TargetAngle, TargetCoordinate, TargetNumber
 
-Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
-Vec4 = Annotated[list[float], Field(min_length=4, max_length=4)]
-Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+Vec3 = Annotated[list[TargetCoordinate], Field(min_length=3, max_length=3)]
+Vec4 = Annotated[list[TargetNumber], Field(min_length=4, max_length=4)]
+Rpy = Annotated[list[TargetAngle], Field(min_length=3, max_length=3)]
+Positive = Annotated[float, Field(strict=True, gt=0, allow_inf_nan=False)]
+Distance = Annotated[float, Field(strict=True, gt=0, le=WORKSPACE_M, allow_inf_nan=False)]
 FIELDS = ("position", "quaternion", "rpy", "distance", "joints", "value")
 
 
 class Target(BaseModel):
-    """A task's target. Which fields apply depends on the task type (``Task.check_target``)."""
+    """A task's target. Which fields apply depends on the task type (``Task.check_target``).
+
+    Numbers are strict (no bool, no string) and range-checked when finite; a NaN or inf is refused
+    by the spec loader (naming the field) and answered NON_FINITE by the service."""
 
     model_config = ConfigDict(extra="forbid")
-    position: Vec3 | None = Field(None, description="translation [m] (x, y, z)")
+    position: Vec3 | None = Field(
+        None, description=f"translation [m] (x, y, z), each within ±{WORKSPACE_M:g} m (the workspace bound)")
     quaternion: Vec4 | None = Field(None, description="unit quaternion (w, x, y, z)")
-    rpy: Vec3 | None = Field(None, description="roll, pitch, yaw [rad]: R = Rz(yaw) Ry(pitch) Rx(roll)")
-    distance: Positive | None = Field(None, description="distance between the hands [m]")
-    joints: dict[str, float] | Literal["home", "start"] | None = Field(
+    rpy: Rpy | None = Field(None, description="roll, pitch, yaw [rad], each within ±2π: "
+                                              "R = Rz(yaw) Ry(pitch) Rx(roll)")
+    distance: Distance | None = Field(None, description=f"distance between the hands [m], at most {WORKSPACE_M:g} m")
+    joints: dict[str, TargetNumber] | Literal["home", "start"] | None = Field(
         None, description="posture target: joint name -> [rad] (others keep home), or 'home'/'start'")
     value: Positive | None = Field(None, description="manipulability target [task-matrix units]")
     relative: bool = Field(False, description="target given relative to the value at the start: "
@@ -37,7 +46,7 @@ class Target(BaseModel):
     @field_validator("quaternion")
     @classmethod
     def _unit(cls, q: list[float] | None) -> list[float] | None:
-        if q is not None and abs(sum(v * v for v in q) ** 0.5 - 1.0) > 1e-6:
+        if q is not None and all(math.isfinite(v) for v in q) and abs(sum(v * v for v in q) ** 0.5 - 1.0) > 1e-6:
             raise ValueError("a unit quaternion (w, x, y, z) with norm 1 (±1e-6)")
         return q
 
@@ -52,6 +61,22 @@ class Target(BaseModel):
         if self.rpy is not None:
             return dq.quat_from_rpy(*self.rpy)
         return np.array([1.0, 0, 0, 0])
+
+    def non_finite(self) -> str | None:
+        """The first NaN/inf field of this target (``rpy[1]``), or None when every number is finite."""
+        for name in ("position", "quaternion", "rpy"):
+            for i, v in enumerate(getattr(self, name) or []):
+                if not math.isfinite(v):
+                    return f"{name}[{i}] = {v}"
+        for name in ("distance", "value"):
+            v = getattr(self, name)
+            if v is not None and not math.isfinite(v):
+                return f"{name} = {v}"
+        if isinstance(self.joints, dict):
+            for j, v in self.joints.items():
+                if not math.isfinite(v):
+                    return f"joints.{j} = {v}"
+        return None
 
     def numbers(self) -> list[float]:
         """Every number in the target (for finiteness checks of runtime targets)."""

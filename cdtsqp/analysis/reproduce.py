@@ -32,7 +32,7 @@ from cdtsqp.control.config import ClosedFormConfig, parse_config
 from cdtsqp.data import TASKS_DIR
 from cdtsqp.errors import SpecError
 from cdtsqp.run.runlog import RunLog
-from cdtsqp.scenario.scenario import Scenario, build_scenario
+from cdtsqp.scenario.scenario import Scenario, build_scenario, check_initial_limits
 from cdtsqp.scenario.spec import Spec, load_spec
 
 PAPER_DIR = TASKS_DIR / "paper"
@@ -86,6 +86,7 @@ def scenarios(exp: Experiment, directory: Path = PAPER_DIR) -> list[Scenario]:
     path = directory / exp.spec
     spec = with_qp_twins(load_spec(path))
     out = [build_scenario(spec, path)]
+    check_initial_limits(out[0])  # as load_scenario does for every spec file
     if exp.without:
         out.append(build_scenario(without_task(spec, exp.without, path), path))
     return out

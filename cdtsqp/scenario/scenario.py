@@ -79,9 +79,38 @@ class Scenario:
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Load, validate and build a spec file (SpecError on any problem)."""
+    """Load, validate and build a spec file (SpecError on any problem, including an initial Θ
+    outside the joint limits unless the spec sets ``allow_initial_outside_limits``)."""
     path = Path(path)
-    return build_scenario(load_spec(path), path)
+    scenario = build_scenario(load_spec(path), path)
+    check_initial_limits(scenario)
+    return scenario
+
+
+INITIAL_EPS = 1e-9  # [rad] slack at a limit (a start exactly at a limit is inside)
+
+
+def check_initial_limits(scenario: Scenario) -> None:
+    """SpecError naming the first joint whose initial value lies outside its position limits, its
+    value and its limits, unless the spec opts in with ``allow_initial_outside_limits: true``.
+
+    :func:`load_scenario` calls it for every spec file; :func:`build_scenario` does not, so code that
+    builds a scenario from a Spec (tests of recovery from outside the limits) decides itself."""
+    spec, r, theta = scenario.spec, scenario.robot, scenario.theta0
+    if spec.allow_initial_outside_limits:
+        return
+    out = np.flatnonzero((theta < r.q_min - INITIAL_EPS) | (theta > r.q_max + INITIAL_EPS))
+    if out.size == 0:
+        return
+    i = int(out[0])
+    name = r.joint_names[i]
+    field = f"initial.{name}" if isinstance(spec.initial, dict) else (
+        f"initial[{i}]" if isinstance(spec.initial, list) else "initial")
+    others = f" ({out.size - 1} more joint(s) outside: {', '.join(r.joint_names[k] for k in out[1:4])})" \
+        if out.size > 1 else ""
+    raise SpecError(scenario.path, field,
+                    f"a start inside the limits [{r.q_min[i]:.6g}, {r.q_max[i]:.6g}] rad of {name}, or "
+                    f"'allow_initial_outside_limits: true' in the spec", f"{name} = {theta[i]:.6g} rad{others}")
 
 
 def _resolve_robot(spec: Spec, path: Path) -> Robot:

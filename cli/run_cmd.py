@@ -130,6 +130,8 @@ def run(
         for n, r, p in results:
             console.print(f"[bold]{n}[/bold]: {escape(r.summary.verdict)}"
                           + (f" — stopped early: {escape(r.stopped)}" if r.stopped else ""), soft_wrap=True)
+            for w in r.summary.warnings_text:  # limits broken though the run completed
+                console.print(f"  [yellow]warning:[/yellow] {escape(w)}", soft_wrap=True)
             if p:
                 console.print(f"  recording: {p}", soft_wrap=True)
     if spawn:

@@ -74,11 +74,15 @@ class Summary:
     warnings: int  # events of level "warn"
     errors: int  # events of level "error"
     verdict: str
+    # One sentence per way the run misbehaved though it ran (velocity bursts above the limits,
+    # commands past the position limits); the numbers above stay as measured.
+    warnings_text: tuple[str, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict (no NaN: missing values are None)."""
         d = asdict(self)
         d["tasks"] = [asdict(t) for t in self.tasks]
+        d["warnings_text"] = list(self.warnings_text)
         return d
 
 
@@ -154,7 +158,34 @@ def summarize(log: RunLog) -> Summary:
         solve_us_median=_finite_stat(solve_us, np.median),
         solve_us_p99=_finite_stat(solve_us, lambda a: np.percentile(a, 99)),
         warnings=levels.count("warn"), errors=levels.count("error"))
-    return Summary(**fields, verdict=_verdict(log, tuple(tasks)))
+    return Summary(**fields, verdict=_verdict(log, tuple(tasks)),
+                   warnings_text=_misbehaviour(log, absqd, vel_v, pos_v, penetration))
+
+
+def _worst(names: tuple[str, ...], counts: np.ndarray, k: int = 3) -> str:
+    order = [i for i in np.argsort(-counts, kind="stable")[:k] if counts[i]]
+    more = ", ..." if int(np.count_nonzero(counts)) > k else ""
+    return ", ".join(f"{names[i]}×{int(counts[i])}" for i in order) + more
+
+
+def _misbehaviour(log: RunLog, absqd: np.ndarray, vel_v: np.ndarray, pos_v: np.ndarray,
+                  penetration: float | None) -> tuple[str, ...]:
+    """Warnings for a run that ran but broke the robot's limits (closed-form laws do not enforce
+    them): |q̇| above v_max, and commands that would take a joint past its position range."""
+    m, out = log.meta, []
+    if int(vel_v.sum()):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratio = np.where(np.isfinite(absqd), absqd, np.inf) / m.v_max
+        flat = int(np.argmax(ratio))
+        tick, j = divmod(flat, absqd.shape[1])
+        out.append(f"velocity burst: |q̇| {absqd[tick, j]:.3g} rad/s on {m.joint_names[j]} at tick {tick} "
+                   f"({ratio[tick, j]:.3g}× its limit {m.v_max[j]:.3g} rad/s); {int(vel_v.sum())} joint-ticks "
+                   f"above the velocity limits ({_worst(m.joint_names, vel_v)})")
+    if int(pos_v.sum()):
+        pen = f"; measured q up to {penetration:.3g} rad outside its range" if (penetration or 0) > LIMIT_EPS else ""
+        out.append(f"joint-limit violations: {int(pos_v.sum())} joint-ticks commanded past the position limits "
+                   f"({_worst(m.joint_names, pos_v)}){pen}")
+    return tuple(out)
 
 
 def _verdict(log: RunLog, tasks: tuple[TaskSummary, ...]) -> str:
@@ -237,4 +268,5 @@ def summary_table(summaries: list[Summary], titles: list[str]) -> Table:
     row("tick µs median / p99", lambda s: f"{_fmt(s.tick_us_median)} / {_fmt(s.tick_us_p99)}")
     row("solve µs median / p99", lambda s: f"{_fmt(s.solve_us_median)} / {_fmt(s.solve_us_p99)}")
     row("warnings / errors", lambda s: f"{s.warnings} / {s.errors}")
+    row("limit warnings", lambda s: "; ".join(w.split(" (")[0] for w in s.warnings_text) or "none")
     return table

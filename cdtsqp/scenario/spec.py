@@ -178,19 +178,41 @@ def load_spec(path: str | Path) -> Spec:
     return spec
 
 
+def _clean(loc: tuple) -> tuple:
+    return tuple(p for p in loc if not (isinstance(p, str) and (p in _UNION_TAGS or p.startswith(_TAG_PREFIXES))))
+
+
+def _mismatch(err: dict) -> bool:
+    """A union branch the input did not take ('should be a valid list', "should be 'home'")."""
+    return err["type"].endswith("_type") or err["type"] == "literal_error"
+
+
+def _relevant(errors: list[dict]) -> list[dict]:
+    """Drop a union branch's mismatch when another error at or below the same field says more."""
+    locs = [_clean(e["loc"]) for e in errors]
+    keep = []
+    for e, loc in zip(errors, locs):
+        if _mismatch(e) and any(f is not e and floc[:len(loc)] == loc and (len(floc) > len(loc) or not _mismatch(f))
+                                for f, floc in zip(errors, locs)):
+            continue
+        keep.append(e)
+    return keep or errors
+
+
 def _spec_error(path: Path, exc: ValidationError, lines: dict[tuple, int]) -> SpecError:
+    errors = _relevant(exc.errors())
     problems = []
-    for err in exc.errors()[:5]:
-        loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p in _UNION_TAGS))
+    for err in errors[:5]:
+        loc = _clean(err["loc"])
         line = next((lines[loc[:k]] for k in range(len(loc), -1, -1) if loc[:k] in lines), None)
         msg = err["msg"].removeprefix("Value error, ")
         problems.append(f"line {line}, field '{_field_path(loc) or '(top level)'}': {msg}")
-    first = exc.errors()[0]
-    loc = tuple(p for p in first["loc"] if not (isinstance(p, str) and p in _UNION_TAGS))
-    more = f" ({len(exc.errors()) - 5} more)" if len(exc.errors()) > 5 else ""
+    loc = _clean(errors[0]["loc"])
+    more = f" ({len(errors) - 5} more)" if len(errors) > 5 else ""
     return SpecError(path, _field_path(loc), "a valid spec; " + "; ".join(problems) + more)
 
 
 # pydantic puts union member tags into error locations; they are not fields of the file
 _UNION_TAGS = {"closed_form", "qp", "kinematic", "mujoco", "ChiSpec", "float", "str", "list[float]",
                "dict[str,float]", "literal['home']", "literal['model']", "constrained-float", "Target"}
+_TAG_PREFIXES = ("function-", "constrained-", "literal[", "list[", "dict[")

@@ -176,11 +176,15 @@ def _misbehaviour(log: RunLog, absqd: np.ndarray, vel_v: np.ndarray, pos_v: np.n
     if int(vel_v.sum()):
         with np.errstate(invalid="ignore", divide="ignore"):
             ratio = np.where(np.isfinite(absqd), absqd, np.inf) / m.v_max
-        flat = int(np.argmax(ratio))
-        tick, j = divmod(flat, absqd.shape[1])
-        out.append(f"velocity burst: |q̇| {absqd[tick, j]:.3g} rad/s on {m.joint_names[j]} at tick {tick} "
-                   f"({ratio[tick, j]:.3g}× its limit {m.v_max[j]:.3g} rad/s); {int(vel_v.sum())} joint-ticks "
-                   f"above the velocity limits ({_worst(m.joint_names, vel_v)})")
+        top = np.where(np.isfinite(absqd), absqd, -1.0)  # the largest finite |q̇| (the summary's qdot_max)
+        tick, j = divmod(int(np.argmax(top)), absqd.shape[1])
+        text = (f"velocity burst: |q̇| {absqd[tick, j]:.3g} rad/s on {m.joint_names[j]} at tick {tick} "
+                f"({ratio[tick, j]:.3g}× its limit {m.v_max[j]:.3g} rad/s)")
+        rt, rj = divmod(int(np.argmax(ratio)), absqd.shape[1])
+        if (rt, rj) != (tick, j):
+            text += f", up to {ratio[rt, rj]:.3g}× the limit on {m.joint_names[rj]} (tick {rt})"
+        out.append(text + f"; {int(vel_v.sum())} joint-ticks above the velocity limits "
+                          f"({_worst(m.joint_names, vel_v)})")
     if int(pos_v.sum()):
         pen = f"; measured q up to {penetration:.3g} rad outside its range" if (penetration or 0) > LIMIT_EPS else ""
         out.append(f"joint-limit violations: {int(pos_v.sum())} joint-ticks commanded past the position limits "

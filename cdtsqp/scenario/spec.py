@@ -140,7 +140,6 @@ class Spec(_Strict):
             raise ValueError("at least one task with priority 1 (the main task)")
         if self.duration < self.dt:
             raise ValueError("duration ≥ dt")
-
         return self
 
 

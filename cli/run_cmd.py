@@ -136,6 +136,8 @@ def run(
             console.print(f"[bold]{n}[/bold]: {escape(r.summary.verdict)}"
                           + (f" — stopped early: {escape(r.stopped)}" if r.stopped else ""),
                           soft_wrap=True)  # prose: the terminal wraps it, a pipe keeps one line per run
+            for w in r.summary.warnings_text:  # limits broken though the run completed
+                console.print(f"  [yellow]warning:[/yellow] {escape(w)}", soft_wrap=True)
             if p:
                 console.print(f"  recording: {p}", soft_wrap=True)
     if spawn:

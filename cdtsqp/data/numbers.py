@@ -16,6 +16,7 @@ import math
 from typing import Annotated
 
 from pydantic import AfterValidator, Field
+from pydantic_core import PydanticCustomError
 
 WORKSPACE_M = 10.0  # [m]
 DT_MIN, DT_MAX = 1e-5, 1.0  # [s]
@@ -29,10 +30,13 @@ Coordinate = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=-WORKSP
 StrictInt = Annotated[int, Field(strict=True)]
 
 
+OUT_OF_RANGE = "out_of_range"  # the pydantic error type of a finite value past its bound
+
+
 def _bounded(limit: float, unit: str):
     def check(v: float) -> float:
         if math.isfinite(v) and abs(v) > limit:
-            raise ValueError(f"a value within ±{limit:.6g} {unit}")
+            raise PydanticCustomError(OUT_OF_RANGE, "a value within ±{limit} {unit}", {"limit": f"{limit:.6g}", "unit": unit})
         return v
     return check
 

@@ -37,6 +37,7 @@ from typing import Any, NamedTuple
 import zmq
 from pydantic import ValidationError
 
+from cdtsqp.data.numbers import OUT_OF_RANGE
 from cdtsqp.errors import InputError
 from cdtsqp.recording.writer import RecordingWriter
 from cdtsqp.run.runlog import RunLog
@@ -131,6 +132,10 @@ class ServiceConfig:
     hello_rate: float = 20.0  # [1/s] hellos one client may send, sustained (token bucket)
     hello_burst: int = 40  # hellos one client may send at once (bucket size)
     token: str | None = field(default=None, repr=False)  # shared secret every hello must carry (None: none)
+
+
+# pydantic error types of a finite number past a bound (cdtsqp/data/numbers.py)
+_BEYOND_BOUND = {"less_than", "less_than_equal", "greater_than", "greater_than_equal", OUT_OF_RANGE}
 
 
 class ServiceReport(NamedTuple):
@@ -282,7 +287,9 @@ class Service:
             try:
                 msg = model.model_validate(raw)
             except ValidationError as exc:
-                raise Refused(Status.BAD_MESSAGE, _validation_text(exc)) from None
+                # a finite number past a bound of the models (the workspace, rpy, ...) is OUT_OF_RANGE
+                beyond = all(e["type"] in _BEYOND_BOUND for e in exc.errors()) and model is not Hello
+                raise Refused(Status.OUT_OF_RANGE if beyond else Status.BAD_MESSAGE, _validation_text(exc)) from None
             if isinstance(msg, Tick):
                 reply = self._session(msg.session).tick(msg, now)
                 self._counts.ticks += 1

@@ -40,6 +40,7 @@ from cdtsqp.analysis.report import (
 )
 from cdtsqp.errors import InputError
 from cdtsqp.recording.bundle import write_bundle
+from cdtsqp.recording.paths import check_folder
 from cdtsqp.run.runlog import RunLog
 from cdtsqp.run.runner import RunResult, run
 from cdtsqp.scenario.scenario import Scenario, load_scenario
@@ -106,13 +107,12 @@ def prepare_output(out: Path | None, default: str, force: bool = False) -> Path:
         n = sum(1 for _ in path.iterdir())
         raise InputError("--out", "", "a new or empty directory (or --force to write into it)",
                          f"{path}, which exists and holds {n} entr{'y' if n == 1 else 'ies'}")
+    check_folder(path, "--out")  # before any run (docs/design.md §7): a file above it, not writable
     try:
         path.mkdir(parents=True, exist_ok=True)
-        probe = path / ".cdtsqp-write-probe"
-        probe.write_text("")
-        probe.unlink()
     except OSError as exc:
         raise InputError("--out", "", "a writable directory", f"{path} ({exc.strerror or exc})") from None
+    check_folder(path, "--out")
     return path
 
 

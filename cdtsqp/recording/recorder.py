@@ -32,6 +32,7 @@ from rerun.chunk import Chunk
 
 from cdtsqp.recording import layout as L
 from cdtsqp.recording import mjcf_scene
+from cdtsqp.recording.paths import atomic_path
 from cdtsqp.recording.rrd_columns import Columns, cached, static_chunk
 from cdtsqp.run.runlog import RunLog, RunMeta
 
@@ -352,18 +353,16 @@ def write_recording(log: RunLog, path: Path, *, model_path: Path | None = None) 
     model_path = Path(model_path) if model_path else (
         Path(log.meta.model_path) if log.meta.model_path else None)
     chunks = _chunks(log, model_path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    part = path.with_name(path.name + ".part")
-    rec = rr.RecordingStream(L.APPLICATION_ID, recording_id=str(uuid.uuid4()))
-    rec.set_log_time_enabled(False)
-    try:
-        rerun_bindings.save(path=str(part), default_blueprint=_blueprint_storage(log.meta, _start_target(log)),
-                            recording=rec.to_native())
-        rec.send_chunks(chunks)
-        rec.flush()
-    finally:
-        rec.disconnect()
-    os.replace(part, path)
+    with atomic_path(path) as part:  # docs/design.md §7: temp file in the same folder, then os.replace
+        rec = rr.RecordingStream(L.APPLICATION_ID, recording_id=str(uuid.uuid4()))
+        rec.set_log_time_enabled(False)
+        try:
+            rerun_bindings.save(path=str(part), default_blueprint=_blueprint_storage(log.meta, _start_target(log)),
+                                recording=rec.to_native())
+            rec.send_chunks(chunks)
+            rec.flush()
+        finally:
+            rec.disconnect()
     return path
 
 

@@ -72,6 +72,10 @@ class RunMeta:
     created_utc: str = field(default_factory=_utc_now)
     task_primitives: dict[str, list[str]] = field(default_factory=dict)
     task_units: dict[str, str] = field(default_factory=dict)  # task name -> unit of e (the task's own)
+    # A run cut short by an interrupt (SIGINT/SIGTERM) or a crash of its controller: the log holds
+    # the ticks computed before it, and incomplete_reason says why (docs/design.md §7).
+    incomplete: bool = False
+    incomplete_reason: str = ""
 
     def __post_init__(self) -> None:
         self.spec_path, self.descriptor_path, self.model_path = (
@@ -92,6 +96,7 @@ class RunMeta:
         self.targets = {str(k): [float(x) for x in np.ravel(v)] for k, v in self.targets.items()}
         self.task_primitives = {str(k): [str(p) for p in v] for k, v in self.task_primitives.items()}
         self.task_units = {str(k): str(v) for k, v in self.task_units.items()}
+        self.incomplete, self.incomplete_reason = bool(self.incomplete), str(self.incomplete_reason)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able dict (arrays as lists of floats; floats round-trip exactly in JSON)."""

@@ -27,6 +27,25 @@ class RunResult(NamedTuple):
     summary: Summary
     stopped: str | None  # why the run stopped early (a NaN), or None
     simulator: Simulator  # the simulator as it ended (e.g. for render_frames)
+    failed: str | None = None  # the controller (or simulator) raised: the tick and the cause, or None
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run cut short by SIGINT (Ctrl-C) or SIGTERM; ``result`` holds the log computed so far,
+    marked incomplete (docs/design.md §7). A KeyboardInterrupt, so callers that do not look at
+    ``result`` stop as on any Ctrl-C."""
+
+    def __init__(self, result: RunResult, signal_name: str):
+        super().__init__(signal_name)
+        self.result, self.signal_name = result, signal_name
+
+
+class Terminated(KeyboardInterrupt):
+    """Raised by a SIGTERM handler (the CLI installs one) so a run ends as on Ctrl-C."""
+
+    def __init__(self, signal_name: str = "SIGTERM"):
+        super().__init__(signal_name)
+        self.signal_name = signal_name
 
 
 def run_meta(scenario: Scenario, controller: str, simulator: str) -> RunMeta:
@@ -94,10 +113,28 @@ def drive(scenario: Scenario, controller: str, source: TickSource, sim: Simulato
 
     A non-finite measurement, command or error, a StopRun from the source, or a NumericalError
     from the simulator stops the run at that tick with an error event; the log so far is kept.
+    Any other exception of the source or the simulator (ZeroDivisionError, OverflowError, ...)
+    does too, and the result's ``failed`` names the tick and the cause (the log is marked
+    incomplete). Ctrl-C (KeyboardInterrupt) or SIGTERM (:class:`Terminated`) raises
+    :class:`RunInterrupted` carrying the log so far, marked incomplete (docs/design.md §7).
     """
     log = RunLog(run_meta(scenario, controller, sim.name), scenario.ticks)
     theta = sim.reset(scenario.theta0)
-    dt, stopped, events_seen = scenario.dt, None, 0
+    try:
+        return _loop(scenario, source, sim, log, theta, on_tick)
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: keep what was computed, then stop
+        signame = getattr(exc, "signal_name", "SIGINT")
+        k = log.ticks
+        where = f"tick {k} (t = {k * scenario.dt:.3f} s)"
+        reason = f"{where}: interrupted by {signame}; run stopped, log kept"
+        log.event(k, "error", reason)
+        log.meta.incomplete, log.meta.incomplete_reason = True, reason
+        raise RunInterrupted(RunResult(log, summarize(log), reason, sim, reason), signame) from None
+
+
+def _loop(scenario: Scenario, source: TickSource, sim: Simulator, log: RunLog, theta: np.ndarray,
+          on_tick: Callable[[int], None] | None) -> RunResult:
+    dt, stopped, failed, events_seen = scenario.dt, None, None, 0
     names = scenario.robot.joint_names
     for k in range(scenario.ticks):
         where = f"tick {k} (t = {sim.time:.3f} s)"
@@ -110,6 +147,10 @@ def drive(scenario: Scenario, controller: str, source: TickSource, sim: Simulato
             out = source(theta, k)
         except StopRun as exc:
             stopped = f"{where}: {exc}"
+            log.event(k, "error", stopped)
+            break
+        except Exception as exc:  # the runner never dies on arithmetic: this run stops, the next ones run
+            stopped = failed = f"{where}: the controller failed ({_cause(exc)}); run stopped, log kept"
             log.event(k, "error", stopped)
             break
         if not np.isfinite(out.qdot.sum() + out.err.sum()):
@@ -125,6 +166,10 @@ def drive(scenario: Scenario, controller: str, source: TickSource, sim: Simulato
             stopped = f"{where}: {exc}"
             log.event(k, "error", stopped)
             break
+        except Exception as exc:
+            stopped = failed = f"{where}: the simulator failed ({_cause(exc)}); run stopped, log kept"
+            log.event(k, "error", stopped)
+            break
         log.append(k * dt, theta, out.qdot, out.err, out.sigma_min, out.damping, out.chi, out.tick_us,
                    out.solve_us, out.status, out.fallback, sim.at_stop, out.x1, out.x2, out.x_a, out.x_r)
         if sim.stop_events > events_seen:
@@ -134,7 +179,14 @@ def drive(scenario: Scenario, controller: str, source: TickSource, sim: Simulato
         theta = theta_next
         if on_tick is not None:
             on_tick(k)
-    return RunResult(log, summarize(log), stopped, sim)
+    if failed:
+        log.meta.incomplete, log.meta.incomplete_reason = True, failed
+    return RunResult(log, summarize(log), stopped, sim, failed)
+
+
+def _cause(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
 
 
 def run(scenario: Scenario, controller: str, simulator: Simulator | None = None,

@@ -209,7 +209,7 @@ def _tick_into(x1, x2, J1, J2, ref, has_ref, v, Js):
     # s = (1 + r)/‖1 + r‖ = r^½ (r = P(x_r)), and x_r/2 = s + ε ¼ p_r s
     s0 = x_r[0] + 1.0
     norm = np.sqrt(s0 * s0 + x_r[1] * x_r[1] + x_r[2] * x_r[2] + x_r[3] * x_r[3])
-    if norm < 1e-12:
+    if norm < 1e-12 or abs(s0) < 1e-300:  # s₀ = 0 (x_r on the branch P(x_r)₀ = −1): w would divide by 0
         return False
     w, a, b, c = s0 / norm, x_r[1] / norm, x_r[2] / norm, x_r[3] / norm
     v[_S:_S + 4] = (w, a, b, c)

@@ -213,7 +213,7 @@ def filter_code(s: np.ndarray, d: int, kind: int, p0: float, p1: float, p2: floa
                 r += sd[i] > p0 * s[0]
     else:  # TSVD: descending, so the kept ones are a prefix
         for i in range(d):
-            r += sd[i] >= p0
+            r += sd[i] >= p0 and sd[i] > 0.0  # (a threshold of 0 must not invert σ = 0)
     return 1.0 / sd[:r], r, 0.0
 
 

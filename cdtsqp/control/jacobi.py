@@ -69,7 +69,7 @@ def _sweeps(Bt: np.ndarray, Vt: np.ndarray, tol: float, max_sweeps: int) -> int:
                 a, b = d[i], d[j]
                 if not np.isfinite(g + a + b):
                     return -1
-                if abs(g) <= tol * np.sqrt(a * b):
+                if abs(g) <= tol * np.sqrt(a * b) or g == 0.0:  # (a·b may underflow to 0: no 0/0 below)
                     continue
                 rotated = True
                 zeta = (b - a) / (2.0 * g)  # the rotation that zeroes g (Rutishauser's form)

@@ -50,42 +50,57 @@ def _info_table(infos: list[RecordingInfo]) -> Table:
 
 
 def inspect(
-    recordings: Annotated[list[Path], typer.Argument(help="cdtsqp recordings (.rrd)")],
+    recordings: Annotated[list[Path], typer.Argument(help="cdtsqp recordings (.rrd; a compare bundle counts each run)")],
     json: Annotated[bool, typer.Option("--json", help="print one JSON document")] = False,
     csv: Annotated[Optional[Path], typer.Option(
         "--csv", "--out", help="export joints/tasks/controller/poses CSV files to DIR "
-                               "(DIR/<file stem>/ when several recordings)", metavar="DIR")] = None,
+                               "(DIR/<file stem>/ when several runs)", metavar="DIR")] = None,
+    force: Annotated[bool, typer.Option("--force", help="replace CSV files that already exist")] = False,
     wide: Wide = False,
 ) -> None:
     """Summarise recordings: convergence, σ_min, damping, limits, timing (side by side)."""
-    from cdtsqp.recording.reader import export_csv, read_recording, recording_info
+    from cdtsqp.recording.bundle import read_bundle
+    from cdtsqp.recording.paths import check_files, check_folder
+    from cdtsqp.recording.reader import CSV_FILES, export_csv, recording_info
     from cdtsqp.run.summary import summarize, summary_table
 
     err = Console(stderr=True)
     try:
-        logs = [read_recording(p) for p in recordings]
-        infos = [recording_info(p) for p in recordings]
-        summaries = [summarize(log) for log in logs]
-        exported: dict[str, list[str]] = {}
         if csv is not None:
-            for p, log in zip(recordings, logs):
-                out = csv if len(recordings) == 1 else csv / p.stem
-                exported[str(p)] = [str(f) for f in export_csv(log, out)]
+            check_folder(csv, "--csv")  # before reading anything (docs/design.md §7)
+        # every run of each file: a bundle (compare's runs.rrd) holds one per controller
+        runs = [(p, i, log) for p in recordings for i, log in enumerate(read_bundle(p))]
+        infos = [recording_info(p) for p in recordings]
+        summaries = [summarize(log) for _, _, log in runs]
+        bundled = {p for p, i, _ in runs if i > 0}
+        labels = [f"{p.stem}-{log.meta.controller}" if p in bundled else p.stem for p, _, log in runs]
+        dirs = [csv if len(runs) == 1 else csv / label for label in labels] if csv is not None else []
+        if dirs:
+            check_files([d / f for d in dirs for f in CSV_FILES], "--csv", force)
+        exported: dict[int, list[str]] = {}
+        for j, d in enumerate(dirs):
+            exported[j] = [str(f) for f in export_csv(runs[j][2], d)]
     except CdtsqpError as e:
         err.print(Text("error: ", style="red") + Text(str(e)), highlight=False)
         raise typer.Exit(2) from None
     if json:
+        info_of = dict(zip(recordings, infos))
         doc = {"recordings": [
-            {"path": str(p), "summary": s.to_dict(), "info": i.to_dict(),
-             "meta": log.meta.to_dict(), "events": [e._asdict() for e in log.events],
-             **({"csv": exported[str(p)]} if str(p) in exported else {})}
-            for p, s, i, log in zip(recordings, summaries, infos, logs)]}
+            {"path": str(p), **({"run": i} if p in bundled else {}), "summary": s.to_dict(),
+             "info": info_of[p].to_dict(), "meta": log.meta.to_dict(), "events": [e._asdict() for e in log.events],
+             **({"csv": exported[j]} if j in exported else {})}
+            for j, ((p, i, log), s) in enumerate(zip(runs, summaries))]}
         typer.echo(_json.dumps(_jsonable(doc), indent=2, allow_nan=False))
         return
-    out = wide_console(len(recordings), wide=wide)
-    titles = [p.name if [q.name for q in recordings].count(p.name) == 1 else str(p)
-              for p in recordings]
+    out = wide_console(len(runs), wide=wide)
+    names = [p.name for p, _, _ in runs]
+    titles = [(f"{p.name} · {log.meta.controller}" if p in bundled
+               else p.name if names.count(p.name) == 1 else str(p)) for p, _, log in runs]
     out.print(summary_table(summaries, titles))
     out.print(_info_table(infos))
-    for p, files in exported.items():
-        out.print(Text(f"CSV of {p}: {', '.join(files)}"), highlight=False)
+    for t, (_, _, log) in zip(titles, runs):
+        if log.meta.incomplete:
+            out.print(Text(f"INCOMPLETE {t}: {log.meta.incomplete_reason or 'the run was cut short'}",
+                           style="yellow"), highlight=False, soft_wrap=True)
+    for j, files in exported.items():
+        out.print(Text(f"CSV of {titles[j]}: {', '.join(files)}"), highlight=False)

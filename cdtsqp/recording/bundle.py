@@ -16,6 +16,7 @@ import subprocess
 import sys
 import tempfile
 import uuid
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -116,10 +117,12 @@ def read_bundle(path: Path) -> list[RunLog]:
     if not path.is_file():
         raise RecordingError(path, "", "an existing .rrd recording", "no such file")
     try:
-        reader = rr.chunk.RrdReader(path)
-        entries = [e for e in reader.recordings() if e.application_id == L.APPLICATION_ID]
-    except Exception as exc:  # the reader raises RuntimeError / ValueError with a reason
-        raise RecordingError(path, "", "a readable .rrd recording", str(exc)) from None
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # (read_recording reports a missing footer itself)
+            reader = rr.chunk.RrdReader(path)
+            entries = [e for e in reader.recordings() if e.application_id == L.APPLICATION_ID]
+    except Exception:  # truncated, corrupt, not an RRD: read_recording names the cause precisely
+        entries = []
     if len(entries) <= 1:
         return [read_recording(path)]
     logs = []

@@ -20,6 +20,7 @@ import rerun as rr
 
 from cdtsqp.errors import RecordingError
 from cdtsqp.recording import layout as L
+from cdtsqp.recording.paths import atomic_path
 from cdtsqp.run.runlog import Event, RunLog, RunMeta
 
 _LEVELS = {"INFO": "info", "WARN": "warn", "ERROR": "error"}
@@ -81,7 +82,11 @@ def _meta(store: rr.chunk.ChunkStore, src: str) -> dict[str, Any]:
     if not isinstance(doc, dict) or doc.get("format") != L.FORMAT_NAME:
         raise RecordingError(src, L.META, f"format '{L.FORMAT_NAME}'",
                              repr(doc.get("format") if isinstance(doc, dict) else doc))
-    version = int(doc.get("format_version", 0))
+    raw = doc.get("format_version", 0)
+    if isinstance(raw, bool) or not isinstance(raw, int):  # "2", 1.5, None: not a version this reader knows
+        raise RecordingError(src, f"{L.META}.format_version", f"an integer format version (≤ {L.FORMAT_VERSION})",
+                             repr(raw))
+    version = raw
     if version > L.FORMAT_VERSION:
         raise RecordingError(src, L.META, f"format version ≤ {L.FORMAT_VERSION} (upgrade cdtsqp)",
                              str(doc["format_version"]))
@@ -187,11 +192,14 @@ def _task_unit(meta: RunMeta, task: str) -> str:
 
 
 def _write(path: Path, header: list[str], columns: list[np.ndarray]) -> Path:
-    with path.open("w", newline="") as f:
+    with atomic_path(path) as tmp, tmp.open("w", newline="") as f:  # docs/design.md §7
         w = csv.writer(f)
         w.writerow(header)
         w.writerows(zip(*(c.tolist() for c in columns)))  # float repr round-trips exactly
     return path
+
+
+CSV_FILES = ("joints.csv", "tasks.csv", "controller.csv", "poses.csv")
 
 
 def export_csv(log: RunLog, directory: Path) -> list[Path]:

@@ -49,6 +49,9 @@ def parse_q(text: str, robot: Robot, source: str) -> np.ndarray:
     import numpy as np
 
     parts = [p.strip() for p in text.split(",") if p.strip()]
+    if not parts:  # --q "" is not "home": say what is expected
+        raise InputError(source, "", f"{robot.n} comma-separated numbers [rad] for {', '.join(robot.joint_names)}",
+                         repr(text))
     try:
         values = np.array([float(p) for p in parts])
     except ValueError:
@@ -101,7 +104,7 @@ def kinematics(
         r = load_robot(robot)
         if q is not None and q_file is not None:
             raise InputError("--q/--q-file", "", "one of --q or --q-file, not both")
-        thetas = read_q_file(q_file, r) if q_file is not None else [parse_q(q, r, "--q") if q else r.q_home.copy()]
+        thetas = read_q_file(q_file, r) if q_file is not None else [parse_q(q, r, "--q") if q is not None else r.q_home.copy()]
         docs = [kinematics_doc(r, th, cdts(arm_poses(r, th))) for th in thetas]
     if json:
         print_json(docs if q_file is not None else docs[0])

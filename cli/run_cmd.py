@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json as _json
+from collections.abc import Iterator
+from contextlib import contextmanager
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Optional
@@ -61,6 +63,39 @@ def _recording_path(s: Scenario, controller: str, rrd: Path | None, several: boo
     return (out or Path(s.spec.output)) / f"{s.name}-{controller}-{stamp}.rrd"
 
 
+def _output_paths(s: Scenario, names: list[str], rrd: Path | None, out: Path | None, stamp: str,
+                  force: bool) -> dict[str, Path]:
+    """Every recording this run will write, checked before any tick is computed (docs/design.md §7):
+    safe names, the folder writable, no file replaced without --force."""
+    from cdtsqp.recording.paths import check_files, check_folder, inside, safe_name
+
+    safe_name(s.name, str(s.path), "name")
+    for n in names:
+        safe_name(n, str(s.path), "controllers")
+    paths = {n: _recording_path(s, n, rrd, len(names) > 1, stamp, out) for n in names}
+    if rrd is not None:
+        option, field, folder = "--rrd", "", rrd.parent
+    else:
+        option, field, folder = ("--out", "", out) if out is not None else (str(s.path), "output", Path(s.spec.output))
+        check_folder(folder, option, field)
+    for p in paths.values():
+        inside(p, folder, option)
+    check_files(list(paths.values()), option, force)
+    return paths
+
+
+def _check_via(via: str) -> str:
+    """A ZeroMQ endpoint the client can connect to: tcp://HOST:PORT or ipc://PATH."""
+    import re
+
+    from cdtsqp.errors import InputError
+
+    m = re.fullmatch(r"tcp://([^\s:/]+|\[[0-9A-Fa-f:.]+\]):(\d{1,5})|ipc://\S+", via)
+    if not m or (m.group(2) and not 0 < int(m.group(2)) < 65536):
+        raise InputError("--via", "", "a `cdtsqp serve` endpoint: tcp://HOST:PORT (or ipc://PATH)", repr(via))
+    return via
+
+
 def _render(s: Scenario, res: RunResult, path: Path | None, name: str, stamp: str, console: Console,
             out: Path | None = None) -> str | None:
     """PNG frames of a MuJoCo run whose spec asks for them; a missing GL library is a warning."""
@@ -90,6 +125,7 @@ def run(
     spawn: Annotated[bool, typer.Option("--spawn", help="open the Rerun viewer on the recording")] = False,
     via: Annotated[Optional[str], typer.Option("--via", help="compute the commands in a `cdtsqp serve` at this "
                                                "endpoint (tcp://...); the simulator is the robot")] = None,
+    force: Annotated[bool, typer.Option("--force", help="replace recordings that already exist")] = False,
     wide: Wide = False,
 ) -> None:
     """Run a spec under its controllers; print a summary table and write a Rerun recording per run."""
@@ -97,30 +133,38 @@ def run(
 
     from cdtsqp.errors import InputError
     from cdtsqp.recording.recorder import spawn_viewer, write_recording
+    from cdtsqp.run.runner import RunInterrupted
     from cdtsqp.run.runner import run as run_scenario
     from cdtsqp.run.summary import summary_table
     from cdtsqp.scenario.scenario import load_scenario
-    from cdtsqp.service.bridge import run_via
 
-    with user_errors():
+    with user_errors(), _interrupts() as interrupted:
         controller = controller_names(controller)
         console = wide_console(len(controller or []) or 6, stderr=json, wide=wide)
         if rrd is not None and out is not None:
             raise InputError("--rrd/--out", "", "one of --rrd (a file) or --out (a folder), not both")
+        if via is not None:
+            _check_via(via)
         s = _with_simulator(load_scenario(spec_path(spec)), sim)
         names = _chosen(s, controller)
         stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+        paths = {} if no_log else _output_paths(s, names, rrd, out, stamp, force)
         results: list[tuple[str, RunResult, Path | None]] = []
         with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                       TimeRemainingColumn(), console=console, transient=True) as progress:
             for name in names:
                 bar = progress.add_task(f"{s.name} · {name}", total=s.ticks)
                 on_tick = (lambda k, b=bar: progress.update(b, completed=k + 1) if k % 50 == 49 else None)
-                res = run_via(s, name, via, on_tick=on_tick) if via else run_scenario(s, name, on_tick=on_tick)
-                path = None
-                if not no_log:
-                    path = _recording_path(s, name, rrd, len(names) > 1, stamp, out)
-                    path.parent.mkdir(parents=True, exist_ok=True)
+                path = paths.get(name)
+                try:
+                    res = _via(s, name, via, on_tick) if via else run_scenario(s, name, on_tick=on_tick)
+                except RunInterrupted as exc:  # keep what was computed: a recording marked incomplete
+                    interrupted.update(result=exc.result, path=path, name=name, signal=exc.signal_name)
+                    if path is not None:
+                        with _signals_ignored():
+                            write_recording(exc.result.log, path, model_path=s.robot.model_path)
+                    raise
+                if path is not None:
                     write_recording(res.log, path, model_path=s.robot.model_path)
                 results.append((name, res, path))
                 frames = _render(s, res, path, name, stamp, console, out)
@@ -142,6 +186,77 @@ def run(
         for _, _, p in results:
             if p:
                 Console(stderr=True).print(spawn_viewer(p))
+    failed = [n for n, r, _ in results if r.failed]
+    if failed:
+        from cdtsqp.cli.common import err_console
+
+        err_console.print(f"[red]error:[/red] {escape(', '.join(failed))} failed (see above); the other runs "
+                          "completed and every recording was written (the failed ones marked incomplete)",
+                          markup=True, soft_wrap=True)
+        raise typer.Exit(1)
+
+
+def _via(s: Scenario, name: str, via: str, on_tick):
+    """A run through a service; a ZeroMQ failure (an endpoint it cannot use) names --via."""
+    import zmq
+
+    from cdtsqp.errors import InputError
+    from cdtsqp.service.bridge import run_via
+
+    try:
+        return run_via(s, name, via, on_tick=on_tick)
+    except zmq.error.ZMQError as exc:
+        raise InputError("--via", "", "a reachable `cdtsqp serve` endpoint (tcp://HOST:PORT)",
+                         f"{via!r} ({exc})") from None
+
+
+@contextmanager
+def _signals_ignored() -> Iterator[None]:
+    """SIGINT and SIGTERM ignored while a partial recording is written (a second Ctrl-C keeps it)."""
+    import signal
+
+    old = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler)
+
+
+@contextmanager
+def _interrupts() -> Iterator[dict]:
+    """SIGTERM ends a run as Ctrl-C does; either exits 130 (SIGINT) / 143 (SIGTERM) with one
+    paragraph saying what was kept (docs/design.md §7), never a traceback."""
+    import signal
+
+    from cdtsqp.run.runner import Terminated
+
+    def on_term(signum, frame):
+        raise Terminated("SIGTERM")
+
+    state: dict = {}
+    try:
+        old = signal.signal(signal.SIGTERM, on_term)
+    except ValueError:  # not the main thread (e.g. a test runner's worker): SIGTERM keeps its handler
+        old = None
+    try:
+        yield state
+    except KeyboardInterrupt as exc:
+        from cdtsqp.cli.common import err_console
+
+        sig = state.get("signal") or getattr(exc, "signal_name", "SIGINT")
+        if "result" in state:
+            what = (f"{state['name']} stopped at {state['result'].log.ticks} ticks; "
+                    + (f"its partial recording (marked incomplete) is {state['path']}"
+                       if state.get("path") else "no recording (--no-log)")
+                    + "; earlier runs' recordings are kept")
+        else:
+            what = "nothing was being computed; no recording written"
+        err_console.print(f"[red]interrupted by {sig}:[/red] {escape(what)}", markup=True, soft_wrap=True)
+        raise typer.Exit(143 if sig == "SIGTERM" else 130) from None
+    finally:
+        if old is not None:
+            signal.signal(signal.SIGTERM, old)
 
 
 def tick(
@@ -159,7 +274,7 @@ def tick(
         s = load_scenario(spec_path(spec))
         chosen = controller_names(controller)
         names = _chosen(s, chosen) if chosen else _chosen(s, None)[:1]
-        theta = parse_q(q, s.robot, "--q") if q else s.theta0
+        theta = parse_q(q, s.robot, "--q") if q is not None else s.theta0
         docs = [_tick(s, spec, name, theta) for name in names]
     if json:
         print_json(docs if len(docs) > 1 else docs[0])

@@ -150,6 +150,7 @@ def _loop(scenario: Scenario, source: TickSource, sim: Simulator, log: RunLog, t
             log.event(k, "error", stopped)
             break
         except Exception as exc:  # the runner never dies on arithmetic: this run stops, the next ones run
+            _reraise_interrupt(exc)
             stopped = failed = f"{where}: the controller failed ({_cause(exc)}); run stopped, log kept"
             log.event(k, "error", stopped)
             break
@@ -167,6 +168,7 @@ def _loop(scenario: Scenario, source: TickSource, sim: Simulator, log: RunLog, t
             log.event(k, "error", stopped)
             break
         except Exception as exc:
+            _reraise_interrupt(exc)
             stopped = failed = f"{where}: the simulator failed ({_cause(exc)}); run stopped, log kept"
             log.event(k, "error", stopped)
             break
@@ -182,6 +184,17 @@ def _loop(scenario: Scenario, source: TickSource, sim: Simulator, log: RunLog, t
     if failed:
         log.meta.incomplete, log.meta.incomplete_reason = True, failed
     return RunResult(log, summarize(log), stopped, sim, failed)
+
+
+def _reraise_interrupt(exc: BaseException) -> None:
+    """A signal that lands inside compiled code comes back as a SystemError ("returned a result
+    with an exception set") whose context is the KeyboardInterrupt: an interrupt, not a failure."""
+    seen, e = set(), exc
+    while e is not None and id(e) not in seen:
+        if isinstance(e, KeyboardInterrupt):
+            raise e from None
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
 
 
 def _cause(exc: BaseException) -> str:

@@ -165,7 +165,9 @@ def run(
                             write_recording(exc.result.log, path, model_path=s.robot.model_path)
                     raise
                 if path is not None:
-                    write_recording(res.log, path, model_path=s.robot.model_path)
+                    with _signals_ignored():  # a completed run is kept whatever the timing of a Ctrl-C
+                        write_recording(res.log, path, model_path=s.robot.model_path)
+                    interrupted.setdefault("written", []).append(path)
                 results.append((name, res, path))
                 frames = _render(s, res, path, name, stamp, console, out)
                 if frames:
@@ -245,13 +247,15 @@ def _interrupts() -> Iterator[dict]:
         from cdtsqp.cli.common import err_console
 
         sig = state.get("signal") or getattr(exc, "signal_name", "SIGINT")
+        written = state.get("written", [])
+        kept = (f"; the recordings of the runs before it are kept ({', '.join(map(str, written))})" if written
+                else "")
         if "result" in state:
             what = (f"{state['name']} stopped at {state['result'].log.ticks} ticks; "
                     + (f"its partial recording (marked incomplete) is {state['path']}"
-                       if state.get("path") else "no recording (--no-log)")
-                    + "; earlier runs' recordings are kept")
+                       if state.get("path") else "no recording (--no-log)") + kept)
         else:
-            what = "nothing was being computed; no recording written"
+            what = "no run was being computed" + (kept or "; no recording written")
         err_console.print(f"[red]interrupted by {sig}:[/red] {escape(what)}", markup=True, soft_wrap=True)
         raise typer.Exit(143 if sig == "SIGTERM" else 130) from None
     finally:

@@ -60,7 +60,7 @@ def compare(
 ) -> None:
     """Run one spec under several controllers; write report.md/.html, plots, metrics and one .rrd."""
     from cdtsqp.analysis.compare import compare as run_compare
-    from cdtsqp.analysis.compare import select_controllers, with_simulator
+    from cdtsqp.analysis.compare import check_output, select_controllers, with_simulator
     from cdtsqp.scenario.scenario import load_scenario
 
     console = Console(stderr=True)
@@ -69,6 +69,7 @@ def compare(
         path = spec_path(spec)
         s = with_simulator(load_scenario(path), sim)
         n = len(select_controllers(s, names))  # fail before the progress bar on a bad name
+        check_output(out, force)  # and on a bad --out (docs/design.md §7)
         with _progress(console, n) as hook:
             result = run_compare(path, names, sim, out, force, progress=hook)
     _print_metrics(result.metrics, wide)
@@ -95,9 +96,12 @@ def reproduce(out: Out = None, force: Force = False, wide: Wide = False) -> None
     from cdtsqp.analysis.reproduce import count_runs
     from cdtsqp.analysis.reproduce import reproduce as run_reproduce
 
+    from cdtsqp.analysis.compare import check_output
+
     console = Console(stderr=True)
     t0 = time.perf_counter()
     with user_errors():
+        check_output(out, force)  # before the progress bar and the first run (docs/design.md §7)
         with _progress(console, count_runs()) as hook:
             result = run_reproduce(out, force, progress=hook)
     table = Table(title="the paper's claims in our runs")

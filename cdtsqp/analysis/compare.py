@@ -98,16 +98,25 @@ def with_simulator(scenario: Scenario, sim: str | None) -> Scenario:
     return scenario
 
 
-def prepare_output(out: Path | None, default: str, force: bool = False) -> Path:
-    """Create the output directory; refuse a non-empty one without ``force`` and unwritable ones."""
-    path = Path(out) if out is not None else Path("logs") / default
+def check_output(out: Path | None, force: bool = False) -> None:
+    """The checks of :func:`prepare_output` without creating anything (before any run: docs/design.md §7)."""
+    if out is not None:
+        _checked(Path(out), force)
+
+
+def _checked(path: Path, force: bool) -> Path:
     if path.exists() and not path.is_dir():
         raise InputError("--out", "", "a directory", f"{path}, which is a file")
     if path.is_dir() and any(path.iterdir()) and not force:
         n = sum(1 for _ in path.iterdir())
         raise InputError("--out", "", "a new or empty directory (or --force to write into it)",
                          f"{path}, which exists and holds {n} entr{'y' if n == 1 else 'ies'}")
-    check_folder(path, "--out")  # before any run (docs/design.md §7): a file above it, not writable
+    return check_folder(path, "--out")  # a file above it, not writable
+
+
+def prepare_output(out: Path | None, default: str, force: bool = False) -> Path:
+    """Create the output directory; refuse a non-empty one without ``force`` and unwritable ones."""
+    path = _checked(Path(out) if out is not None else Path("logs") / default, force)
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

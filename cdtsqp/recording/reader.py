@@ -50,10 +50,10 @@ def _open(path: Path) -> tuple[rr.chunk.RrdReader, rr.chunk.ChunkStore]:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             reader = rr.chunk.RrdReader(path)
-        if any("no footer" in str(w.message) for w in caught):
-            raise RecordingError(src, "", "a complete .rrd recording",
-                                 "a file with no footer: truncated, or its writer was interrupted")
-        return reader, reader.stream().collect()
+            if any("no footer" in str(w.message) for w in caught):
+                raise RecordingError(src, "", "a complete .rrd recording",
+                                     "a file with no footer: truncated, or its writer was interrupted")
+            return reader, reader.stream().collect()  # (a bundle's "several stores" warning: not for users)
     except RecordingError:
         raise
     except Exception as e:  # the reader raises RuntimeError / ValueError with a reason

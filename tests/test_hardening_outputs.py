@@ -359,3 +359,24 @@ def test_signal_after_the_first_recording_keeps_it_and_a_partial_one(tmp_path, s
     assert sorted(p.name for p in out.iterdir()) == ["r-first.rrd", "r-second.rrd"]  # no .part file
     shown = cli.invoke(app, ["inspect", str(out / "r-second.rrd")])
     assert shown.exit_code == 0 and "INCOMPLETE" in shown.output
+
+
+@pytest.mark.parametrize("controller, position", [("cf-tsvd", [3.0, 2.0, 2.0]), ("qp-sri", [1e308, 0.0, 0.0])])
+def test_far_and_huge_targets_never_crash_the_runner(tmp_path, controller, position):
+    """The issue's reproductions: closed-form tsvd with K = 50 and a far target, a 1e308 target
+    under qp-sri. Whatever the arithmetic does, the run ends cleanly with a readable recording."""
+    data = yaml.safe_load((TASKS / "panda_box.yaml").read_text())
+    for t in data["tasks"]:
+        t["gain"] = 50.0
+        if t["name"] == "box_pose":
+            t["target"] = {"position": position, "rpy": [0.0, 0.0, 0.3]}
+    data.update(name="far", duration=0.2, output=str(tmp_path / "out"))
+    spec = tmp_path / "far.yaml"
+    spec.write_text(yaml.safe_dump(data))
+    r = cli.invoke(app, ["run", str(spec), "-c", controller, "--rrd", str(tmp_path / "r.rrd")])
+    if r.exit_code == 2:  # refused up front (a workspace bound on targets): also a clean answer
+        _refused(r)
+        return
+    assert r.exit_code in (0, 1) and "Traceback" not in r.output, r.output
+    assert isinstance(r.exception, (type(None), SystemExit))
+    assert read_recording(tmp_path / "r.rrd").ticks <= 40

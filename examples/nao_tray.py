@@ -1,7 +1,5 @@
 """The NAO carries a tray, built entirely in code: a robot, two CDTS tasks, QP-SRI, a loop."""
 
-import numpy as np
-
 import cdtsqp
 from cdtsqp import dq
 

@@ -391,3 +391,19 @@ def test_summary_warnings_on_a_synthetic_log():
     burst = next(w for w in s.warnings_text if w.startswith("velocity burst"))
     assert "j2 at tick 17" in burst and "5e+08×" in burst and np.isclose(s.qdot_max, 1e9)
     assert s.to_dict()["warnings_text"] == list(s.warnings_text)
+
+
+@pytest.mark.parametrize("q", ["1e300,0,0,0,0,0,0,0,0,0", "0,0,0,0,0,0,0,0,0,-40"])
+def test_q_far_beyond_the_joint_limits_is_refused(q, tmp_path):
+    """--q and --q-file values must lie within one turn of each joint's limits (exit 2, joint named)."""
+    from typer.testing import CliRunner
+
+    from cdtsqp.cli.main import app
+
+    qfile = tmp_path / "q.csv"
+    qfile.write_text(q + "\n")
+    for args in (["kinematics", "nao_h25", "--q", q], ["kinematics", "nao_h25", "--q-file", str(qfile)]):
+        r = CliRunner().invoke(app, args)
+        assert r.exit_code == 2, r.output
+        assert "within one turn" in r.output and "Traceback" not in r.output
+        assert ("LShoulderPitch" if q.startswith("1e300") else "RWristYaw") in r.output

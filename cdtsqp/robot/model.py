@@ -94,7 +94,8 @@ class Robot:
         return q
 
     def check_theta(self, theta, source: str = "--q") -> np.ndarray:
-        """Return Θ as a finite float64 (n,) array, or raise InputError naming ``source``."""
+        """Return Θ as a finite float64 (n,) array within one turn (2π) beyond each joint's limits,
+        or raise InputError naming ``source`` (and the joint)."""
         expected = f"{self.n} finite joint angles [rad] in the order {', '.join(self.joint_names)}"
         try:
             a = np.array(theta, dtype=np.float64)
@@ -105,6 +106,10 @@ class Robot:
         bad = [self.joint_names[i] for i in np.flatnonzero(~np.isfinite(a))]
         if bad:
             raise InputError(source, "", expected, got=f"non-finite values for {', '.join(bad)}")
+        far = [f"{self.joint_names[i]} = {a[i]:.6g}" for i in np.flatnonzero(
+            (a < self.q_min - 2 * np.pi) | (a > self.q_max + 2 * np.pi))]
+        if far:
+            raise InputError(source, "", "joint angles within one turn (2π rad) of their limits", got=", ".join(far))
         return a
 
     def with_base(self, base: pin.SE3) -> Robot:

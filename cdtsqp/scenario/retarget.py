@@ -40,8 +40,3 @@ def retargeted(tasks: Sequence[Task], targets: Mapping[str, Target], scenario: S
             raise InputError(source, f"targets.{name}", f"a task of the spec: {', '.join(index)}", repr(name))
         out[index[name]] = retarget(tasks[index[name]], target, scenario, start, source)
     return out
-
-
-def target_coefficients(task: Task) -> list[float]:
-    """The target a task drives to, as plain floats (for replies and logs)."""
-    return task.target_coefficients()

@@ -16,7 +16,7 @@ import numpy as np
 from cdtsqp.cdts.space import Cdts, cdts
 from cdtsqp.control.factory import make_controller
 from cdtsqp.control.step import ControlStep
-from cdtsqp.errors import RobotError, SpecError
+from cdtsqp.errors import InputError, RobotError, SpecError
 from cdtsqp.robot.kinematics import arm_poses
 from cdtsqp.robot.model import Robot, load_robot
 from cdtsqp.scenario.spec import ChiSpec, Spec, load_spec
@@ -66,8 +66,6 @@ class Scenario:
 
     def context(self, start: Callable[[], Cdts], source: str, field: str) -> BuildContext:
         """What a task type reads when it is given a new target at runtime (errors: InputError)."""
-        from cdtsqp.errors import InputError
-
         return BuildContext(self.robot, self.theta0, start, self.main_matrix, source, field, InputError)
 
     def main_matrix(self, theta: np.ndarray) -> tuple[np.ndarray, int]:

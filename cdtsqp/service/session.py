@@ -27,7 +27,7 @@ from cdtsqp.errors import InputError
 from cdtsqp.robot.kinematics import arm_poses
 from cdtsqp.run.runlog import RunLog
 from cdtsqp.run.runner import run_meta
-from cdtsqp.scenario.retarget import NonFiniteTarget, retargeted, target_coefficients
+from cdtsqp.scenario.retarget import NonFiniteTarget, retargeted
 from cdtsqp.scenario.scenario import Scenario
 from cdtsqp.scenario.spec import Target
 from cdtsqp.service.protocol import MAX_TARGET_VALUE, MAX_TIME_S, WORKSPACE_M, Status, Tick
@@ -135,7 +135,7 @@ class Session:
         except (ArithmeticError, ValueError) as exc:  # a target the task's arithmetic cannot take
             raise Refused(Status.OUT_OF_RANGE, f"a target the task can compute ({type(exc).__name__}: {exc})") from None
         for t, old in zip(tasks, self.scenario.tasks):
-            if t is not old and not all(math.isfinite(v) for v in target_coefficients(t)):
+            if t is not old and not all(math.isfinite(v) for v in t.target_coefficients()):
                 raise Refused(Status.OUT_OF_RANGE, f"targets.{t.name}: a target whose coefficients are finite "
                                                    "(it overflows; stay inside the workspace bound)")
         return tasks
@@ -161,7 +161,7 @@ class Session:
     # ------------------------------------------------------------------ requests
 
     def _apply(self, tasks: list[Task], tick: int) -> dict[str, list[float]]:
-        changed = {t.name: target_coefficients(t) for t, old in zip(tasks, self.scenario.tasks) if t is not old}
+        changed = {t.name: t.target_coefficients() for t, old in zip(tasks, self.scenario.tasks) if t is not old}
         self.scenario.tasks[:] = tasks  # the ControlStep reads this list
         self._event(tick, "info", "targets changed: " + ", ".join(changed))
         return changed

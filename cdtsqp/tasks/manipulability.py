@@ -86,5 +86,6 @@ class Manipulability(Task):
         return Manipulability(self.name, self.reference, v, step=self.step, **self.common())
 
     def with_target(self, target: Target, ctx: BuildContext) -> Task:
-        fresh = super().with_target(target, ctx)
-        return Manipulability(self.name, self.reference, fresh.target, step=self.step, **self.common())
+        fresh = super().with_target(target, ctx._replace(main_matrix=self.reference))  # keep the reference
+        fresh.step = self.step
+        return fresh

@@ -32,6 +32,8 @@ class ClosedFormConfig(BaseModel):
     lambda_max: float = Field(1e-2, gt=0, strict=True, allow_inf_nan=False, description="sri: λ_Max of eq. (11) [unit of N]")
     mu: float = Field(1e-2, gt=0, strict=True, allow_inf_nan=False, description="sri: μ, width of the singular region [unit of N]")
     beta: float = Field(1e-4, ge=0, strict=True, allow_inf_nan=False, description="sri: β, constant damping on all directions [unit of N]")
+    feedforward: bool = Field(True, strict=True, description="moving targets: add the feed-forward of "
+                              "ḣ_des (docs/design.md §4.1); false: track like a constant target")
 
     def method(self) -> Method:
         """The typed inversion parameters this config selects."""
@@ -55,6 +57,8 @@ class QpConfig(BaseModel):
     tolerance: float = Field(1e-10, gt=0, strict=True, allow_inf_nan=False, le=1e-3, description="tolerance of iterative solvers (≤ 1e-9 advised) [1]")
     shortcut: bool = Field(True, description="skip the solver when the unconstrained optimum (closed form from "
                            "the level's SVD) lies inside the box: it is then the QP's solution")
+    feedforward: bool = Field(True, strict=True, description="moving targets: add the feed-forward of "
+                              "ḣ_des (docs/design.md §4.1); false: track like a constant target")
 
     @field_validator("solver")
     @classmethod

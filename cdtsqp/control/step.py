@@ -18,6 +18,7 @@ import numpy as np
 from cdtsqp.cdts.space import Cdts, CdtsTracker, cdts
 from cdtsqp.control.base import Command, ControlProblem, Controller
 from cdtsqp.control.factory import make_controller
+from cdtsqp.control.moving import MovingTargets
 from cdtsqp.errors import InputError
 from cdtsqp.limits.velocity_box import VelocityBox
 from cdtsqp.robot.kinematics import arm_poses
@@ -25,6 +26,7 @@ from cdtsqp.robot.model import Robot
 from cdtsqp.tasks.base import BuildContext, Task
 from cdtsqp.tasks.kernel import LevelKernel
 from cdtsqp.tasks.target import Target
+from cdtsqp.tasks.trajectory import Held, Shifted
 from cdtsqp.tasks.terms import TaskTerms, stack
 
 SOURCE = "ControlStep"  # what errors name as the source of a bad argument given in code
@@ -94,6 +96,8 @@ class ControlStep:
         self._kernels: tuple[tuple, list[LevelKernel | None] | None] = ((), None)
         self._weighted = bool(self.controller.weighted)  # how the kernels merge the main level
         self._last: np.ndarray | None = None  # Θ of the last tick [rad] (relative targets refer to it)
+        self.time = 0.0  # [s] of the next tick: moving targets are evaluated at it (docs/design.md §4.1)
+        self._moving = MovingTargets(self._levels, bool(getattr(self.config, "feedforward", True)))
 
     # ---------------------------------------------------------------- targets
     def task(self, name: str) -> Task:
@@ -107,13 +111,17 @@ class ControlStep:
                 return i
         raise InputError(SOURCE, "task", f"a task of this step: {', '.join(t.name for t in self.tasks)}", repr(name))
 
-    def set_target(self, task: str | Task, target: Any, theta: np.ndarray | None = None) -> Task:
+    def set_target(self, task: str | Task, target: Any, theta: np.ndarray | None = None,
+                   rate: Any = None) -> Task:
         """Drive ``task`` (its name) to ``target`` from the next tick on; returns the new task.
 
         ``target`` is either the task's target coefficients (a unit dual quaternion for a pose,
         a unit quaternion, a translation ``[0, x, y, z]`` [m], a squared distance [m²], Θ_des
         [rad]...) or a spec-style :class:`~cdtsqp.tasks.target.Target` (or a mapping of one),
-        whose relative targets refer to the CDTS at ``theta`` (default: the last tick's)."""
+        whose relative targets refer to the CDTS at ``theta`` (default: the last tick's). A
+        Target may be a trajectory (waypoints, samples, circle): its time 0 is the next tick.
+        ``rate``: with coefficients, their rate ḣ_des [unit/s] for the feed-forward
+        (docs/design.md §4.1), held until the next call."""
         k = self._index(task)
         old = self.tasks[k]
         if isinstance(target, (Target, Mapping)):
@@ -122,8 +130,15 @@ class ControlStep:
             except Exception as exc:  # pydantic's ValidationError: say what the target lacks
                 raise InputError(SOURCE, f"targets.{old.name}", "a target in the spec's format", str(exc)) from None
             new = old.with_target(t, self._context(theta, f"targets.{old.name}"))
+            if new.trajectory is not None:
+                new.trajectory = Shifted(new.trajectory, self.time)
+            if rate is not None:
+                raise InputError(SOURCE, f"targets.{old.name}.rate", "a rate only with target coefficients")
         else:
             new = old.with_coefficients(np.asarray(target, dtype=float))
+            if rate is not None:
+                new.trajectory = held(new, rate)
+        new.feedforward = old.feedforward
         self.tasks[k] = new
         return new
 
@@ -156,9 +171,10 @@ class ControlStep:
         return merged
 
     def reset(self) -> None:
-        """Forget controller state (warm starts, x_r branch)."""
+        """Forget controller state (warm starts, x_r branch) and restart the clock of moving targets."""
         self.tracker.reset()
         self.controller.reset()
+        self.time = 0.0
 
     def _level_kernels(self, tasks: list[Task]) -> list[LevelKernel | None] | None:
         """One compiled kernel per level (None for a level with a task that has no plan: that
@@ -195,7 +211,10 @@ class ControlStep:
         lb, ub = self.box(theta) if self.controller.uses_bounds else (None, None)  # (the closed form ignores it)
         rows = tuple(k.rows(c, theta) for k in self.constraints) if self.constraints else ()
         tasks = self.tasks
+        moving = self._moving.evaluate(tasks, self.time)
         kernels = self._level_kernels(tasks) if c.tick is not None else None
+        if moving and kernels is not None:
+            self._moving.write(kernels, moving)
         if kernels is not None and self._flat and kernels[0] is not None:  # one level, in order
             out = kernels[0](c.tick, theta)
             if out is not None:
@@ -203,12 +222,13 @@ class ControlStep:
         elif kernels is not None:
             outs = [k(c.tick, theta) if k is not None else None for k in kernels]
             if any(o is not None for o in outs):
-                terms = None if all(o is not None for o in outs) else [t.terms(c, theta) for t in tasks]
+                terms, perr = (None, None) if all(o is not None for o in outs) else \
+                    MovingTargets.terms(tasks, c, theta, moving)
                 levels, err = [], np.empty(len(tasks))
                 for lv, (kern, o) in enumerate(zip(kernels, outs)):
                     if o is None:
                         levels.append(self._python_level(lv, terms))
-                        err[self._level_index[lv]] = [sqrt(terms[i].e.dot(terms[i].e)) for i in self._levels[lv]]
+                        err[self._level_index[lv]] = perr[self._level_index[lv]]
                         continue
                     err[self._level_index[lv]] = o.err
                     if lv == 0:
@@ -217,17 +237,20 @@ class ControlStep:
                         split = kern.split(o)
                         levels.append(self._grouped(split) if self._grouping[lv] else split)
                 return ControlProblem(levels, lb, ub, chi, rows), err
-        terms = [task.terms(c, theta) for task in tasks]
-        err = np.array([sqrt(t.e.dot(t.e)) for t in terms])
+        terms, err = MovingTargets.terms(tasks, c, theta, moving)
         ordered = [terms] if self._flat else [self._python_level(lv, terms) for lv in range(len(self._levels))]
         return ControlProblem(ordered, lb, ub, chi, rows), err
 
-    def __call__(self, theta: np.ndarray) -> StepResult:
-        """Compute q̇ [rad/s] at measured Θ [rad]."""
+    def __call__(self, theta: np.ndarray, t: float | None = None) -> StepResult:
+        """Compute q̇ [rad/s] at measured Θ [rad], at time ``t`` [s] (default: the step's clock,
+        which advances by dt per call) for moving targets."""
+        if t is not None:
+            self.time = float(t)
         c = self.tracker.track(self.robot, theta)
         self._last = theta
         problem, err = self.problem(c, theta)
         cmd = self.controller.compute(problem)
+        self.time += self.dt
         return StepResult(cmd, c, problem.levels, problem.chi, err)
 
 
@@ -244,3 +267,13 @@ def _check_tasks(tasks: list[Task]) -> None:
     bad = [t.name for t in tasks if t.priority not in (1, 2)]
     if bad:
         raise InputError(SOURCE, "tasks", "priorities 1 (main) or 2 (secondary)", f"{', '.join(bad)}")
+
+
+def held(task: Task, rate: Any) -> Held:
+    """The task's target moving at ``rate`` = ḣ_des (InputError: wrong shape or not finite)."""
+    r = np.asarray(rate, dtype=float)
+    shape = np.shape(task.target)
+    if r.shape != shape or not np.isfinite(r).all():
+        raise InputError(SOURCE, f"targets.{task.name}.rate", f"{shape[0] if shape else 1} finite values "
+                         "(the rate of the target's coefficients, per second)", f"shape {r.shape}")
+    return Held(task.spec_name, task.target, r)

@@ -159,6 +159,7 @@ def build_scenario(spec: Spec, path: Path) -> Scenario:
         groups[ts.name] = ts.group or ts.name
         ctx = BuildContext(robot, theta0, lambda: c0, scenario.main_matrix, str(path), f"tasks[{i}].target", SpecError)
         tasks.append(task_type(ts.primitive).from_spec(ts.primitive, ts.name, ts.target, common, ctx))
+        tasks[-1].feedforward = ts.feedforward  # with a trajectory target (docs/design.md §4.1)
     secondary = {groups[t.name] for t in tasks if t.priority == 2}
     if len(secondary) > 2 and any(c.type == "closed_form" for c in spec.controllers.values()):
         raise SpecError(path, "tasks", "at most two priority-2 tasks for closed-form controllers "

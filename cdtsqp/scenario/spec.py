@@ -53,6 +53,8 @@ class TaskSpec(_Strict):
     group: str | None = Field(None, description="priority-2 tasks of one group form ONE secondary task "
                                                 "(stacked) for the closed-form laws (8)–(10) and the χ blend; "
                                                 "default: the task's own name")
+    feedforward: bool = Field(True, strict=True, description="with a trajectory target: add the feed-forward "
+                              "of ḣ_des (docs/design.md §4.1); the controller's own switch must be on too")
 
     @field_validator("primitive")
     @classmethod

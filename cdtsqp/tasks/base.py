@@ -52,6 +52,8 @@ class Task:
     tolerance: float  # convergence threshold on ‖e‖, in the unit of e
     dof: int  # intrinsic rank of N
     target: Any  # what the task drives to (coefficients, Θ_des, a value)
+    trajectory: Any = None  # a moving target (tasks/trajectory.py: at(t) -> h_des, ḣ_des), or None
+    feedforward: bool = True  # with a reference: add the feed-forward f of docs/design.md §4.1
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -108,6 +110,11 @@ class Task:
         except ValueError as exc:
             raise ctx.error(ctx.source, ctx.field, f"a target for a {self.spec_name} task ({exc})") from None
         return type(self).from_spec(self.spec_name, self.name, target, self.common(), ctx)
+
+    def feedforward_term(self, c: Cdts, rate: np.ndarray) -> np.ndarray:
+        """The feed-forward f [unit of e / s] of a target moving at ``rate`` = ḣ_des, with this
+        task's target as h_des: ``ė = −N q̇ + f`` (docs/design.md §4.1)."""
+        raise InputError("ControlStep", f"tasks.{self.name}", "a task type that takes a moving target")
 
     def with_coefficients(self, target: np.ndarray) -> Task:
         """A fresh copy of this task driven to ``target`` given as coefficients, in the form of

@@ -24,28 +24,37 @@ from typing import NamedTuple, Sequence
 import numpy as np
 from numba import njit
 
+from cdtsqp import dq
 from cdtsqp.cdts.kernel import TICK_LAYOUT
 from cdtsqp.tasks.base import Task
 from cdtsqp.tasks.plan import DIFFERENCE, DISTANCE, INVARIANT, POSTURE, Plan  # else: CENTERING
 from cdtsqp.tasks.terms import TaskTerms
 
+_CONJ8 = np.diag(dq.C8)  # H⁻(h) C = H⁻(h) with its columns scaled by C's diagonal
+_CONJ4 = np.diag(dq.C4)
+
 # The plan of task k: P[k] = (kind, rows, first stacked row, offset in v, slot in Js, first row in
-# that slot, offset in tgt), G[k] = (gain K_k [1/s], row scale s_k), NC[k] = H⁻(h_des) C (invariant).
+# that slot, offset in tgt), G[k] = (gain K_k [1/s], row scale s_k, feed-forward 1/0), NC[k] = H⁻(h_des) C
+# (invariant); NCd[k] = H⁻(ḣ_des) C and rate (laid out as tgt): the moving target's rate (docs/design.md §4.1).
 
 
 @njit(cache=True, nogil=True)
-def _level(v, Js, theta, P, G, tgt, NC, M, scaled):
-    """``(finite, buf)`` with ``buf = [e (M), N (M·n), Ke (M), ‖e_k‖ (k), and if scaled A (M·n)]``:
-    the unscaled errors and task matrices stacked, ``Ke = s_k K_k e_k`` and ``A = s_k N_k``
-    (``G[k] = (K_k, s_k)``). ``finite`` is False if any output is NaN or ±inf."""
+def _level(v, Js, theta, P, G, tgt, NC, rate, NCd, M, scaled):
+    """``(finite, buf)`` with ``buf = [e (M), N (M·n), Ke (M), ‖e_k‖ (k), if scaled A (M·n), f (M)]``:
+    the unscaled errors and task matrices stacked, ``Ke = s_k (K_k e_k + f_k)`` and ``A = s_k N_k``
+    (``G[k] = (K_k, s_k, feed-forward on)``), f_k the feed-forward of a moving target
+    (docs/design.md §4.1: ``−σ H⁻(ḣ_des) C h`` for an invariant error, ``ḣ_des`` otherwise, from
+    ``NCd[k] = H⁻(ḣ_des) C`` and ``rate``, laid out as ``tgt``). ``finite`` is False if any output
+    is NaN or ±inf."""
     n = theta.shape[0]
     K = P.shape[0]
     MN = M * n
-    buf = np.zeros(2 * M + MN + K + (MN if scaled else 0))
+    buf = np.zeros(3 * M + MN + K + (MN if scaled else 0))
     e = buf[:M]
     N = buf[M:M + MN].reshape(M, n)
     Ke = buf[M + MN:2 * M + MN]
     err = buf[2 * M + MN:2 * M + MN + K]
+    F = buf[buf.shape[0] - M:]
     for k in range(K):
         kind, m, r0, vo, slot, jr, to = P[k, 0], P[k, 1], P[k, 2], P[k, 3], P[k, 4], P[k, 5], P[k, 6]
         if kind == INVARIANT:  # invariant error: he = NC h, e = 1 − σ he, N = σ NC J (σ = −1 when he₀ < 0)
@@ -58,6 +67,11 @@ def _level(v, Js, theta, P, G, tgt, NC, M, scaled):
                 for j in range(m):
                     hi += NC[k, i, j] * v[vo + j]
                 e[r0 + i] = (1.0 if i == 0 else 0.0) - sign * hi
+                if G[k, 2] != 0.0:  # f = −σ H⁻(ḣ_des) C h = −σ vec(h* ḣ_des)
+                    fi = 0.0
+                    for j in range(m):
+                        fi += NCd[k, i, j] * v[vo + j]
+                    F[r0 + i] = -sign * fi
                 for j in range(m):
                     a = sign * NC[k, i, j]
                     if a != 0.0:
@@ -66,6 +80,8 @@ def _level(v, Js, theta, P, G, tgt, NC, M, scaled):
         elif kind == DIFFERENCE:  # translation: e = p_des − p, N = J_p
             for i in range(m):
                 e[r0 + i] = tgt[to + i] - v[vo + i]
+                if G[k, 2] != 0.0:
+                    F[r0 + i] = rate[to + i]
                 for c in range(n):
                     N[r0 + i, c] = Js[slot, jr + i, c]
         elif kind == DISTANCE:  # squared distance: e = d²_des − ‖p‖², N = 2 pᵀ J_p
@@ -79,10 +95,14 @@ def _level(v, Js, theta, P, G, tgt, NC, M, scaled):
             for c in range(n):
                 N[r0, c] *= 2.0
             e[r0] = tgt[to] - d2
+            if G[k, 2] != 0.0:
+                F[r0] = rate[to]
         elif kind == POSTURE:  # posture: e = Θ_des − Θ, N = I
             for i in range(n):
                 e[r0 + i] = tgt[to + i] - theta[i]
                 N[r0 + i, i] = 1.0
+                if G[k, 2] != 0.0:
+                    F[r0 + i] = rate[to + i]
         else:  # CENTERING: joint-limit centring: d = Θ − Θ̄, e = −½ d·d, N = dᵀ
             s = 0.0
             for c in range(n):
@@ -94,13 +114,13 @@ def _level(v, Js, theta, P, G, tgt, NC, M, scaled):
         acc = 0.0
         for i in range(r0, r0 + m):
             acc += e[i] * e[i]
-            Ke[i] = (sw * gain) * e[i] if scaled else gain * e[i]
+            Ke[i] = sw * (gain * e[i] + F[i]) if scaled else gain * e[i] + F[i]
         err[k] = np.sqrt(acc)
     total = 0.0
     for i in range(2 * M + MN + K):
         total += buf[i]
     if scaled:
-        A = buf[2 * M + MN + K:].reshape(M, n)
+        A = buf[2 * M + MN + K:2 * M + 2 * MN + K].reshape(M, n)
         for k in range(K):
             sw = G[k, 1]
             for i in range(P[k, 2], P[k, 2] + P[k, 1]):
@@ -148,13 +168,16 @@ class LevelKernel:
             P.append((p.kind, p.rows, r0, voff, slot, jrow, sum(len(x) for x in tgt)))
             tgt.append(np.asarray(p.target, dtype=float).ravel())
             sw = math.sqrt(t.weight) if weighted else 1.0
-            G.append((t.gain, sw))
+            G.append((t.gain, sw, 0.0))
             r0 += p.rows
         self.M = r0
         self._P = np.array(P, dtype=np.int64).reshape(-1, 7)
-        self._G = np.array(G, dtype=float).reshape(-1, 2)
+        self._G = np.array(G, dtype=float).reshape(-1, 3)
         self._tgt = np.concatenate(tgt) if tgt else np.zeros(0)
         self._NC = NC
+        self._NCd = np.zeros_like(NC)  # H⁻(ḣ_des) C of a moving invariant target (set_reference)
+        self._rate = np.zeros_like(self._tgt)  # ḣ_des of a moving difference/distance/posture target
+        self._ff = False  # some task has its feed-forward on (split then adds f / K to its e)
         self._plans = list(plans)
         self._scaled = bool(weighted and any(g[1] != 1.0 for g in G))
         self._rows = [(int(p[2]), int(p[2] + p[1])) for p in P]
@@ -163,7 +186,8 @@ class LevelKernel:
         self.dof = sum(int(t.dof) for t in tasks if t.weight > 0 or not weighted)
         self.name = "+".join(t.name for t in tasks)
         M, MN, K = r0, r0 * n, len(tasks)  # where _level writes Ke, the merged N and the norms
-        self._slices = (slice(M + MN, 2 * M + MN), slice(2 * M + MN + K, None) if self._scaled else slice(M, M + MN),
+        self._slices = (slice(M + MN, 2 * M + MN),
+                        slice(2 * M + MN + K, 2 * M + 2 * MN + K) if self._scaled else slice(M, M + MN),
                         slice(2 * M + MN, 2 * M + MN + K))
         self._shape = (M, n)
 
@@ -186,11 +210,33 @@ class LevelKernel:
             to = int(self._P[k, 6])
             self._tgt[to:to + p.target.size] = p.target.ravel()
         self._plans[k] = p
+        self._G[k, 2] = 0.0  # a new task: no feed-forward until set_reference says so
+        self._ff = bool(self._G[:, 2].any())
         return True
+
+    def set_reference(self, k: int, h: np.ndarray, rate: np.ndarray | None) -> None:
+        """Task ``k`` tracks ``h`` (its target coefficients) from this tick on, with feed-forward
+        from ``rate`` = ḣ_des [unit/s] (None: off). In place, no rebuild (docs/design.md §4.1)."""
+        p = self._plans[k]
+        m = p.rows
+        if p.kind == INVARIANT:
+            self._NC[k, :m, :m] = _invariant_map(h)
+            if rate is not None:
+                self._NCd[k, :m, :m] = _invariant_map(rate)
+        else:
+            to = int(self._P[k, 6])
+            self._tgt[to:to + m] = h
+            if rate is not None:
+                self._rate[to:to + m] = rate
+        on = 0.0 if rate is None else 1.0
+        if self._G[k, 2] != on:
+            self._G[k, 2] = on
+            self._ff = bool(self._G[:, 2].any())
 
     def __call__(self, tick: tuple[np.ndarray, np.ndarray], theta: np.ndarray) -> LevelOut | None:
         """The level at Θ [rad] from the tick arrays ``(v, Js)``; None if a value is not finite."""
-        finite, buf = _level(tick[0], tick[1], theta, self._P, self._G, self._tgt, self._NC, self.M, self._scaled)
+        finite, buf = _level(tick[0], tick[1], theta, self._P, self._G, self._tgt, self._NC, self._rate, self._NCd,
+                             self.M, self._scaled)
         if not finite:
             return None
         sl_ke, sl_A, sl_err = self._slices
@@ -201,5 +247,17 @@ class LevelKernel:
         """Each task's own TaskTerms (views into ``out``), as ``task.terms`` gives them."""
         M, n = self.M, self.n
         e, N = out.buf[:M], out.buf[M:M + M * n].reshape(M, n)
+        if self._ff:  # the controller sees K (e + f/K) = K e + f (docs/design.md §4.1)
+            e = e.copy()
+            for k, ((a, b), (_, gain, _, _)) in enumerate(zip(self._rows, self._meta)):
+                if self._G[k, 2] != 0.0:
+                    e[a:b] += out.buf[out.buf.shape[0] - M + a:out.buf.shape[0] - M + b] / gain
         return [TaskTerms(name, e[a:b], N[a:b], gain, weight, dof)
                 for (a, b), (name, gain, weight, dof) in zip(self._rows, self._meta)]
+
+
+def _invariant_map(h: np.ndarray) -> np.ndarray:
+    """``H⁻(h) C`` for a dual quaternion (8) or a quaternion (4): ``vec(y* h) = H⁻(h) C vec(y)``."""
+    if h.shape[0] == 8:
+        return dq.hminus8(h) * _CONJ8
+    return dq.hminus4(h) * _CONJ4

@@ -16,6 +16,7 @@ from cdtsqp.errors import InputError
 from cdtsqp.tasks.base import BuildContext, Task
 from cdtsqp.tasks.plan import DIFFERENCE, DISTANCE, INVARIANT, Plan
 from cdtsqp.tasks.target import Target
+from cdtsqp.tasks.trajectory_spec import build_reference
 from cdtsqp.tasks.terms import TaskTerms
 
 _PLAN_KIND = {"pose": INVARIANT, "orientation": INVARIANT, "translation": DIFFERENCE, "distance": DISTANCE}
@@ -71,6 +72,16 @@ class PrimitiveTask(Task):
             e, N = he + self._one, NC[1].dot(J)
         return TaskTerms(self.name, e, N, self.gain, self.weight, self.dof)
 
+    def feedforward_term(self, c: Cdts, rate: np.ndarray) -> np.ndarray:
+        # invariant error: ė = −N q̇ − σ vec(h* ḣ_des), so f = −σ H⁻(ḣ_des) C h; else f = ḣ_des
+        if self._NC is None:
+            return np.asarray(rate, dtype=float)
+        h = self.primitive.value(c)
+        sign = 1.0 if self._NC[0][0].dot(h) >= 0.0 else -1.0
+        conj = dq.C8 if h.shape[0] == 8 else dq.C4
+        hm = dq.hminus8(rate) if h.shape[0] == 8 else dq.hminus4(rate)
+        return -sign * (hm @ conj).dot(h)
+
     # ---------------------------------------------------------------- what the type owns
     @property
     def spec_name(self) -> str:
@@ -107,14 +118,10 @@ class PrimitiveTask(Task):
     @classmethod
     def check_target(cls, spec_name: str, target: Target | None) -> None:
         kind = PRIMITIVES[spec_name].kind
+        if target is not None and target.trajectory() is not None:
+            return _check_trajectory(spec_name, kind, target)
         given = set() if target is None else target.given()
-        must, may = _NEEDS[kind]
-        if not must <= given or not given <= must | may or (may and not must and not given & may) \
-                or {"quaternion", "rpy"} <= given:
-            need = " + ".join(sorted(must)) + (" + one of quaternion|rpy" if may else "")
-            raise ValueError(f"{spec_name} needs a target with {need}; got {sorted(given) or 'none'}")
-        if kind == "pose" and not given & may:
-            raise ValueError(f"{spec_name} needs an orientation too (quaternion or rpy)")
+        _check_fields(spec_name, kind, given)
 
     @classmethod
     def from_spec(cls, spec_name: str, name: str, target: Target | None, common: dict[str, float],
@@ -122,7 +129,47 @@ class PrimitiveTask(Task):
         prim = PRIMITIVES[spec_name]()
         assert target is not None  # check_target requires one
         start = prim.value(ctx.start()) if target.relative else None
-        return cls(name, prim, target_coefficients(prim, target, start), **common)
+        if target.trajectory() is None:
+            return cls(name, prim, target_coefficients(prim, target, start), **common)
+
+        def coefficients(fields: dict) -> np.ndarray:
+            return target_coefficients(prim, Target(**fields, relative=target.relative), start)
+
+        try:
+            ref = build_reference(prim.kind, target, coefficients, ctx.source, ctx.field)
+        except ValueError as exc:
+            raise ctx.error(ctx.source, ctx.field, "a valid trajectory", str(exc)) from None
+        task = cls(name, prim, ref.at(0.0)[0], **common)
+        task.trajectory = ref
+        return task
+
+
+def _check_trajectory(spec_name: str, kind: str, target: Target) -> None:
+    """A trajectory target: one trajectory field, no constant value beside it, fitting waypoints."""
+    given = target.given()
+    if len(given) != 1:
+        raise ValueError(f"a trajectory target has one of waypoints|samples|circle and no other value; "
+                         f"got {sorted(given)}")
+    if target.circle is not None and (kind not in ("pose", "translation") or not target.relative):
+        raise ValueError(f"a circle is for a pose or a translation and starts at the start value "
+                         f"(relative: true); {spec_name} is a {kind}, relative: {target.relative}")
+    for i, w in enumerate(target.waypoints or ()):
+        try:
+            _check_fields(spec_name, kind, {k for k in ("position", "quaternion", "rpy", "distance")
+                                            if getattr(w, k) is not None})
+        except ValueError as exc:
+            raise ValueError(f"waypoints[{i}]: {exc}") from None
+
+
+def _check_fields(spec_name: str, kind: str, given: set[str]) -> None:
+    """ValueError saying what is needed when the value fields ``given`` do not fit the primitive."""
+    must, may = _NEEDS[kind]
+    if not must <= given or not given <= must | may or (may and not must and not given & may) \
+            or {"quaternion", "rpy"} <= given:
+        need = " + ".join(sorted(must)) + (" + one of quaternion|rpy" if may else "")
+        raise ValueError(f"{spec_name} needs a target with {need}; got {sorted(given) or 'none'}")
+    if kind == "pose" and not given & may:
+        raise ValueError(f"{spec_name} needs an orientation too (quaternion or rpy)")
 
 
 def target_coefficients(prim: Primitive, t: Target, start: np.ndarray | None) -> np.ndarray:

@@ -15,6 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from cdtsqp import dq
 from cdtsqp.data.numbers import WORKSPACE_M, TargetAngle, TargetCoordinate, TargetNumber
+from cdtsqp.tasks.trajectory_spec import CircleSpec, Waypoint, check_waypoint_times
 
 Vec3 = Annotated[list[TargetCoordinate], Field(min_length=3, max_length=3)]
 Vec4 = Annotated[list[TargetNumber], Field(min_length=4, max_length=4)]
@@ -22,6 +23,7 @@ Rpy = Annotated[list[TargetAngle], Field(min_length=3, max_length=3)]
 Positive = Annotated[float, Field(strict=True, gt=0, allow_inf_nan=False)]
 Distance = Annotated[float, Field(strict=True, gt=0, le=WORKSPACE_M, allow_inf_nan=False)]
 FIELDS = ("position", "quaternion", "rpy", "distance", "joints", "value")
+TRAJECTORY_FIELDS = ("waypoints", "samples", "circle")  # a time-varying target (tasks/trajectory_spec.py)
 
 
 class Target(BaseModel):
@@ -42,6 +44,15 @@ class Target(BaseModel):
     value: Positive | None = Field(None, description="manipulability target [task-matrix units]")
     relative: bool = Field(False, description="target given relative to the value at the start: "
                                               "translations/distances add, rotations compose on the right")
+    waypoints: list[Waypoint] | None = Field(
+        None, min_length=1, description="a trajectory: waypoints {t [s], and the value fields of the task}, "
+                                        "t increasing strictly (docs/design.md §4.1)")
+    samples: str | None = Field(None, description="a trajectory: CSV file of rows t, coefficients "
+                                                  "(relative to the spec; docs/design.md §4.1)")
+    circle: CircleSpec | None = Field(None, description="a periodic circle through the start value "
+                                                        "(relative: true), orientation held")
+    timing: Literal["quintic", "linear"] = Field(
+        "quintic", description="between waypoints or samples: quintic (minimum jerk, at rest at each) or linear")
 
     @field_validator("quaternion")
     @classmethod
@@ -50,9 +61,23 @@ class Target(BaseModel):
             raise ValueError("a unit quaternion (w, x, y, z) with norm 1 (±1e-6)")
         return q
 
+    @field_validator("waypoints")
+    @classmethod
+    def _times(cls, w: list[Waypoint] | None) -> list[Waypoint] | None:
+        check_waypoint_times(w)
+        for i, p in enumerate(w or ()):
+            q = p.quaternion
+            if q is not None and all(math.isfinite(v) for v in q) and abs(sum(v * v for v in q) ** 0.5 - 1.0) > 1e-6:
+                raise ValueError(f"waypoints[{i}].quaternion: a unit quaternion (w, x, y, z) with norm 1 (±1e-6)")
+        return w
+
     def given(self) -> set[str]:
-        """The value fields that are set (``relative`` aside)."""
-        return {k for k in FIELDS if getattr(self, k) is not None}
+        """The value and trajectory fields that are set (``relative``, ``timing`` aside)."""
+        return {k for k in FIELDS + TRAJECTORY_FIELDS if getattr(self, k) is not None}
+
+    def trajectory(self) -> str | None:
+        """Which trajectory field is set (waypoints, samples, circle), or None for a constant target."""
+        return next((k for k in TRAJECTORY_FIELDS if getattr(self, k) is not None), None)
 
     def rotation(self) -> np.ndarray:
         """The unit quaternion this target gives (identity when it gives none)."""
@@ -76,6 +101,11 @@ class Target(BaseModel):
             for j, v in self.joints.items():
                 if not math.isfinite(v):
                     return f"joints.{j} = {v}"
+        for i, w in enumerate(self.waypoints or ()):
+            for name in ("position", "quaternion", "rpy"):
+                for k, v in enumerate(getattr(w, name) or []):
+                    if not math.isfinite(v):
+                        return f"waypoints[{i}].{name}[{k}] = {v}"
         return None
 
     def numbers(self) -> list[float]:
@@ -86,4 +116,7 @@ class Target(BaseModel):
         out += [v for v in (self.distance, self.value) if v is not None]
         if isinstance(self.joints, dict):
             out += list(self.joints.values())
+        for w in self.waypoints or ():
+            for name in ("position", "quaternion", "rpy"):
+                out += list(getattr(w, name) or [])
         return out

@@ -136,6 +136,7 @@ def run(
     from cdtsqp.run.runner import RunInterrupted
     from cdtsqp.run.runner import run as run_scenario
     from cdtsqp.run.summary import summary_table
+    from cdtsqp.run.tracking import tracking_lines
     from cdtsqp.scenario.scenario import load_scenario
 
     with user_errors(), _interrupts() as interrupted:
@@ -184,6 +185,8 @@ def run(
                           soft_wrap=True)  # prose: the terminal wraps it, a pipe keeps one line per run
             for w in r.summary.warnings_text:  # limits broken though the run completed
                 console.print(f"  [yellow]warning:[/yellow] {escape(w)}", soft_wrap=True)
+            for line in tracking_lines(r.summary.tracking):  # moving targets (docs/design.md §4.1)
+                console.print(f"  {escape(line)}", soft_wrap=True)
             if p:
                 console.print(f"  recording: {p}", soft_wrap=True)
     if spawn:

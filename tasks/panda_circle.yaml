@@ -34,3 +34,4 @@ controllers:
                 feedforward: false}
   cf-sri:      {type: closed_form, inversion: sri, lambda_max: 1.0e-2, mu: 1.0e-2, beta: 1.0e-4}
 simulator: {type: kinematic}
+settle: 1.0          # [s] tracking metrics after the first second

@@ -164,3 +164,27 @@ def test_tracking_decays_like_a_constant_target_with_feedforward_and_lags_withou
             assert np.all(np.abs(settled / expected - 1.0) < 0.1), (trial, settled.min() / expected,
                                                                     settled.max() / expected)
             assert e[t > 5.0 / K].max() < 0.1 * expected  # feed-forward removes the lag
+
+
+def test_panda_circle_tracks_the_box_below_a_millimetre_with_feedforward():
+    """tasks/panda_circle.yaml under QP-SRI: box position error < 1 mm RMS after the first second,
+    no limit violated; without feed-forward it lags by about ‖ṗ_des‖/K = 15.7 mm. The summary's
+    tracking metrics equal an independent evaluation from the logged Θ."""
+    from pathlib import Path
+
+    from cdtsqp.run.runner import run
+    from cdtsqp.scenario.scenario import load_scenario
+
+    s = load_scenario(Path(__file__).resolve().parents[1] / "tasks" / "panda_circle.yaml")
+    with_ff, without = run(s, "qp-sri"), run(s, "qp-sri-noff")
+    m = with_ff.summary.tracking["box_circle"]
+    assert m["position_rms"] < 1e-3 and m["settle"] == 1.0
+    assert with_ff.summary.position_violations_total == 0 and with_ff.summary.velocity_violations_total == 0
+    lag = without.summary.tracking["box_circle"]["position_rms"]
+    assert 0.9 < lag / (2 * math.pi * 0.05 / 2.0 / 10.0) < 1.1
+    log, ref = with_ff.log, s.tasks[1].trajectory
+    keep = log.t >= 1.0
+    d = [np.linalg.norm(dq.translation(cdts(arm_poses(s.robot, q)).x_a) - ref.position(t)[0])
+         for q, t in zip(log.q[keep], log.t[keep])]
+    assert abs(np.sqrt(np.mean(np.square(d))) - m["position_rms"]) < 1e-9
+    assert abs(max(d) - m["position_max"]) < 1e-9

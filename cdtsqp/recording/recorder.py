@@ -196,6 +196,22 @@ def _frames(w: _Writer) -> None:
     w.cols.vectors(L.X_R, "Arrows3D", "origins", p2)
     w.cols.vectors(L.X_R, "Arrows3D", "vectors", _rotate(r2, p_r))
     _targets(w, p1, r2, p2, pa)
+    _paths(w, pa)
+
+
+def _paths(w: _Writer, pa: np.ndarray) -> None:
+    """A moving absolute target's reference path (RunMeta.reference_paths, docs/design.md §4.1)
+    as a static line beside the path x_a actually took."""
+    m = w.log.meta
+    for task, tp in zip(m.task_names, L.parts(m.task_names)):
+        ref, prims = m.reference_paths.get(task), m.task_primitives.get(task, [])
+        if not ref or not prims or not prims[0].startswith("absolute"):
+            continue
+        every = max(1, -(-len(pa) // 2000))
+        w.static.append(static_chunk(f"{L.TARGETS}/{tp}/reference_path", rr.LineStrips3D(
+            [ref], colors=[_TARGET], radii=[0.0015], labels=[f"{task} reference"])))
+        w.static.append(static_chunk(f"{L.TARGETS}/{tp}/actual_path", rr.LineStrips3D(
+            [pa[::every]], colors=[_BLUE], radii=[0.001], labels=[f"{task} actual"])))
 
 
 def _split_target(meta: RunMeta, task: str) -> list[tuple[str, np.ndarray]]:

@@ -76,6 +76,10 @@ class RunMeta:
     # the ticks computed before it, and incomplete_reason says why (docs/design.md §7).
     incomplete: bool = False
     incomplete_reason: str = ""
+    # Moving targets (docs/design.md §4.1): task -> tracking metrics after the spec's settle time
+    # (cdtsqp/run/tracking.py), and task -> the reference positions [m] at (up to 2000) logged ticks.
+    tracking: dict[str, dict[str, Any]] = field(default_factory=dict)
+    reference_paths: dict[str, list[list[float]]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.spec_path, self.descriptor_path, self.model_path = (
@@ -97,6 +101,9 @@ class RunMeta:
         self.task_primitives = {str(k): [str(p) for p in v] for k, v in self.task_primitives.items()}
         self.task_units = {str(k): str(v) for k, v in self.task_units.items()}
         self.incomplete, self.incomplete_reason = bool(self.incomplete), str(self.incomplete_reason)
+        self.tracking = {str(k): {str(a): (None if v is None else float(v)) for a, v in m.items()}
+                         for k, m in self.tracking.items()}
+        self.reference_paths = {str(k): [[float(x) for x in p] for p in v] for k, v in self.reference_paths.items()}
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able dict (arrays as lists of floats; floats round-trip exactly in JSON)."""

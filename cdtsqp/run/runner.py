@@ -18,6 +18,7 @@ from cdtsqp.control.step import ControlStep
 from cdtsqp.errors import NumericalError
 from cdtsqp.run.runlog import RunLog, RunMeta
 from cdtsqp.run.summary import Summary, summarize
+from cdtsqp.run.tracking import tracking
 from cdtsqp.scenario.scenario import Scenario
 from cdtsqp.sim import Simulator, make_simulator
 
@@ -183,6 +184,7 @@ def _loop(scenario: Scenario, source: TickSource, sim: Simulator, log: RunLog, t
             on_tick(k)
     if failed:
         log.meta.incomplete, log.meta.incomplete_reason = True, failed
+    log.meta.tracking, log.meta.reference_paths = tracking(log, scenario.tasks, scenario.spec.settle)
     return RunResult(log, summarize(log), stopped, sim, failed)
 
 

@@ -7,7 +7,7 @@ the summary of its recording read back are equal (the recording stores float64 e
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -77,6 +77,9 @@ class Summary:
     # One sentence per way the run misbehaved though it ran (velocity bursts above the limits,
     # commands past the position limits); the numbers above stay as measured.
     warnings_text: tuple[str, ...] = ()
+    # Per task after the spec's settle time: rms/max of ‖e‖, and for a moving pose or translation
+    # position_rms/position_max [m] against the reference (cdtsqp/run/tracking.py).
+    tracking: dict[str, dict[str, float | None]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict (no NaN: missing values are None)."""
@@ -99,8 +102,9 @@ def _per_joint(names: tuple[str, ...], counts: np.ndarray) -> dict[str, int]:
     return {j: int(c) for j, c in zip(names, counts)}
 
 
-def summarize(log: RunLog) -> Summary:
-    """Compute the run's metrics (see :class:`Summary`)."""
+def summarize(log: RunLog, tracking: dict[str, dict[str, float | None]] | None = None) -> Summary:
+    """Compute the run's metrics (see :class:`Summary`); ``tracking``: the run's tracking metrics
+    (cdtsqp/run/tracking.py), default the ones its metadata holds."""
     m, T = log.meta, log.ticks
     t = log.t
     tasks = []
@@ -159,7 +163,7 @@ def summarize(log: RunLog) -> Summary:
         solve_us_p99=_finite_stat(solve_us, lambda a: np.percentile(a, 99)),
         warnings=levels.count("warn"), errors=levels.count("error"))
     return Summary(**fields, verdict=_verdict(log, tuple(tasks)),
-                   warnings_text=_misbehaviour(log, absqd, vel_v, pos_v, penetration))
+                   warnings_text=_misbehaviour(log, absqd, vel_v, pos_v, penetration), tracking=dict(m.tracking if tracking is None else tracking))
 
 
 def _worst(names: tuple[str, ...], counts: np.ndarray, k: int = 3) -> str:

@@ -122,6 +122,8 @@ class Spec(_Strict):
     controllers: dict[str, ControllerConfig] = Field(min_length=1)
     simulator: SimulatorConfig = Field(default_factory=lambda: {"type": "kinematic"})
     output: str = Field("logs", description="directory for recordings (relative to the current dir)")
+    settle: _num.NonNegative = Field(0.0, description="tracking metrics (summary 'tracking') leave out the "
+                                                      "first settle seconds [s]")
 
     @field_validator("duration")
     @classmethod

@@ -13,7 +13,6 @@ from cdtsqp import dq
 from cdtsqp.cdts.primitives import PRIMITIVES
 from cdtsqp.cdts.space import cdts
 from cdtsqp.control.config import ClosedFormConfig, QpConfig
-from cdtsqp.control.moving import MovingTargets
 from cdtsqp.control.step import ControlStep
 from cdtsqp.robot.kinematics import arm_poses
 from cdtsqp.robot.model import load_robot
@@ -98,8 +97,7 @@ def test_feedforward_is_the_references_rate_and_the_python_path_agrees(robot):
             assert np.abs(others).max() == 0.0  # only the moving task gets a feed-forward
             worst = max(worst, np.abs(f[rows] - fd).max())
             # the Python path: e + f/K, so K e + f is the kernel's merged row
-            values = on._moving.evaluate(on.tasks, t)
-            terms, err = MovingTargets.terms(on.tasks, c, theta, values)
+            terms, err = on._moving.terms(on.tasks, c, theta, t)
             ke = np.concatenate([tt.gain * tt.e for tt in terms])
             np.testing.assert_allclose(ke, on.problem(c, theta)[0].levels[0][0].e, rtol=0, atol=1e-12)
             np.testing.assert_allclose(err, on.problem(c, theta)[1], rtol=0, atol=1e-12)
@@ -188,3 +186,37 @@ def test_panda_circle_tracks_the_box_below_a_millimetre_with_feedforward():
          for q, t in zip(log.q[keep], log.t[keep])]
     assert abs(np.sqrt(np.mean(np.square(d))) - m["position_rms"]) < 1e-9
     assert abs(max(d) - m["position_max"]) < 1e-9
+
+
+def test_a_moving_secondary_task_gets_its_feedforward_on_the_split_level():
+    """A moving task at priority 2 (the kernel splits that level for law (8) and the QP's lower
+    level): its e is e + f/K, as on the Python path, and ‖e‖ stays the error's own norm."""
+    robot = load_robot("panda_dual")
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        theta = start(robot, rng)
+        ref = moving_path(rng, robot, theta, "waypoints", offset=0.01)
+        grasp, box = tasks_for(robot, theta, ref)
+        box.priority = 2
+        step = ControlStep(robot, [grasp, box], ClosedFormConfig(inversion="dls"), DT)
+        for t in rng.uniform(0.0, 1.0, 3):
+            step.time = t
+            c = step.tracker.track(robot, theta)
+            problem, err = step.problem(c, theta)
+            terms, perr = step._moving.terms(step.tasks, c, theta, t)
+            np.testing.assert_allclose(problem.levels[1][0].e, terms[1].e, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(err, perr, rtol=0, atol=1e-12)
+            moving = np.abs(ref.at(t)[1]).max() > 1e-6
+            assert (abs(np.linalg.norm(terms[1].e) - err[1]) > 1e-9) == moving  # f/K added only while moving
+
+
+def test_bench_times_the_trajectory_target_against_the_constant_one():
+    from cdtsqp.analysis.bench_moving import moving_tasks, time_moving_target
+    from cdtsqp.data import TASKS_DIR
+    from cdtsqp.scenario.scenario import load_scenario
+
+    s = load_scenario(TASKS_DIR / "nao_tray.yaml")
+    moved = moving_tasks(list(s.tasks))
+    assert [t.trajectory is not None for t in moved] == [True, False, False]
+    r = time_moving_target(s, "cf-sri", 40, 5)
+    assert r["constant"]["median"] > 0 and r["moving"]["median"] > 0 and np.isfinite(r["ratio"])

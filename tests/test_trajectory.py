@@ -172,3 +172,34 @@ def test_shipped_trajectory_specs_load_with_a_moving_target(name):
     moving = [t for t in s.tasks if t.trajectory is not None]
     assert moving and any(c.feedforward for c in s.spec.controllers.values()) \
         and any(not c.feedforward for c in s.spec.controllers.values())
+
+
+def test_the_packed_compiled_reference_equals_the_numpy_one():
+    """tasks/trajectory_kernel.py (what the level kernel evaluates each tick) ≡ ref.at(t), and
+    its invariant maps ≡ H⁻(h) C."""
+    from cdtsqp.tasks.kernel import _invariant_map
+    from cdtsqp.tasks.trajectory import Held, Shifted
+    from cdtsqp.tasks.trajectory_kernel import evaluate, invariant_map_into, pack
+
+    rng = np.random.default_rng(5)
+    refs = [Waypoints(kind, np.array([0.0, 0.5, 1.2, 2.0]), np.array([GEN[kind](rng) for _ in range(4)]), how)
+            for kind in GEN for how in ("quintic", "linear")]
+    refs += [Waypoints("pose", np.array([0.3]), GEN["pose"](rng)[None]),
+             Circle("pose", GEN["pose"](rng), 0.05, 2.0, rng.normal(size=3)),
+             Circle("translation", GEN["translation"](rng), 0.05, 3.0), Held("pose", GEN["pose"](rng), rng.normal(size=8))]
+    refs.append(Shifted(Shifted(refs[0], 0.3), 0.2))
+    h, hd = np.zeros(8), np.zeros(8)
+    for ref in refs:
+        row = pack(ref, True)
+        for t in rng.uniform(-0.5, 3.0, 40):
+            evaluate(t, row, h, hd)
+            a, b = ref.at(t)
+            np.testing.assert_allclose(h[:a.size], a, rtol=0, atol=1e-14)
+            np.testing.assert_allclose(hd[:b.size], b, rtol=0, atol=1e-13)
+    M = np.zeros((2, 8, 8))
+    for _ in range(20):
+        x, q = GEN["pose"](rng), GEN["orientation"](rng)
+        invariant_map_into(x, M, 1, 8)
+        invariant_map_into(q, M, 0, 4)
+        np.testing.assert_array_equal(M[1], _invariant_map(x))
+        np.testing.assert_array_equal(M[0, :4, :4], _invariant_map(q))

@@ -25,6 +25,7 @@ from typing import Any, Callable
 import numpy as np
 import yaml
 
+from cdtsqp.analysis.bench_moving import time_moving_target
 from cdtsqp.control.config import parse_config
 from cdtsqp.data import TASKS_DIR
 from cdtsqp.errors import InputError
@@ -69,11 +70,12 @@ class BenchResult:
     memory: dict[str, float] = field(default_factory=dict)
     seconds: float = 0.0
     machine: dict[str, Any] = field(default_factory=dict)
+    trajectory: list[dict[str, Any]] = field(default_factory=list)  # analysis/bench_moving.py
 
     def to_dict(self) -> dict[str, Any]:
         return {"ticks": self.ticks, "warmup": self.warmup, "seconds": self.seconds, "stages": list(STAGES),
                 "cases": [asdict(c) for c in self.cases], "scaling": [asdict(c) for c in self.scaling],
-                "memory": self.memory, "machine": self.machine}
+                "memory": self.memory, "machine": self.machine, "trajectory": self.trajectory}
 
 
 def cpu_model() -> str:
@@ -284,6 +286,10 @@ def run_bench(robots: list[str], ticks: int = 2000, warmup: int = 200, scaling: 
             if on_case:
                 on_case(f"{rb} · {label}")
             res.cases.append(bench_case(s, label, cfg, ticks, warmup, s.robot.name))
+        for label in ("closed_form sri", "qp sri (default)"):  # a moving target against the constant one
+            if on_case:
+                on_case(f"{rb} · {label} · trajectory target")
+            res.trajectory.append(time_moving_target(s, label, ticks, warmup))
     if scaling:
         with tempfile.TemporaryDirectory(prefix="cdtsqp-chains-") as tmp:
             for k in CHAIN_SIZES:

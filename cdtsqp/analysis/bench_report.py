@@ -35,6 +35,14 @@ def case_rows(cases: list[Case]) -> tuple[list[str], list[list[str]]]:
     return head, rows
 
 
+def trajectory_rows(res: BenchResult) -> tuple[list[str], list[list[str]]]:
+    """The moving-target tick against the constant-target tick on the same configurations."""
+    head = ["robot", "controller", "constant target [µs]", "trajectory target [µs]", "ratio of medians"]
+    rows = [[r["robot"], r["controller"], _cell(r["constant"]), _cell(r["moving"]), f"{r['ratio']:.3f}"]
+            for r in res.trajectory]
+    return head, rows
+
+
 def rich_tables(res: BenchResult) -> Group:
     """Terminal tables: the per-robot breakdown and the scaling (median / p99 in every cell)."""
     out = []
@@ -44,6 +52,15 @@ def rich_tables(res: BenchResult) -> Group:
             continue
         head, rows = case_rows(cases)
         t = Table(title=f"{title} — {res.ticks} ticks after {res.warmup} warm-up")
+        for h in head:
+            t.add_column(h, justify="left" if h in ("robot", "controller") else "right")
+        for r in rows:
+            t.add_row(*r)
+        out.append(t)
+    if res.trajectory:
+        head, rows = trajectory_rows(res)
+        t = Table(title="ControlStep with a trajectory target (a 2 cm circle, feed-forward on) against the "
+                        "constant target, interleaved on the same configurations, median / p99 [µs]")
         for h in head:
             t.add_column(h, justify="left" if h in ("robot", "controller") else "right")
         for r in rows:
@@ -113,6 +130,11 @@ def write_bench(res: BenchResult, out: Path) -> dict[str, Path]:
     head, rows = case_rows(res.cases)
     if rows:
         blocks.append(DocTable(head, rows, "Per-tick breakdown."))
+    if res.trajectory:
+        head, rows = trajectory_rows(res)
+        blocks.append(DocTable(head, rows, "ControlStep with a trajectory target (the first absolute pose on a "
+                                           "2 cm circle, 2 s period, feed-forward on) against the constant target, "
+                                           "interleaved tick by tick on the same configurations."))
     if res.scaling:
         head, rows = case_rows(res.scaling)
         blocks.append(DocTable(head, rows, "Synthetic dual chains (relative + absolute pose, posture)."))

@@ -211,19 +211,19 @@ class ControlStep:
         lb, ub = self.box(theta) if self.controller.uses_bounds else (None, None)  # (the closed form ignores it)
         rows = tuple(k.rows(c, theta) for k in self.constraints) if self.constraints else ()
         tasks = self.tasks
-        moving = self._moving.evaluate(tasks, self.time)
+        moving = self._moving.scan(tasks)
         kernels = self._level_kernels(tasks) if c.tick is not None else None
         if moving and kernels is not None:
-            self._moving.write(kernels, moving)
+            self._moving.write(kernels, tasks, self.time)
         if kernels is not None and self._flat and kernels[0] is not None:  # one level, in order
-            out = kernels[0](c.tick, theta)
+            out = kernels[0](c.tick, theta, self.time)
             if out is not None:
                 return ControlProblem([[out.merged]], lb, ub, chi, rows), out.err
         elif kernels is not None:
-            outs = [k(c.tick, theta) if k is not None else None for k in kernels]
+            outs = [k(c.tick, theta, self.time) if k is not None else None for k in kernels]
             if any(o is not None for o in outs):
                 terms, perr = (None, None) if all(o is not None for o in outs) else \
-                    MovingTargets.terms(tasks, c, theta, moving)
+                    self._moving.terms(tasks, c, theta, self.time)
                 levels, err = [], np.empty(len(tasks))
                 for lv, (kern, o) in enumerate(zip(kernels, outs)):
                     if o is None:
@@ -237,7 +237,7 @@ class ControlStep:
                         split = kern.split(o)
                         levels.append(self._grouped(split) if self._grouping[lv] else split)
                 return ControlProblem(levels, lb, ub, chi, rows), err
-        terms, err = MovingTargets.terms(tasks, c, theta, moving)
+        terms, err = self._moving.terms(tasks, c, theta, self.time)
         ordered = [terms] if self._flat else [self._python_level(lv, terms) for lv in range(len(self._levels))]
         return ControlProblem(ordered, lb, ub, chi, rows), err
 

@@ -29,6 +29,7 @@ from cdtsqp.cdts.kernel import TICK_LAYOUT
 from cdtsqp.tasks.base import Task
 from cdtsqp.tasks.plan import DIFFERENCE, DISTANCE, INVARIANT, POSTURE, Plan  # else: CENTERING
 from cdtsqp.tasks.terms import TaskTerms
+from cdtsqp.tasks.trajectory_kernel import track_into
 
 _CONJ8 = np.diag(dq.C8)  # H⁻(h) C = H⁻(h) with its columns scaled by C's diagonal
 _CONJ4 = np.diag(dq.C4)
@@ -39,15 +40,20 @@ _CONJ4 = np.diag(dq.C4)
 
 
 @njit(cache=True, nogil=True)
-def _level(v, Js, theta, P, G, tgt, NC, rate, NCd, M, scaled):
+def _level(v, Js, theta, P, G, tgt, NC, rate, NCd, M, scaled, t, R):
     """``(finite, buf)`` with ``buf = [e (M), N (M·n), Ke (M), ‖e_k‖ (k), if scaled A (M·n), f (M)]``:
     the unscaled errors and task matrices stacked, ``Ke = s_k (K_k e_k + f_k)`` and ``A = s_k N_k``
     (``G[k] = (K_k, s_k, feed-forward on)``), f_k the feed-forward of a moving target
     (docs/design.md §4.1: ``−σ H⁻(ḣ_des) C h`` for an invariant error, ``ḣ_des`` otherwise, from
     ``NCd[k] = H⁻(ḣ_des) C`` and ``rate``, laid out as ``tgt``). ``finite`` is False if any output
-    is NaN or ±inf."""
+    is NaN or ±inf. A task k with a moving target (``R[k, 0] != 0``: a reference packed by
+    tasks/trajectory_kernel.py) first gets h_des(t), ḣ_des(t) written into those inputs."""
     n = theta.shape[0]
     K = P.shape[0]
+    h, hd = np.empty(8), np.empty(8)
+    for k in range(K):
+        if R[k, 0] != 0.0:
+            track_into(t, R[k], k, P[k, 6], G[k, 2] != 0.0, NC, NCd, tgt, rate, h, hd)
     MN = M * n
     buf = np.zeros(3 * M + MN + K + (MN if scaled else 0))
     e = buf[:M]
@@ -178,6 +184,8 @@ class LevelKernel:
         self._NCd = np.zeros_like(NC)  # H⁻(ḣ_des) C of a moving invariant target (set_reference)
         self._rate = np.zeros_like(self._tgt)  # ḣ_des of a moving difference/distance/posture target
         self._ff = False  # some task has its feed-forward on (split then adds f / K to its e)
+        self._R = np.zeros((len(tasks), 1))  # packed moving targets, one row per task (install)
+        self._installed: list[np.ndarray | None] = [None] * len(tasks)
         self._plans = list(plans)
         self._scaled = bool(weighted and any(g[1] != 1.0 for g in G))
         self._rows = [(int(p[2]), int(p[2] + p[1])) for p in P]
@@ -210,7 +218,9 @@ class LevelKernel:
             to = int(self._P[k, 6])
             self._tgt[to:to + p.target.size] = p.target.ravel()
         self._plans[k] = p
-        self._G[k, 2] = 0.0  # a new task: no feed-forward until set_reference says so
+        self._G[k, 2] = 0.0  # a new task: no moving target, no feed-forward until told so
+        self._R[k, 0] = 0.0
+        self._installed[k] = None
         self._ff = bool(self._G[:, 2].any())
         return True
 
@@ -233,10 +243,29 @@ class LevelKernel:
             self._G[k, 2] = on
             self._ff = bool(self._G[:, 2].any())
 
-    def __call__(self, tick: tuple[np.ndarray, np.ndarray], theta: np.ndarray) -> LevelOut | None:
-        """The level at Θ [rad] from the tick arrays ``(v, Js)``; None if a value is not finite."""
+    def install(self, k: int, row: np.ndarray, feedforward: bool) -> None:
+        """Task ``k`` tracks the reference packed in ``row`` (tasks/trajectory_kernel.py): from now
+        on every call evaluates it at its time t inside the compiled call, with the feed-forward
+        when ``feedforward``. No rebuild; :meth:`retarget` (a new task) removes it."""
+        if row.size > self._R.shape[1]:
+            R = np.zeros((self._R.shape[0], row.size))
+            R[:, :self._R.shape[1]] = self._R
+            self._R = R
+        self._R[k, :row.size] = row
+        self._R[k, row.size:] = 0.0
+        self._installed[k] = row
+        self._G[k, 2] = 1.0 if feedforward else 0.0
+        self._ff = bool(self._G[:, 2].any())
+
+    def installed(self, k: int) -> np.ndarray | None:
+        """The packed reference task ``k`` tracks, or None."""
+        return self._installed[k]
+
+    def __call__(self, tick: tuple[np.ndarray, np.ndarray], theta: np.ndarray, t: float = 0.0) -> LevelOut | None:
+        """The level at Θ [rad] from the tick arrays ``(v, Js)``, moving targets at time t [s];
+        None if a value is not finite."""
         finite, buf = _level(tick[0], tick[1], theta, self._P, self._G, self._tgt, self._NC, self._rate, self._NCd,
-                             self.M, self._scaled)
+                             self.M, self._scaled, float(t), self._R)
         if not finite:
             return None
         sl_ke, sl_A, sl_err = self._slices

@@ -16,7 +16,7 @@ from cdtsqp.control.config import ClosedFormConfig, QpConfig
 from cdtsqp.control.step import ControlStep
 from cdtsqp.robot.kinematics import arm_poses
 from cdtsqp.robot.model import load_robot
-from cdtsqp.tasks import PrimitiveTask
+from cdtsqp.tasks import PrimitiveTask, Target
 from cdtsqp.tasks.trajectory import Circle, Waypoints
 
 NAO_START = {"LShoulderPitch": 0.8, "LShoulderRoll": 0.1, "LElbowRoll": -0.9,
@@ -220,3 +220,48 @@ def test_bench_times_the_trajectory_target_against_the_constant_one():
     assert [t.trajectory is not None for t in moved] == [True, False, False]
     r = time_moving_target(s, "cf-sri", 40, 5)
     assert r["constant"]["median"] > 0 and r["moving"]["median"] > 0 and np.isfinite(r["ratio"])
+
+
+def test_the_service_takes_a_feedforward_and_a_trajectory_that_starts_when_set():
+    """Protocol version 2: set_targets with a ``rate`` (the feed-forward of a streamed target)
+    or with waypoints (time 0 = the next tick); a rate of the wrong length is BAD_TARGET."""
+    from pathlib import Path
+
+    from cdtsqp.data import TASKS_DIR
+    from cdtsqp.scenario.scenario import load_scenario
+    from cdtsqp.service.protocol import PROTOCOL_VERSION, SUPPORTED_VERSIONS, Status, Tick
+    from cdtsqp.service.session import Refused, Session
+
+    assert PROTOCOL_VERSION == 2 and SUPPORTED_VERSIONS == (1, 2)
+    s = load_scenario(TASKS_DIR / "panda_box.yaml")
+    sess = Session("ff", s, "cf-dls", Path("unused.rrd"), 10**6, 0.0)
+    q = s.theta0.copy()
+    for k in range(3):
+        q = q + s.dt * np.array(sess.tick(Tick(type="tick", session="ff", seq=k, t=k * s.dt, q=list(q)), 0.0)["qdot"])
+    box = sess.step.tasks[1]
+    rate = [0.0] * 4 + [0.0, 0.01, 0.0, 0.0]
+    sess.set_targets({"box_pose": Target(quaternion=list(box.target[:4]), position=list(dq.translation(box.target)),
+                                         rate=rate)}, 0.0)
+    c = sess.step.tracker.track(s.robot, q)
+    e_on = sess.step.problem(c, q)[0].levels[0][0].e
+    moved = sess.step.tasks[1]
+    expected = moved.feedforward_term(c, q, np.array(rate))
+    assert np.abs(expected).max() > 1e-3
+    e_off = moved.with_coefficients(moved.target).terms(c, q)
+    np.testing.assert_allclose(e_on[8:16], e_off.gain * e_off.e + expected, atol=1e-12)
+    with pytest.raises(Refused) as exc:
+        sess.set_targets({"box_pose": Target(quaternion=[1, 0, 0, 0], position=[0.3, 0, 0.3], rate=[0.0] * 4)}, 0.0)
+    assert exc.value.status == Status.BAD_TARGET and "rate" in str(exc.value)
+    with pytest.raises(Refused) as exc:
+        sess.set_targets({"box_pose": Target(relative=True, samples="/etc/passwd")}, 0.0)
+    assert exc.value.status == Status.BAD_TARGET and "samples" in str(exc.value)
+    now = sess.step.time
+    sess.set_targets({"box_pose": Target(relative=True, waypoints=[
+        {"t": 0.0, "position": [0, 0, 0], "rpy": [0, 0, 0]}, {"t": 1.0, "position": [0, 0, 0.05], "rpy": [0, 0, 0]}])},
+        0.0)
+    ref = sess.step.tasks[1].trajectory
+    np.testing.assert_allclose(ref.at(now)[0], ref.ref.at(0.0)[0])  # starts at the next tick
+    assert not ref.at(now)[1].any() and ref.at(now + 0.5)[1].any()
+
+
+

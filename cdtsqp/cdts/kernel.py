@@ -78,7 +78,7 @@ assert TICK["x2"].at == TICK["x1"].at + 8 and TICK["x2"].js == TICK["x1"].js + 1
 # Js, first row of its Jacobian in that slot); 8 rows for poses, 4 for translations (an orientation
 # reads the first 4 rows of its pose). cdtsqp/tasks/kernel.py reads them.
 TICK_LAYOUT: dict[str, tuple[int, int, int]] = {k: (TICK[k].at, TICK[k].js, TICK[k].row)
-                                                for k in ("x_r", "p_r", "x_a", "p_a")}
+                                                for k in ("x_r", "p_r", "x_a", "p_a", "x1", "x2")}
 
 # the same offsets as compile-time constants of the kernels
 _X1, _X2, _XR, _S, _M, _PR, _ONE, _XH, _XA, _PA = (

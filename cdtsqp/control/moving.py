@@ -94,7 +94,7 @@ class MovingTargets:
                 tt = now.terms(c, theta)
                 err[i] = sqrt(tt.e.dot(tt.e))
                 if v[1] is not None:
-                    tt = tt._replace(e=tt.e + now.feedforward_term(c, v[1]) / tt.gain)
+                    tt = tt._replace(e=tt.e + now.feedforward_term(c, theta, v[1]) / tt.gain)
             terms.append(tt)
         return terms, err
 

@@ -157,7 +157,8 @@ def build_scenario(spec: Spec, path: Path) -> Scenario:
         tol = ts.tolerance if ts.tolerance is not None else (1e-3 if ts.priority == 1 else float("inf"))
         common = dict(gain=ts.gain, weight=ts.weight, priority=ts.priority, tolerance=tol)
         groups[ts.name] = ts.group or ts.name
-        ctx = BuildContext(robot, theta0, lambda: c0, scenario.main_matrix, str(path), f"tasks[{i}].target", SpecError)
+        ctx = BuildContext(robot, theta0, lambda: c0, scenario.main_matrix, str(path), f"tasks[{i}].target", SpecError,
+                           ts.frame)
         tasks.append(task_type(ts.primitive).from_spec(ts.primitive, ts.name, ts.target, common, ctx))
         tasks[-1].feedforward = ts.feedforward  # with a trajectory target (docs/design.md §4.1)
     secondary = {groups[t.name] for t in tasks if t.priority == 2}

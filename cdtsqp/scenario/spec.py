@@ -41,8 +41,9 @@ class TaskSpec(_Strict):
     name: str = Field(description="unique task name")
     primitive: str = Field(description="the task type: a CDTS primitive (relative_pose, absolute_pose, "
                            "relative_orientation, relative_translation, relative_distance, "
-                           "absolute_orientation, absolute_translation) or a joint task (posture, "
-                           "joint_limits, manipulability)", json_schema_extra={"enum": list(TASK_TYPES)})
+                           "absolute_orientation, absolute_translation), one hand's (arm1_pose, arm2_orientation, "
+                           "arm1_translation, …), a model frame's (frame_pose, frame_orientation, frame_translation "
+                           "with frame:) or a joint task (posture, joint_limits, manipulability)", json_schema_extra={"enum": list(TASK_TYPES)})
     target: Target | None = None
     gain: Positive = Field(description="K [1/s]")
     weight: _num.NonNegative = Field(1.0, description="QP weight [1]")
@@ -53,6 +54,8 @@ class TaskSpec(_Strict):
     group: str | None = Field(None, description="priority-2 tasks of one group form ONE secondary task "
                                                 "(stacked) for the closed-form laws (8)–(10) and the χ blend; "
                                                 "default: the task's own name")
+    frame: str | None = Field(None, description="frame_pose / frame_orientation / frame_translation: the "
+                                                "name of a frame of the robot's model (a body, joint, site or link)")
     feedforward: bool = Field(True, strict=True, description="with a trajectory target: add the feed-forward "
                               "of ḣ_des (docs/design.md §4.1); the controller's own switch must be on too")
 
@@ -81,6 +84,12 @@ class TaskSpec(_Strict):
     @model_validator(mode="after")
     def _target_fits(self) -> TaskSpec:
         TASK_TYPES[self.primitive].check_target(self.primitive, self.target)  # ValueError says what is needed
+        if self.target is not None and self.target.rate is not None:
+            raise ValueError("target.rate is the service's feed-forward (set_targets); in a spec give a "
+                             "trajectory (waypoints, samples, circle)")
+        if (self.frame is not None) != self.primitive.startswith("frame_"):
+            raise ValueError("frame: a model frame's name, for frame_pose/frame_orientation/frame_translation "
+                             "tasks only")
         return self
 
 

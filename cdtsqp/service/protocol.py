@@ -26,8 +26,11 @@ from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
 from cdtsqp.scenario.spec import Target
 
-#: Protocol version: a hello with another version is refused (VERSION_MISMATCH).
-PROTOCOL_VERSION = 1
+#: Protocol version: a hello with a version not in SUPPORTED_VERSIONS is refused (VERSION_MISMATCH).
+#: 2: set_targets (and a tick's targets) take trajectories (waypoints, circle) and a feed-forward
+#: ``rate``; version 1 is its subset and still accepted.
+PROTOCOL_VERSION = 2
+SUPPORTED_VERSIONS = (1, 2)
 #: Largest request frame the service decodes [bytes]; larger ones get FRAME_TOO_LARGE.
 MAX_FRAME = 64 * 1024
 #: Frames above this are never buffered: ZeroMQ drops the sender's connection (ZMQ_MAXMSGSIZE) [bytes].

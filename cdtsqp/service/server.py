@@ -47,6 +47,7 @@ from cdtsqp.service.protocol import (
     MAX_FRAME,
     MAX_TOKEN,
     PROTOCOL_VERSION,
+    SUPPORTED_VERSIONS,
     REQUESTS,
     Bye,
     FrameError,
@@ -278,8 +279,9 @@ class Service:
             if model is Hello:  # the rate limit first: every hello counts, refused ones too
                 key = client()
                 self._take_hello(key, now)
-                if raw.get("version") != PROTOCOL_VERSION:
-                    raise Refused(Status.VERSION_MISMATCH, f"protocol version {PROTOCOL_VERSION}, got {raw.get('version')!r}")
+                if raw.get("version") not in SUPPORTED_VERSIONS or isinstance(raw.get("version"), bool):
+                    raise Refused(Status.VERSION_MISMATCH, f"protocol version {PROTOCOL_VERSION} (or 1), "
+                                                           f"got {raw.get('version')!r}")
             elif model is Tick or model is SetTargets:  # NaN/inf get their own code, whatever the models say
                 bad = non_finite_field(raw)
                 if bad is not None:

@@ -32,6 +32,7 @@ from cdtsqp.scenario.scenario import Scenario
 from cdtsqp.scenario.spec import Target
 from cdtsqp.service.protocol import MAX_TARGET_VALUE, MAX_TIME_S, WORKSPACE_M, Status, Tick
 from cdtsqp.tasks.base import Task
+from cdtsqp.tasks.trajectory import Held, Shifted
 
 _NAN8 = [math.nan] * 8
 #: Rows a session's log starts with; it doubles when full (a session's memory follows its ticks).
@@ -126,6 +127,9 @@ class Session:
 
         for name, target in targets.items():
             _bounded(target, name)
+            if target.samples is not None:  # the service reads no file a client names
+                raise Refused(Status.BAD_TARGET, f"targets.{name}.samples: a CSV file is for specs; send "
+                                                 "waypoints (or a target with its rate) instead")
         try:
             tasks = retargeted(self.scenario.tasks, targets, self.scenario, start, source="targets")
         except NonFiniteTarget as exc:
@@ -162,6 +166,9 @@ class Session:
 
     def _apply(self, tasks: list[Task], tick: int) -> dict[str, list[float]]:
         changed = {t.name: t.target_coefficients() for t, old in zip(tasks, self.scenario.tasks) if t is not old}
+        for t, old in zip(tasks, self.scenario.tasks):  # a new trajectory starts now (docs/design.md §4.1)
+            if t is not old and t.trajectory is not None and not isinstance(t.trajectory, Held):
+                t.trajectory = Shifted(t.trajectory, self.step.time)
         self.scenario.tasks[:] = tasks  # the ControlStep reads this list
         self._event(tick, "info", "targets changed: " + ", ".join(changed))
         return changed

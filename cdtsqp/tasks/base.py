@@ -38,6 +38,7 @@ class BuildContext(NamedTuple):
     source: str  # the file (or "targets") errors name
     field: str  # the field errors name, e.g. "tasks[2].target"
     error: type[InputError] = InputError  # SpecError for specs
+    frame: str | None = None  # the spec's ``frame:`` (frame_* tasks: a frame of the model)
 
 
 class Task:
@@ -111,7 +112,7 @@ class Task:
             raise ctx.error(ctx.source, ctx.field, f"a target for a {self.spec_name} task ({exc})") from None
         return type(self).from_spec(self.spec_name, self.name, target, self.common(), ctx)
 
-    def feedforward_term(self, c: Cdts, rate: np.ndarray) -> np.ndarray:
+    def feedforward_term(self, c: Cdts, theta: np.ndarray, rate: np.ndarray) -> np.ndarray:
         """The feed-forward f [unit of e / s] of a target moving at ``rate`` = ḣ_des, with this
         task's target as h_des: ``ė = −N q̇ + f`` (docs/design.md §4.1)."""
         raise InputError("ControlStep", f"tasks.{self.name}", "a task type that takes a moving target")

@@ -7,6 +7,8 @@ Poses and orientations use the invariant error ``e = 1 − h* h_des`` the short 
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 
 from cdtsqp import dq
@@ -16,6 +18,7 @@ from cdtsqp.errors import InputError
 from cdtsqp.tasks.base import BuildContext, Task
 from cdtsqp.tasks.plan import DIFFERENCE, DISTANCE, INVARIANT, Plan
 from cdtsqp.tasks.target import Target
+from cdtsqp.tasks.trajectory import Held
 from cdtsqp.tasks.trajectory_spec import build_reference
 from cdtsqp.tasks.terms import TaskTerms
 
@@ -36,13 +39,15 @@ class PrimitiveTask(Task):
     """
 
     spec_names = tuple(PRIMITIVES)
+    primitive_types: ClassVar[dict[str, type]] = PRIMITIVES  # spec name -> primitive (subclasses add theirs)
 
     def __init__(self, name: str, primitive: Primitive | str, target: np.ndarray, gain: float,
                  weight: float = 1.0, priority: int = 1, tolerance: float = 1e-3):
         if isinstance(primitive, str):
-            if primitive not in PRIMITIVES:
-                raise InputError("PrimitiveTask", "primitive", f"one of {', '.join(PRIMITIVES)}", repr(primitive))
-            primitive = PRIMITIVES[primitive]()
+            kinds = type(self).primitive_types
+            if primitive not in kinds:
+                raise InputError(type(self).__name__, "primitive", f"one of {', '.join(kinds)}", repr(primitive))
+            primitive = kinds[primitive]()
         self.name, self.primitive = name, primitive
         self.target = np.asarray(target, dtype=float)
         self.gain, self.weight, self.priority, self.tolerance = gain, weight, priority, tolerance
@@ -60,8 +65,12 @@ class PrimitiveTask(Task):
         self._one = np.zeros(primitive.size)  # e = 1 − σ vec(h* h_des): the "1" as a vector
         self._one[0] = 1.0
 
+    def value_and_jacobian(self, c: Cdts, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(h, J_h)`` of the task's primitive at this tick (subclasses may read Θ)."""
+        return self.primitive.value_and_jacobian(c)
+
     def terms(self, c: Cdts, theta: np.ndarray) -> TaskTerms:
-        h, J = self.primitive.value_and_jacobian(c)
+        h, J = self.value_and_jacobian(c, theta)
         NC = self._NC
         if NC is None:  # translation, distance: plain difference
             return TaskTerms(self.name, self.target - h, J, self.gain, self.weight, self.dof)
@@ -72,11 +81,11 @@ class PrimitiveTask(Task):
             e, N = he + self._one, NC[1].dot(J)
         return TaskTerms(self.name, e, N, self.gain, self.weight, self.dof)
 
-    def feedforward_term(self, c: Cdts, rate: np.ndarray) -> np.ndarray:
+    def feedforward_term(self, c: Cdts, theta: np.ndarray, rate: np.ndarray) -> np.ndarray:
         # invariant error: ė = −N q̇ − σ vec(h* ḣ_des), so f = −σ H⁻(ḣ_des) C h; else f = ḣ_des
         if self._NC is None:
             return np.asarray(rate, dtype=float)
-        h = self.primitive.value(c)
+        h = self.value_and_jacobian(c, theta)[0]
         sign = 1.0 if self._NC[0][0].dot(h) >= 0.0 else -1.0
         conj = dq.C8 if h.shape[0] == 8 else dq.C4
         hm = dq.hminus8(rate) if h.shape[0] == 8 else dq.hminus4(rate)
@@ -97,7 +106,7 @@ class PrimitiveTask(Task):
 
     def plan(self, n: int) -> Plan | None:
         kind = _PLAN_KIND.get(self.primitive.kind)
-        if kind is None:
+        if kind is None or self.primitive.reads is None:
             return None
         if kind == INVARIANT:
             return Plan(kind, self.primitive.size, self.primitive.reads, np.zeros(0), self.invariant_map)
@@ -113,11 +122,13 @@ class PrimitiveTask(Task):
             raise InputError("set_target", f"targets.{self.name}", "a pure quaternion [0, x, y, z] [m]", f"w = {v[0]}")
         if prim.kind == "distance" and v[0] <= 0.0:
             raise InputError("set_target", f"targets.{self.name}", "a squared distance > 0 [m²]", repr(v[0]))
-        return PrimitiveTask(self.name, prim, v, **self.common())
+        new = type(self)(self.name, prim, v, **self.common())
+        new.feedforward = self.feedforward
+        return new
 
     @classmethod
     def check_target(cls, spec_name: str, target: Target | None) -> None:
-        kind = PRIMITIVES[spec_name].kind
+        kind = cls.primitive_types[spec_name].kind
         if target is not None and target.trajectory() is not None:
             return _check_trajectory(spec_name, kind, target)
         given = set() if target is None else target.given()
@@ -126,11 +137,17 @@ class PrimitiveTask(Task):
     @classmethod
     def from_spec(cls, spec_name: str, name: str, target: Target | None, common: dict[str, float],
                   ctx: BuildContext) -> PrimitiveTask:
-        prim = PRIMITIVES[spec_name]()
+        prim = cls.make_primitive(spec_name, ctx)
         assert target is not None  # check_target requires one
-        start = prim.value(ctx.start()) if target.relative else None
+        start = cls.start_value(prim, ctx) if target.relative else None
         if target.trajectory() is None:
-            return cls(name, prim, target_coefficients(prim, target, start), **common)
+            task = cls(name, prim, target_coefficients(prim, target, start), **common)
+            if target.rate is not None:  # a constant target moving at ḣ_des (the service's feed-forward)
+                if len(target.rate) != prim.size:
+                    raise ctx.error(ctx.source, ctx.field + ".rate", f"{prim.size} numbers: the rate of the "
+                                    f"{prim.name} coefficients [{prim.unit}/s]", f"{len(target.rate)}")
+                task.trajectory = Held(prim.kind, task.target, np.asarray(target.rate, dtype=float))
+            return task
 
         def coefficients(fields: dict) -> np.ndarray:
             return target_coefficients(prim, Target(**fields, relative=target.relative), start)
@@ -144,9 +161,22 @@ class PrimitiveTask(Task):
         return task
 
 
+    @classmethod
+    def make_primitive(cls, spec_name: str, ctx: BuildContext) -> Primitive:
+        """The primitive a spec's ``primitive:`` names (subclasses may read the context)."""
+        return cls.primitive_types[spec_name]()
+
+    @classmethod
+    def start_value(cls, prim: Primitive, ctx: BuildContext) -> np.ndarray:
+        """The primitive's value at the start (relative targets refer to it)."""
+        return prim.value(ctx.start())
+
+
 def _check_trajectory(spec_name: str, kind: str, target: Target) -> None:
     """A trajectory target: one trajectory field, no constant value beside it, fitting waypoints."""
     given = target.given()
+    if target.rate is not None:
+        raise ValueError("rate (a feed-forward) is for a constant target; a trajectory has its own rate")
     if len(given) != 1:
         raise ValueError(f"a trajectory target has one of waypoints|samples|circle and no other value; "
                          f"got {sorted(given)}")

@@ -51,6 +51,10 @@ class Target(BaseModel):
                                                   "(relative to the spec; docs/design.md §4.1)")
     circle: CircleSpec | None = Field(None, description="a periodic circle through the start value "
                                                         "(relative: true), orientation held")
+    rate: list[TargetNumber] | None = Field(
+        None, max_length=8, description="the service's feed-forward: ḣ_des, the rate of this constant "
+                                        "target's coefficients [unit/s] (8 for a pose, 4 for an orientation or a "
+                                        "translation, 1 for a squared distance), held until the next set_targets")
     timing: Literal["quintic", "linear"] = Field(
         "quintic", description="between waypoints or samples: quintic (minimum jerk, at rest at each) or linear")
 
@@ -106,6 +110,9 @@ class Target(BaseModel):
                 for k, v in enumerate(getattr(w, name) or []):
                     if not math.isfinite(v):
                         return f"waypoints[{i}].{name}[{k}] = {v}"
+        for k, v in enumerate(self.rate or []):
+            if not math.isfinite(v):
+                return f"rate[{k}] = {v}"
         return None
 
     def numbers(self) -> list[float]:
@@ -119,4 +126,4 @@ class Target(BaseModel):
         for w in self.waypoints or ():
             for name in ("position", "quaternion", "rpy"):
                 out += list(getattr(w, name) or [])
-        return out
+        return out + list(self.rate or [])

@@ -30,6 +30,8 @@ _API: dict[str, str] = {  # public name -> module that defines it
     "Target": "cdtsqp.tasks.target", "PrimitiveTask": "cdtsqp.tasks.primitive",
     "PostureTask": "cdtsqp.tasks.joint", "JointLimitCentering": "cdtsqp.tasks.joint",
     "Manipulability": "cdtsqp.tasks.manipulability",
+    "HandTask": "cdtsqp.tasks.frame", "FrameTask": "cdtsqp.tasks.frame",
+    "Waypoints": "cdtsqp.tasks.trajectory", "Circle": "cdtsqp.tasks.trajectory",
     # limits and constraints
     "VelocityBox": "cdtsqp.limits.velocity_box", "LinearConstraint": "cdtsqp.limits.constraint",
     "Constraint": "cdtsqp.limits.constraint", "FixedRows": "cdtsqp.limits.constraint",

@@ -164,13 +164,15 @@ def test_tracking_decays_like_a_constant_target_with_feedforward_and_lags_withou
             assert e[t > 5.0 / K].max() < 0.1 * expected  # feed-forward removes the lag
 
 
-def test_panda_circle_tracks_the_box_below_a_millimetre_with_feedforward():
+def test_panda_circle_tracks_the_box_below_a_millimetre_with_feedforward(tmp_path):
     """tasks/panda_circle.yaml under QP-SRI: box position error < 1 mm RMS after the first second,
     no limit violated; without feed-forward it lags by about ‖ṗ_des‖/K = 15.7 mm. The summary's
     tracking metrics equal an independent evaluation from the logged Θ."""
     from pathlib import Path
 
+    from cdtsqp.analysis.plots import plot_tracking
     from cdtsqp.run.runner import run
+    from cdtsqp.run.tracking import path_errors
     from cdtsqp.scenario.scenario import load_scenario
 
     s = load_scenario(Path(__file__).resolve().parents[1] / "tasks" / "panda_circle.yaml")
@@ -186,6 +188,11 @@ def test_panda_circle_tracks_the_box_below_a_millimetre_with_feedforward():
          for q, t in zip(log.q[keep], log.t[keep])]
     assert abs(np.sqrt(np.mean(np.square(d))) - m["position_rms"]) < 1e-9
     assert abs(max(d) - m["position_max"]) < 1e-9
+    # the recorded reference path (what the recording draws and compare plots) gives the same errors
+    t_path, e_path = path_errors(log)["box_circle"]
+    np.testing.assert_allclose(e_path[t_path >= 1.0], d, rtol=0, atol=1e-12)
+    png = plot_tracking([with_ff.log, without.log], tmp_path / "tracking.png")
+    assert png.stat().st_size > 10_000
 
 
 def test_a_moving_secondary_task_gets_its_feedforward_on_the_split_level():

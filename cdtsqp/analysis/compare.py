@@ -56,6 +56,7 @@ FIGURE_CAPTIONS = {
     "joints": "Joint positions against their limits (red: outside the range; × a tick at a mechanical stop).",
     "qdot": "Largest commanded joint speed max_j |q̇_j| over time (log scale).",
     "tick": "Wall time of each control tick, kinematics to q̇ (log scale).",
+    "tracking": "Moving targets: position error ‖p − p_des(t)‖ against the reference path (log scale).",
 }
 DEFINITIONS = [
     "**converge time**: first time after which ‖e‖ ≤ tolerance until the end of the run [s]; "

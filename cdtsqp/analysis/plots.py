@@ -18,6 +18,7 @@ import numpy as np  # noqa: E402
 
 from cdtsqp.analysis.metrics import task_unit  # noqa: E402
 from cdtsqp.run.runlog import RunLog  # noqa: E402
+from cdtsqp.run.tracking import path_errors  # noqa: E402
 
 DPI = 110
 _COLORS = plt.get_cmap("tab10").colors
@@ -201,11 +202,32 @@ def plot_joints(logs: list[RunLog], path: Path) -> Path:
         return _save(fig, path)
 
 
+def plot_tracking(logs: list[RunLog], path: Path) -> Path:
+    """Position error ‖p − p_des(t)‖ [mm] of every moving target over time (docs/design.md §4.1)."""
+    errs = [path_errors(log) for log in logs]
+    tasks = list(dict.fromkeys(k for e in errs for k in e))
+    with plt.rc_context(_STYLE):
+        fig, axes = plt.subplots(len(tasks), 1, figsize=(9, 3.2 * len(tasks)), squeeze=False, sharex=True)
+        for ax, task in zip(axes[:, 0], tasks):
+            for i, (log, e) in enumerate(zip(logs, errs)):
+                if task in e:
+                    ax.plot(e[task][0], _positive(1e3 * e[task][1]), lw=1.2, label=log.meta.controller, **style(i))
+            ax.set_yscale("log")
+            ax.set_title(f"{task}: tracking error")
+            ax.set_ylabel("‖p − p_des‖ [mm]")
+            _legend(ax, loc="best")
+        axes[-1, 0].set_xlabel("time [s]")
+        fig.tight_layout()
+        return _save(fig, path)
+
+
 def comparison_plots(logs: list[RunLog], out: Path, units: dict[str, str] | None = None,
                      mu: float | None = None, prefix: str = "") -> dict[str, Path]:
     """All the plots of a comparison into ``out``; returns {key: png path}."""
     out = Path(out)
-    return {
+    moving = {"tracking": plot_tracking(logs, out / f"{prefix}tracking.png")} \
+        if any(path_errors(log) for log in logs) else {}
+    return {**moving,
         "errors": plot_errors(logs, out / f"{prefix}errors.png", units),
         "sigma_min": plot_sigma(logs, out / f"{prefix}sigma_min.png", mu),
         "damping": plot_damping(logs, out / f"{prefix}damping.png"),

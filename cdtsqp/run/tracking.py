@@ -17,7 +17,17 @@ import numpy as np
 from cdtsqp import dq
 from cdtsqp.run.runlog import RunLog
 
-FRAMES = {"x_a": "x_a", "p_a": "x_a", "x_r": "x_r", "p_r": "x_r"}  # primitive reads -> the logged pose
+LOGGED = {"absolute": "x_a", "relative": "x_r", "arm1": "x1", "arm2": "x2"}  # primitive name prefix -> logged pose
+
+
+def logged_pose(primitive: str | None) -> str | None:
+    """Which pose of the run log (x_a, x_r, x1, x2) a primitive's position is read from, or None."""
+    return LOGGED.get((primitive or "").split("_", 1)[0])
+
+
+def path_stride(ticks: int, points: int = 2000) -> int:
+    """Every how many ticks the reference path is kept (at most ``points`` points)."""
+    return max(1, -(-ticks // points))
 
 
 def reference_samples(task: Any, t: np.ndarray) -> np.ndarray | None:
@@ -53,17 +63,17 @@ def tracking(log: RunLog, tasks: Sequence[Any], settle: float = 0.0,
         row: dict[str, float | None] = {"settle": float(settle),
                                         "rms": float(np.sqrt(np.mean(e * e))) if e.size else None,
                                         "max": float(e.max()) if e.size else None}
-        reads = getattr(getattr(task, "primitive", None), "reads", None)
-        p_des = reference_positions(task, t[keep]) if reads in FRAMES else None
+        pose = logged_pose(getattr(getattr(task, "primitive", None), "name", None))
+        p_des = reference_positions(task, t[keep]) if pose is not None else None
         if p_des is not None:
-            poses = getattr(log, FRAMES[reads])[keep]
+            poses = getattr(log, pose)[keep]
             p = np.array([dq.translation(x) for x in poses]).reshape(-1, 3)
             d = np.linalg.norm(p - p_des.reshape(-1, 3), axis=1)
             row["position_rms"] = float(np.sqrt(np.mean(d * d))) if d.size else None
             row["position_max"] = float(d.max()) if d.size else None
         out[task.name] = row
-        every = t[::max(1, -(-len(t) // path_points))]
-        pts = reference_positions(task, every) if reads in FRAMES else None
+        every = t[::path_stride(len(t), path_points)]
+        pts = reference_positions(task, every) if pose is not None else None
         if pts is not None:
             paths[task.name] = pts.tolist()
     return out, paths
@@ -78,3 +88,20 @@ def tracking_lines(metrics: dict[str, dict[str, float | None]]) -> list[str]:
                          f"{1e3 * m['position_max']:.3g} mm max after {m['settle']:g} s "
                          f"(‖e‖ {m['rms']:.3g} RMS, {m['max']:.3g} max)")
     return lines
+
+
+def path_errors(log: RunLog) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per task with a recorded reference path: the times [s] and the position error
+    ``‖p − p_des‖`` [m] at the path's points (from the log alone: RunMeta.reference_paths)."""
+    m, out = log.meta, {}
+    every = path_stride(log.ticks)
+    for task, ref in m.reference_paths.items():
+        pose = logged_pose((m.task_primitives.get(task) or [None])[0])
+        if pose is None:
+            continue
+        poses = getattr(log, pose)[::every]
+        if len(poses) != len(ref):
+            continue
+        p = np.array([dq.translation(x) for x in poses]).reshape(-1, 3)
+        out[task] = (log.t[::every], np.linalg.norm(p - np.asarray(ref).reshape(-1, 3), axis=1))
+    return out

@@ -47,9 +47,10 @@ def _spec_at(rate: float, directory: Path) -> Path:
     return path
 
 
-def _serve(spec: Path, controller: str, realtime: int | None) -> tuple[subprocess.Popen, str]:
+def _serve(spec: Path, controller: str, realtime: int | None, spin_us: int = 0) -> tuple[subprocess.Popen, str]:
     cmd = [sys.executable, "-c", "from cdtsqp.cli.main import app; app()", "serve", str(spec), "--bind",
-           "tcp://127.0.0.1:*", "--controller", controller, "--no-log", "--quiet", "--timeout", "30"]
+           "tcp://127.0.0.1:*", "--controller", controller, "--no-log", "--quiet", "--timeout", "30",
+           "--spin-us", str(spin_us)]
     cmd += ["--realtime", str(realtime)] if realtime is not None else []
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=ROOT)
     sel = selectors.DefaultSelector()
@@ -61,11 +62,12 @@ def _serve(spec: Path, controller: str, realtime: int | None) -> tuple[subproces
     return proc, line.split()[2]
 
 
-def bench(rate: float, ticks: int, controller: str, warmup: int, directory: Path, realtime: int | None = None) -> dict:
+def bench(rate: float, ticks: int, controller: str, warmup: int, directory: Path, realtime: int | None = None,
+          spin_us: int = 0) -> dict:
     """Round-trip and compute times [µs] of ``ticks`` ticks sent at ``rate`` [Hz]."""
     spec = _spec_at(rate, directory)
     s = load_scenario(spec)
-    proc, endpoint = _serve(spec, controller, realtime)
+    proc, endpoint = _serve(spec, controller, realtime, spin_us)
     period = 1.0 / rate  # [s]
     rtt, compute, service = np.empty(ticks), np.empty(ticks), np.empty(ticks)
     late = 0
@@ -94,7 +96,8 @@ def bench(rate: float, ticks: int, controller: str, warmup: int, directory: Path
         proc.send_signal(signal.SIGTERM)
         proc.wait(60)
     stats = lambda a: {"p50": float(np.median(a)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
-    return {"rate_hz": rate, "ticks": ticks, "controller": controller, "realtime": realtime, "round_trip_us": stats(rtt),
+    return {"rate_hz": rate, "ticks": ticks, "controller": controller, "realtime": realtime, "spin_us": spin_us,
+            "round_trip_us": stats(rtt),
             "compute_us": stats(compute), "service_us": stats(service), "transport_us": stats(rtt - service),
             "late_sends": late, "achieved_hz": ticks / wall}
 
@@ -106,21 +109,24 @@ def main() -> None:
     parser.add_argument("--controller", default="qp-sri")
     parser.add_argument("--warmup", type=int, default=200)
     parser.add_argument("--realtime", type=int, default=None, help="SCHED_FIFO priority of service and client")
+    parser.add_argument("--spin-us", type=int, nargs="+", default=[0],
+                        help="the service's --spin-us; several values run one after the other per rate")
     parser.add_argument("--json", action="store_true", help="print JSON instead of the table")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        rows = [bench(r, args.ticks, args.controller, args.warmup, Path(tmp), args.realtime) for r in args.rates]
+        rows = [bench(r, args.ticks, args.controller, args.warmup, Path(tmp), args.realtime, spin)
+                for r in args.rates for spin in args.spin_us]
     if args.json:
         print(json.dumps({"spec": str(SPEC), "loopback": True, "results": rows}, indent=2))
         return
     rt = f", SCHED_FIFO {args.realtime}" if args.realtime is not None else ""
     t = Table(title=f"cdtsqp serve round trip on loopback: nao_tray, {args.controller}, {args.ticks} ticks per rate{rt}")
-    for col in ("rate [Hz]", "round trip p50 / p99 / max [µs]", "compute p50 / p99 [µs]", "service p50 / p99 [µs]",
+    for col in ("rate [Hz]", "spin [µs]", "round trip p50 / p99 / max [µs]", "compute p50 / p99 [µs]", "service p50 / p99 [µs]",
                 "transport p50 / p99 [µs]", "late sends", "achieved [Hz]"):
         t.add_column(col, justify="right")
     for r in rows:
         a, c, v, x = (r[k] for k in ("round_trip_us", "compute_us", "service_us", "transport_us"))
-        t.add_row(f"{r['rate_hz']:g}", f"{a['p50']:.0f} / {a['p99']:.0f} / {a['max']:.0f}", f"{c['p50']:.0f} / {c['p99']:.0f}",
+        t.add_row(f"{r['rate_hz']:g}", str(r["spin_us"]), f"{a['p50']:.0f} / {a['p99']:.0f} / {a['max']:.0f}", f"{c['p50']:.0f} / {c['p99']:.0f}",
                   f"{v['p50']:.0f} / {v['p99']:.0f}", f"{x['p50']:.0f} / {x['p99']:.0f}", str(r["late_sends"]),
                   f"{r['achieved_hz']:.1f}")
     Console().print(t)

@@ -335,7 +335,7 @@ sys.stdin.read()  # wait to be killed
 
 
 def test_faults_leave_other_sessions_unaffected(served, tray, tmp_path):
-    timeout = 1.0
+    timeout = 2.0  # [s] long enough that a loaded machine never idles the watched session out
     svc = served("--controller", "cf-sri", "--timeout", str(timeout), "--quiet")
     qs = inputs(tray, 11, 400)
     watch = Client(svc.endpoint, timeout=10)

@@ -128,6 +128,7 @@ class ServiceConfig:
     output: Path | None = None  # recording directory (None: the spec's output)
     segment_ticks: int = 1_000_000  # a session's log is written and restarted every this many ticks
     poll_ms: int = 50  # [ms] longest wait between sweeps / stop checks
+    spin_us: int = 0  # [µs] after a reply, poll without sleeping this long before blocking (0: block at once)
     max_sessions_per_client: int = 16  # sessions one client (peer IP, else routing identity) may hold
     hello_rate: float = 20.0  # [1/s] hellos one client may send, sustained (token bucket)
     hello_burst: int = 40  # hellos one client may send at once (bucket size)
@@ -216,7 +217,7 @@ class Service:
                 previous[sig] = signal.signal(sig, lambda *_: self._stop.set())
         sweep_every = min(self.config.timeout / 4, 0.25)  # [s]
         next_sweep = time.monotonic() + sweep_every
-        sock = self.socket
+        sock, spin_s = self.socket, self.config.spin_us * 1e-6
         gc.freeze()  # what exists now (models, solvers) is never collected: shorter GC pauses on ticks
         try:
             while not self._stop.is_set():
@@ -229,6 +230,10 @@ class Service:
                         self._serve_one(frames)
                         if self._stop.is_set():
                             break
+                    if spin_s > 0:  # stay on the CPU until the next request or spin_us: no wake-up, warm caches
+                        deadline = time.perf_counter() + spin_s
+                        while not sock.poll(0) and time.perf_counter() < deadline:
+                            pass
                 now = time.monotonic()
                 if now >= next_sweep:
                     self._sweep(now)

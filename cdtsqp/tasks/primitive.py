@@ -131,7 +131,7 @@ class PrimitiveTask(Task):
         kind = cls.primitive_types[spec_name].kind
         if target is not None and target.trajectory() is not None:
             return _check_trajectory(spec_name, kind, target)
-        given = set() if target is None else target.given()
+        given = set() if target is None else target.given() - {"rate"}  # a rate fits any constant target
         _check_fields(spec_name, kind, given)
 
     @classmethod

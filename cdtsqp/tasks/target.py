@@ -76,8 +76,8 @@ class Target(BaseModel):
         return w
 
     def given(self) -> set[str]:
-        """The value and trajectory fields that are set (``relative``, ``timing`` aside)."""
-        return {k for k in FIELDS + TRAJECTORY_FIELDS if getattr(self, k) is not None}
+        """The value, trajectory and rate fields that are set (``relative``, ``timing`` aside)."""
+        return {k for k in FIELDS + TRAJECTORY_FIELDS + ("rate",) if getattr(self, k) is not None}
 
     def trajectory(self) -> str | None:
         """Which trajectory field is set (waypoints, samples, circle), or None for a constant target."""

@@ -203,3 +203,13 @@ def test_the_packed_compiled_reference_equals_the_numpy_one():
         invariant_map_into(q, M, 0, 4)
         np.testing.assert_array_equal(M[1], _invariant_map(x))
         np.testing.assert_array_equal(M[0, :4, :4], _invariant_map(q))
+
+
+def test_a_rate_is_refused_in_a_spec_and_on_a_joint_task(tmp_path):
+    path = tmp_path / "r.yaml"
+    path.write_text(spec_text("{position: [0.3, 0, 0.3], rpy: [0, 0, 0], rate: [0, 0, 0, 0, 0, 0, 0, 0]}"))
+    with pytest.raises(SpecError, match="service's feed-forward"):
+        load_scenario(path)
+    path.write_text(spec_text("{joints: home, rate: [0.1]}", "posture"))
+    with pytest.raises(SpecError, match="posture needs"):
+        load_scenario(path)

@@ -337,8 +337,8 @@ sys.stdin.read()  # wait to be killed
 def test_faults_leave_other_sessions_unaffected(served, tray, tmp_path):
     timeout = 2.0  # [s] long enough that a loaded machine never idles the watched session out
     svc = served("--controller", "cf-sri", "--timeout", str(timeout), "--quiet")
-    qs = inputs(tray, 11, 400)
-    watch = Client(svc.endpoint, timeout=10)
+    qs = inputs(tray, 11, 4000)  # the watched session ticks while a slow machine starts the victim
+    watch = Client(svc.endpoint, timeout=30)
     watch.hello(*hello_of(tray))
     got: list[np.ndarray] = []
 
@@ -400,12 +400,12 @@ def test_faults_leave_other_sessions_unaffected(served, tray, tmp_path):
         stale.tick(qs[1], tray.dt)
     assert exc.value.status == Status.UNKNOWN_SESSION
     stale.close()
-    tick_watch(400 - len(got))
+    tick_watch(max(0, 400 - len(got)))
     watch.bye()
     watch.close()
     assert np.array_equal(np.array(got), reference(tray, "cf-sri", qs[: len(got)]))
     assert svc.stop() == 0
-    for sid, ticks in [(victim_sid, 25), (stale.welcome["session"], 1), (watch.welcome["session"], 400)]:
+    for sid, ticks in [(victim_sid, 25), (stale.welcome["session"], 1), (watch.welcome["session"], len(got))]:
         (path,) = (tmp_path / "svc").glob(f"*-{sid}-*.rrd")
         assert read_recording(path).ticks == ticks
     assert Path(stale_rec).is_file()

@@ -32,7 +32,10 @@ go to the solver as its general rows ``cl ≤ C x ≤ cu`` at every level, next 
 stays bounds). On a strict lower level they become ``lower − C q̇_prev ≤ C Z y ≤ upper − C q̇_prev``,
 relaxed to contain y = 0 and widened by STRICT_SLACK·‖C_i‖₁ like the box rows (the slack in
 joint-velocity terms: the change of row i when q̇ moves by STRICT_SLACK per joint). Rows that
-fail validation (shape, NaN, lower > upper) give the fallback, with the reason as status.
+fail validation (shape, NaN, lower > upper) give the fallback, with the reason as status. When
+the solve fails and some rows may give way (``LinearConstraint.relax``: the velocity dampers of
+docs/design.md §5.7), they are relaxed as little as the box allows (cdtsqp/control/relax.py)
+and the level is solved again: status "relaxed", never the fallback that ignores the rows.
 
 A failed, non-finite or infeasible solution (out of the box, or violating a row, by more than
 BOUND_TOL, rows measured as the per-joint change of q̇ that would remove the violation) is never
@@ -74,6 +77,7 @@ from cdtsqp.control.inversions import (
     svd,
 )
 from cdtsqp.control.jacobi import WarmSvd
+from cdtsqp.control.relax import RELAXED, least_relaxation
 from cdtsqp.control.optimum import (  # noqa: F401 - SHORTCUT_MARGIN: re-exported, part of the QP's policy
     EPS_NULL,
     EPS_REG,
@@ -92,6 +96,12 @@ NO_REG = (0.0, 0.0, None)
 STRICT_SLACK = 1e-7  # widening of the rows lb − q̇ ≤ Z y ≤ ub − q̇ (clipped away at the end)  [rad/s]
 BOUND_TOL = 1e-6  # largest box (or row) violation accepted, the box's clipped  [rad/s]
 BAD_BOX = "invalid velocity box (need lb ≤ ub, shape (n,))"
+RELAX_LEVEL = -1  # the solver slot of the relaxed QP (control/relax.py)
+
+
+def _marked(cmd: Command, status: str) -> Command:
+    """A solved command keeps the status RELAXED when its rows were relaxed (the summary counts it)."""
+    return cmd._replace(status=RELAXED) if status == RELAXED and not cmd.fallback else cmd
 
 
 class _Work(NamedTuple):
@@ -287,9 +297,12 @@ class QpController:
             res = self._run(0, w.H, g, lb, ub, cond=cond)
         else:
             res = self._run(0, w.H, g, lb, ub, rows.C, rows.lower, rows.upper, cond=cond)
+            if not res.ok and rows.relax is not None:  # rows in conflict: relax the dampers (control/relax.py)
+                res, rows = self._relax(w.H, g, lb, ub, rows, res)
         if not res.ok:
             return self._finish_fallback(A0, b0, lb, ub, n, res.status, d0, res.solve_us)
-        return self._finish(res.x, A0, b0, lb, ub, sigma_min, lam, res.status, res.solve_us, res.iterations, d0, rows)
+        cmd = self._finish(res.x, A0, b0, lb, ub, sigma_min, lam, res.status, res.solve_us, res.iterations, d0, rows)
+        return _marked(cmd, res.status)
 
     def _strict(self, levels, problem, lb, ub, n, rows: StackedRows | None) -> Command:
         solve_us, iters = 0.0, 0
@@ -299,6 +312,7 @@ class QpController:
         A0 = b0 = None
         d0 = 1
         status = "ok"
+        relaxed = False
         for ell, lv in enumerate(levels):
             stack = self._stack(ell)
             A, b, dof = stack.fill(lv, weighted=True, scale=self._scales(ell, lv, problem.chi))
@@ -335,6 +349,9 @@ class QpController:
                     res = self._run(0, H, g, lb, ub, cond=cond)
                 else:
                     res = self._run(0, H, g, lb, ub, rows.C, rows.lower, rows.upper, cond=cond)
+                    if not res.ok and rows.relax is not None:  # relaxed rows (control/relax.py) bind the lower levels
+                        res, rows = self._relax(H, g, lb, ub, rows, res)
+                        relaxed = res.ok
             else:
                 if eps1 > 0:  # gradient of the regulariser at y = 0: minimum-norm q̇ overall
                     zq = Z.T @ qdot
@@ -359,7 +376,8 @@ class QpController:
             qdot = res.x if ell == 0 else qdot + Z @ res.x
             W = Vt[d:].T  # directions of this level's coordinates it leaves free
             Z = W if ell == 0 else Z @ W
-        return self._finish(qdot, A0, b0, lb, ub, sigma0, lam0, status, solve_us, iters, d0, rows)
+        cmd = self._finish(qdot, A0, b0, lb, ub, sigma0, lam0, status, solve_us, iters, d0, rows)
+        return _marked(cmd, RELAXED if relaxed else status)
 
     # -- results ------------------------------------------------------------------------------
     def _finish(self, x, A0, b0, lb, ub, sigma, lam, status, solve_us, iters, d0,
@@ -391,6 +409,25 @@ class QpController:
             why = f"solution violates constraint {rows.names[rows.index[i]]!r} by {viol:.2e} rad/s ({status})"
             return self._finish_fallback(A0, b0, lb, ub, n=x.shape[0], why=why, d0=d0, solve_us=solve_us)
         return Command(x, sigma, lam, "ok", False, solve_us, iters)
+
+    def _relax(self, H, g, lb, ub, rows: StackedRows, failed: QpResult) -> tuple[QpResult, StackedRows]:
+        """control/relax.py: the least relaxation of the rows (its own solver), then this level's QP
+        again on the widened rows (the box holds). Returns the result, status RELAXED, and those rows."""
+        solver = self._solver(RELAX_LEVEL)
+        try:
+            first, widened = least_relaxation(solver, lb, ub, rows)
+        except (KeyboardInterrupt, SystemExit):
+            raise
+        except BaseException as exc:  # noqa: BLE001 - as in _run
+            solver.reset()
+            return failed._replace(status=f"{failed.status}; relaxation raised {type(exc).__name__}"), rows
+        if not first.ok:
+            return failed._replace(status=f"{failed.status}; relaxation: {first.status}"), rows
+        res = self._run(0, H, g, lb, ub, widened.C, widened.lower, widened.upper)
+        us = failed.solve_us + first.solve_us + res.solve_us
+        if not res.ok:
+            return res._replace(status=f"{failed.status}; relaxed: {res.status}", solve_us=us), rows
+        return res._replace(status=RELAXED, solve_us=us, iterations=res.iterations + first.iterations), widened
 
     def _finish_fallback(self, A0, b0, lb, ub, n, why, d0=1, solve_us=0.0) -> Command:
         if self.config.fallback == "zero" or A0 is None:

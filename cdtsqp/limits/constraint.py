@@ -33,6 +33,9 @@ class LinearConstraint(NamedTuple):
     lower: np.ndarray  # (m,) lower bounds, may hold −inf  [unit]
     upper: np.ndarray  # (m,) upper bounds, may hold +inf  [unit]
     unit: str = "rad/s"  # unit of the rows C q̇
+    # rows that may give way when the QP cannot satisfy everything (velocity dampers,
+    # cdtsqp/control/relax.py); other rows are hard: their infeasibility gives the fallback (§5.5)
+    relax: bool = False
 
     def checked(self, n: int | None = None) -> LinearConstraint:
         """These rows as float64 arrays, after :func:`check_rows` (raises InputError)."""
@@ -69,7 +72,7 @@ def check_rows(rows: LinearConstraint, n: int | None = None) -> LinearConstraint
         i = int(np.flatnonzero(bad)[0])
         raise InputError(src, f"lower/upper[{i}]", f"lower ≤ upper, lower < +inf, upper > −inf [{rows.unit}]",
                          f"{lo[i]!r} / {hi[i]!r}")
-    return LinearConstraint(str(rows.name), C, lo, hi, str(rows.unit))
+    return LinearConstraint(str(rows.name), C, lo, hi, str(rows.unit), bool(rows.relax))
 
 
 class Constraint(Protocol):
@@ -115,6 +118,7 @@ class StackedRows(NamedTuple):
     scale: np.ndarray  # (m,) ‖C_i‖₁: a change of at most δ [rad/s] per joint moves row i by ≤ δ·scale_i
     names: tuple[str, ...]  # the constraint each row belongs to
     index: np.ndarray  # (m,) int: row -> position in names
+    relax: np.ndarray | None = None  # (m,) bool: rows that may be relaxed (None: none may)
 
 
 @njit(cache=True, nogil=True)
@@ -151,7 +155,10 @@ def stack_rows(constraints: Sequence[LinearConstraint], n: int) -> StackedRows:
         lo = np.concatenate([r.lower for r in checked]) if checked else np.zeros(0)
         hi = np.concatenate([r.upper for r in checked]) if checked else np.zeros(0)
     index = np.repeat(np.arange(len(checked)), [r.C.shape[0] for r in checked])
-    return StackedRows(np.ascontiguousarray(C), lo, hi, np.abs(C).sum(axis=1), tuple(r.name for r in checked), index)
+    soft = np.array([bool(r.relax) for r in checked], dtype=bool)
+    relax = soft[index] if soft.any() else None
+    return StackedRows(np.ascontiguousarray(C), lo, hi, np.abs(C).sum(axis=1), tuple(r.name for r in checked), index,
+                       relax)
 
 
 @njit(cache=True, nogil=True)

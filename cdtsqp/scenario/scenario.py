@@ -8,7 +8,7 @@ the file and the field.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +19,7 @@ from cdtsqp.control.step import ControlStep
 from cdtsqp.errors import InputError, RobotError, SpecError
 from cdtsqp.robot.kinematics import arm_poses
 from cdtsqp.robot.model import Robot, load_robot
+from cdtsqp.scenario.constraints import build_constraints
 from cdtsqp.scenario.spec import ChiSpec, Spec, load_spec
 from cdtsqp.tasks import BuildContext, Task, task_type
 
@@ -34,6 +35,7 @@ class Scenario:
     tasks: list[Task]
     ticks: int
     groups: dict[str, str]  # task name -> secondary group (priority-2 tasks of a group are stacked)
+    constraints: list = field(default_factory=list)  # the spec's constraints (cdtsqp/limits/, QP only)
 
     @property
     def name(self) -> str:
@@ -62,7 +64,7 @@ class Scenario:
                             f"one of the spec's controllers: {', '.join(spec.controllers)}", repr(controller))
         chi = self.chi if isinstance(spec.chi, ChiSpec) else float(spec.chi)
         return ControlStep(self.robot, self.tasks, make_controller(controller, spec.controllers[controller]),
-                           self.dt, chi=chi, groups=self.groups)
+                           self.dt, chi=chi, groups=self.groups, constraints=self.constraints)
 
     def context(self, start: Callable[[], Cdts], source: str, field: str) -> BuildContext:
         """What a task type reads when it is given a new target at runtime (errors: InputError)."""
@@ -159,6 +161,7 @@ def build_scenario(spec: Spec, path: Path) -> Scenario:
         groups[ts.name] = ts.group or ts.name
         ctx = BuildContext(robot, theta0, lambda: c0, scenario.main_matrix, str(path), f"tasks[{i}].target", SpecError)
         tasks.append(task_type(ts.primitive).from_spec(ts.primitive, ts.name, ts.target, common, ctx))
+    scenario.constraints.extend(build_constraints(robot, spec.constraints, path))
     secondary = {groups[t.name] for t in tasks if t.priority == 2}
     if len(secondary) > 2 and any(c.type == "closed_form" for c in spec.controllers.values()):
         raise SpecError(path, "tasks", "at most two priority-2 tasks for closed-form controllers "

@@ -23,6 +23,7 @@ from cdtsqp.control.config import ControllerConfig
 from cdtsqp.data import numbers as _num
 from cdtsqp.data.yaml_io import load_yaml
 from cdtsqp.errors import SpecError
+from cdtsqp.scenario.constraints import ConstraintSpec
 from cdtsqp.tasks import TASK_TYPES, Target
 from cdtsqp.sim import SimulatorConfig
 
@@ -118,6 +119,9 @@ class Spec(_Strict):
     tasks: list[TaskSpec] = Field(min_length=1)
     chi: Unit | ChiSpec = Field(1.0, description="χ of eq. (9)")
     controllers: dict[str, ControllerConfig] = Field(min_length=1)
+    constraints: list[ConstraintSpec] = Field(
+        default_factory=list, description="inequalities (velocity dampers, docs/design.md §5.7): enforced by "
+                                          "QP controllers, ignored (and their violations counted) by closed-form ones")
     simulator: SimulatorConfig = Field(default_factory=lambda: {"type": "kinematic"})
     output: str = Field("logs", description="directory for recordings (relative to the current dir)")
 

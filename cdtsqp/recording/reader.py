@@ -20,6 +20,7 @@ import rerun as rr
 
 from cdtsqp.errors import RecordingError
 from cdtsqp.recording import layout as L
+from cdtsqp.recording.closest import PLOT_CONSTRAINTS
 from cdtsqp.recording.paths import atomic_path
 from cdtsqp.run.runlog import Event, RunLog, RunMeta
 
@@ -135,8 +136,9 @@ def read_recording(path: Path) -> RunLog:
     arrays: dict[str, np.ndarray] = {}
     if T:
         jp = L.parts(meta.joint_names)
+        c = len(meta.constraints)
         entities = ([L.DATA, *([L.PLOT_TASKS] if k else []), L.PLOT_SIGMA, L.PLOT_QDOT, L.PLOT_TIMING, L.PLOT_STATUS]
-                    + [L.plot_q(p) for p in jp])
+                    + [L.plot_q(p) for p in jp] + ([PLOT_CONSTRAINTS] if c else []))
         tbl = store.reader(index=L.TICK, contents=entities).to_arrow_table()
         tbl = tbl.sort_by(L.TICK)
         if tbl.num_rows != T or tbl[L.TICK].to_numpy().tolist() != list(range(T)):
@@ -153,6 +155,8 @@ def read_recording(path: Path) -> RunLog:
             fallback=stat[:, 1] != 0.0, qdot=get(L.PLOT_QDOT, n),
             err=get(L.PLOT_TASKS, 2 * k)[:, :k] if k else np.zeros((T, 0)),
             q=np.column_stack([get(L.plot_q(p), 3)[:, 0] for p in jp]) if n else np.zeros((T, 0)))
+        if c:
+            arrays["margin"] = get(PLOT_CONSTRAINTS, c)
     else:
         arrays = {name: np.zeros((0,)) for name in RunLog._ARRAYS}
         for name, w in (("q", n), ("qdot", n), ("at_stop", n), ("err", k), ("x1", 8),

@@ -30,6 +30,7 @@ import rerun.blueprint as rrb
 import rerun_bindings
 from rerun.chunk import Chunk
 
+from cdtsqp.recording import closest
 from cdtsqp.recording import layout as L
 from cdtsqp.recording import mjcf_scene
 from cdtsqp.recording.paths import atomic_path
@@ -154,6 +155,10 @@ class _Writer:
             self.static.append(_static(path, "lines", tuple(names), tuple(map(tuple, colors or ())),
                                        tuple(widths or ())))
         self.cols.scalars(path, values)
+
+    def arrow_style(self, path: str, label: str) -> Chunk:
+        """The static style of an arrow entity (recording/closest.py draws closest points with it)."""
+        return _static(path, "arrow", label)
 
 
 def _plots(w: _Writer) -> None:
@@ -336,6 +341,9 @@ def _chunks(log: RunLog, model_path: Path | None) -> list[Chunk]:
     if log.ticks:
         _plots(w)
         _frames(w)
+        closest.margins(w, log)  # constraints: margins, and closest points where the robot is drawn
+        if model_path is not None:
+            closest.closest_points(w, log)
     else:
         _targets(w, None, None, None, None)
     temporal = (w.cols.chunks() if w.cols is not None else []) + (robot.chunks() if robot else [])

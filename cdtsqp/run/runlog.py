@@ -17,7 +17,7 @@ import numpy as np
 from cdtsqp.version import __version__
 
 #: Solver status names that count as success; any other status counts as a solver failure.
-SUCCESS_STATUSES = frozenset({"ok"})
+SUCCESS_STATUSES = frozenset({"ok", "relaxed"})  # relaxed: constraint rows gave way (control/relax.py)
 EVENT_LEVELS = ("info", "warn", "error")
 
 
@@ -76,6 +76,10 @@ class RunMeta:
     # the ticks computed before it, and incomplete_reason says why (docs/design.md §7).
     incomplete: bool = False
     incomplete_reason: str = ""
+    # The spec's constraints (docs/design.md §5.7), name -> {"kind", "unit" (of the margin),
+    # "influence"}; ``constraints_enforced`` is False for a controller that ignores them.
+    constraints: dict[str, dict[str, Any]] = field(default_factory=dict)
+    constraints_enforced: bool = False
 
     def __post_init__(self) -> None:
         self.spec_path, self.descriptor_path, self.model_path = (
@@ -97,6 +101,8 @@ class RunMeta:
         self.task_primitives = {str(k): [str(p) for p in v] for k, v in self.task_primitives.items()}
         self.task_units = {str(k): str(v) for k, v in self.task_units.items()}
         self.incomplete, self.incomplete_reason = bool(self.incomplete), str(self.incomplete_reason)
+        self.constraints = {str(k): _plain(dict(v)) for k, v in self.constraints.items()}
+        self.constraints_enforced = bool(self.constraints_enforced)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able dict (arrays as lists of floats; floats round-trip exactly in JSON)."""
@@ -140,8 +146,9 @@ class RunLog:
     (T, n), ``err`` task error norms (T, k) in each task's unit, ``sigma_min`` [1], ``damping``
     [1], ``chi`` [1], ``tick_us`` [µs], ``solve_us`` [µs] (T,), ``status`` codes (T,) int16 with
     ``status_names[code]``, ``fallback`` (T,) bool, ``at_stop`` (T, n) bool, and the poses
-    ``x1, x2, x_a, x_r`` (T, 8) unit dual quaternions. NaN in sigma_min/damping/chi means
-    "not computed by this controller".
+    ``x1, x2, x_a, x_r`` (T, 8) unit dual quaternions, and ``margin`` (T, c): each constraint's
+    smallest margin d − d_safe at the tick (``meta.constraints`` order, its unit; NaN where not
+    measured). NaN in sigma_min/damping/chi means "not computed by this controller".
     """
 
     _ARRAYS = ("t", "q", "qdot", "err", "sigma_min", "damping", "chi", "tick_us", "solve_us",
@@ -167,6 +174,7 @@ class RunLog:
         self._fb = np.zeros(cap, np.bool_)
         self._stop = np.zeros((cap, n), np.bool_)
         self._x1, self._x2, self._xa, self._xr = (np.zeros((cap, 8), f8) for _ in range(4))
+        self._margin = np.full((cap, len(self.meta.constraints)), np.nan)
 
     def _grow(self) -> None:
         old = {k: v for k, v in vars(self).items() if isinstance(v, np.ndarray)}
@@ -177,8 +185,9 @@ class RunLog:
     def append(self, t: float, q: np.ndarray, qdot: np.ndarray, err: np.ndarray,
                sigma_min: float, damping: float, chi: float, tick_us: float, solve_us: float,
                status: str, fallback: bool, at_stop: np.ndarray, x1: np.ndarray,
-               x2: np.ndarray, x_a: np.ndarray, x_r: np.ndarray) -> None:
-        """Write one tick into row ``ticks`` (t [s], q [rad], q̇ [rad/s], err norms, times [µs])."""
+               x2: np.ndarray, x_a: np.ndarray, x_r: np.ndarray, margin: np.ndarray | None = None) -> None:
+        """Write one tick into row ``ticks`` (t [s], q [rad], q̇ [rad/s], err norms, times [µs],
+        constraint margins or None)."""
         i = self._i
         if i == self._cap:
             self._grow()
@@ -201,6 +210,8 @@ class RunLog:
         self._x2[i] = x2
         self._xa[i] = x_a
         self._xr[i] = x_r
+        if margin is not None and self._margin.shape[1]:
+            self._margin[i] = margin
         self._i = i + 1
 
     def _register(self, status: str) -> int:
@@ -236,6 +247,7 @@ class RunLog:
     x2 = property(lambda s: s._x2[: s._i], doc="hand 2 pose (T, 8)")
     x_a = property(lambda s: s._xa[: s._i], doc="absolute pose (T, 8)")
     x_r = property(lambda s: s._xr[: s._i], doc="relative pose x2* x1 (T, 8)")
+    margin = property(lambda s: s._margin[: s._i], doc="constraint margins d − d_safe (T, c), each in its unit")
 
     @classmethod
     def from_arrays(cls, meta: RunMeta, arrays: dict[str, np.ndarray], status_names: list[str],
@@ -250,6 +262,8 @@ class RunLog:
                "x_a": log._xa, "x_r": log._xr}
         for name in cls._ARRAYS:
             dst[name][:T] = arrays[name]
+        if "margin" in arrays and log._margin.shape[1]:
+            log._margin[:T] = arrays["margin"]
         log._i = T
         for s in status_names:
             log._register(s)

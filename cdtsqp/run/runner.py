@@ -62,7 +62,23 @@ def run_meta(scenario: Scenario, controller: str, simulator: str) -> RunMeta:
         tolerances={t.name: float(t.tolerance) for t in scenario.tasks},
         dt=spec.dt, duration=spec.duration, simulator=simulator,
         q_min=r.q_min, q_max=r.q_max, v_max=r.v_max, targets=targets, task_primitives=prims,
-        task_units={t.name: t.unit for t in tasks})
+        task_units={t.name: t.unit for t in tasks},
+        constraints={k.name: constraint_info(k) for k in scenario.constraints},
+        constraints_enforced=spec.controllers[controller].type == "qp")
+
+
+def constraint_info(k) -> dict:
+    """What a recording keeps of a constraint: its kind, the unit of its margin, its influence."""
+    damper = getattr(k, "damper", None)
+    return {"kind": type(k).__name__, "unit": getattr(k, "value_unit", k.unit),
+            "influence": float(damper.influence) if damper is not None else None}
+
+
+def constraint_margins(step: ControlStep) -> np.ndarray | None:
+    """Each constraint's smallest margin at the last tick (NaN for a constraint without margins)."""
+    if not step.constraints:
+        return None
+    return np.array([k.min_margin() if hasattr(k, "min_margin") else np.nan for k in step.constraints])
 
 
 class TickOutput(NamedTuple):
@@ -81,6 +97,7 @@ class TickOutput(NamedTuple):
     x2: np.ndarray
     x_a: np.ndarray
     x_r: np.ndarray
+    margins: np.ndarray | None = None  # each constraint's smallest margin (meta.constraints order), or None
 
 
 class StopRun(Exception):
@@ -102,7 +119,8 @@ def local_source(step: ControlStep) -> TickSource:
         tick_us = (time.perf_counter_ns() - t0) * 1e-3
         cmd, c = res.command, res.cdts
         return TickOutput(cmd.qdot, res.err_norms, cmd.sigma_min, cmd.damping, res.chi, tick_us,
-                          cmd.solve_us, cmd.status, cmd.fallback, c.x1, c.x2, c.x_a, c.x_r)
+                          cmd.solve_us, cmd.status, cmd.fallback, c.x1, c.x2, c.x_a, c.x_r,
+                          constraint_margins(step))
 
     return compute
 
@@ -173,7 +191,8 @@ def _loop(scenario: Scenario, source: TickSource, sim: Simulator, log: RunLog, t
             log.event(k, "error", stopped)
             break
         log.append(k * dt, theta, out.qdot, out.err, out.sigma_min, out.damping, out.chi, out.tick_us,
-                   out.solve_us, out.status, out.fallback, sim.at_stop, out.x1, out.x2, out.x_a, out.x_r)
+                   out.solve_us, out.status, out.fallback, sim.at_stop, out.x1, out.x2, out.x_a, out.x_r,
+                   out.margins)
         if sim.stop_events > events_seen:
             hit = ", ".join(n for n, s in zip(names, sim.at_stop) if s)
             log.event(k, "warn", f"mechanical stop: {hit}")

@@ -14,6 +14,7 @@ import numpy as np
 from rich.table import Table
 from rich.text import Text
 
+from cdtsqp.run.constraint_summary import ConstraintSummary, constraint_summaries, constraint_warnings
 from cdtsqp.run.runlog import SUCCESS_STATUSES, RunLog
 
 LIMIT_EPS = 1e-9  # [rad], [rad/s] slack before a sample counts as a limit violation
@@ -77,11 +78,14 @@ class Summary:
     # One sentence per way the run misbehaved though it ran (velocity bursts above the limits,
     # commands past the position limits); the numbers above stay as measured.
     warnings_text: tuple[str, ...] = ()
+    # per constraint of the spec: min margin, ticks active / violated (run/constraint_summary.py)
+    constraints: tuple[ConstraintSummary, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict (no NaN: missing values are None)."""
         d = asdict(self)
         d["tasks"] = [asdict(t) for t in self.tasks]
+        d["constraints"] = [asdict(c) for c in self.constraints]
         d["warnings_text"] = list(self.warnings_text)
         return d
 
@@ -158,8 +162,10 @@ def summarize(log: RunLog) -> Summary:
         solve_us_median=_finite_stat(solve_us, np.median),
         solve_us_p99=_finite_stat(solve_us, lambda a: np.percentile(a, 99)),
         warnings=levels.count("warn"), errors=levels.count("error"))
+    cons = constraint_summaries(log)
     return Summary(**fields, verdict=_verdict(log, tuple(tasks)),
-                   warnings_text=_misbehaviour(log, absqd, vel_v, pos_v, penetration))
+                   warnings_text=_misbehaviour(log, absqd, vel_v, pos_v, penetration)
+                   + tuple(constraint_warnings(log, cons, status_counts)), constraints=cons)
 
 
 def _worst(names: tuple[str, ...], counts: np.ndarray, k: int = 3) -> str:
@@ -267,6 +273,16 @@ def summary_table(summaries: list[Summary], titles: list[str]) -> Table:
     row("max measured penetration [rad]", lambda s: _fmt(s.max_penetration))
     row("velocity-limit violations [ticks]",
         lambda s: f"{s.velocity_violations_total} {_nonzero(s.velocity_violations)}".strip())
+    cnames: list[str] = []
+    for s in summaries:
+        cnames += [c.name for c in s.constraints if c.name not in cnames]
+    for name in cnames:
+        def con(s: Summary, name=name) -> ConstraintSummary | None:
+            return next((c for c in s.constraints if c.name == name), None)
+        row(f"{name}: min margin", lambda s, f=con: "—" if f(s) is None else
+            f"{_fmt(f(s).min_margin)} {f(s).unit}" + ("" if f(s).enforced else " (not enforced)"))
+        row(f"{name}: ticks active / violated", lambda s, f=con: "—" if f(s) is None else
+            f"{f(s).ticks_active} / {f(s).ticks_violated}")
     row("solver failures / fallbacks", lambda s: f"{s.solver_failures} / {s.fallbacks}")
     row("solver status", lambda s: ", ".join(f"{k}: {v}" for k, v in s.status_counts.items()))
     row("tick µs median / p99", lambda s: f"{_fmt(s.tick_us_median)} / {_fmt(s.tick_us_p99)}")

@@ -56,3 +56,21 @@ def test_margins_are_recorded_and_read_back_and_closest_points_drawn(tmp_path):
     assert summarize(back).constraints == res.summary.constraints
     entities = recording_info(path).entities
     assert PLOT_CONSTRAINTS in entities and f"{CONSTRAINTS}/arms_apart" in entities
+
+
+def test_compare_puts_qp_and_closed_form_side_by_side_on_the_constraints(tmp_path):
+    import yaml
+
+    from cdtsqp.analysis.compare import compare
+
+    data = yaml.safe_load((TASKS_DIR / "panda_box_squeeze.yaml").read_text())
+    data["duration"] = 1.0
+    spec = tmp_path / "squeeze.yaml"
+    spec.write_text(yaml.safe_dump(data, sort_keys=False))
+    cmp = compare(spec, out=tmp_path / "out")
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "box_width: min margin [m] / violated [ticks]" in report and "no (closed form)" in report
+    rows = {r.controller: r for r in cmp.metrics}
+    assert rows["qp-dls"].constraints[0].ticks_violated == 0 < rows["cf-dls"].constraints[0].ticks_violated
+    header = (tmp_path / "out" / "metrics.csv").read_text().splitlines()[0]
+    assert "box_width: min margin [m]" in header and "box_width: violated [ticks]" in header

@@ -196,7 +196,22 @@ def metrics_blocks(metrics: list[RunMetrics], logs: list[RunLog]) -> list[Block]
         if r.stopped:
             v += f" — stopped early: {r.stopped}"
         verdicts.append(f"**{r.controller}**: {v}")
-    return [Heading("Results", 2), conv, safety, Bullets(verdicts)]
+    blocks = [Heading("Results", 2), conv, safety]
+    cons: list[tuple[str, str]] = []
+    for r in metrics:
+        cons += [(c.name, c.unit) for c in r.constraints if (c.name, c.unit) not in cons]
+    if cons:  # QP and closed form side by side on the spec's constraints (docs/design.md §5.7)
+        head3 = ["controller", "enforces"] + [f"{n}: min margin [{u}] / violated [ticks]" for n, u in cons]
+        rows3 = []
+        for r in metrics:
+            by = {c.name: c for c in r.constraints}
+            rows3.append([r.controller, "yes" if any(c.enforced for c in r.constraints) else "no (closed form)"]
+                         + [f"{fmt(by[n].min_margin, 3)} / {by[n].ticks_violated}" if n in by else "—"
+                            for n, _ in cons])
+        blocks.append(Table(head3, rows3, "Constraints: the smallest margin d − d_safe and the ticks below "
+                                          "−1e-4 (closed-form controllers ignore constraints).",
+                            ["ok" if all(c.ticks_violated == 0 for c in r.constraints) else "bad" for r in metrics]))
+    return blocks + [Bullets(verdicts)]
 
 
 def write_comparison(out: Path, logs: list[RunLog], *, title: str, intro: list[Block] | None = None,

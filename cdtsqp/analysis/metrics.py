@@ -69,9 +69,12 @@ class RunMetrics:
     tick_us_median: float | None  # [µs]
     tick_us_p99: float | None  # [µs]
     stopped: str | None  # why the run stopped early, or None
+    # per constraint: min margin, ticks active / violated, enforced (cdtsqp/run/constraint_summary.py)
+    constraints: tuple = ()
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
+        d["constraints"] = {c.name: {k: v for k, v in asdict(c).items() if k != "name"} for c in self.constraints}
         d["tasks"] = {t.name: {k: v for k, v in asdict(t).items() if k != "name"} for t in self.tasks}
         d["joints_at_stops"] = list(self.joints_at_stops)
         return d
@@ -134,7 +137,8 @@ def run_metrics(log: RunLog, stopped: str | None = None, units: dict[str, str] |
         max_penetration=getattr(s, "max_penetration", None),
         velocity_violations=s.velocity_violations_total,
         fallbacks=s.fallbacks, solver_failures=s.solver_failures,
-        tick_us_median=s.tick_us_median, tick_us_p99=s.tick_us_p99, stopped=stopped)
+        tick_us_median=s.tick_us_median, tick_us_p99=s.tick_us_p99, stopped=stopped,
+        constraints=s.constraints)
 
 
 def csv_header(rows: list[RunMetrics]) -> list[str]:
@@ -147,10 +151,14 @@ def csv_header(rows: list[RunMetrics]) -> list[str]:
     cols = ["controller", "simulator", "ticks", "converged", "converge time [s]"]
     for n, u in names:
         cols += [f"{n}: converge time [s]", f"{n}: steady-state error [{u}]", f"{n}: final error [{u}]"]
+    cons: list[tuple[str, str]] = []
+    for r in rows:
+        cons += [(c.name, c.unit) for c in r.constraints if (c.name, c.unit) not in cons]
+    tail = [col for n, u in cons for col in (f"{n}: min margin [{u}]", f"{n}: violated [ticks]")]
     return cols + ["min sigma_min [1]", "median sigma_min [1]", "max |qdot| [rad/s]", "stop events",
                    "position violations [ticks]", "max penetration [rad]", "velocity violations [ticks]",
                    "fallbacks [ticks]",
-                   "solver failures [ticks]", "tick median [us]", "tick p99 [us]"]
+                   "solver failures [ticks]", "tick median [us]", "tick p99 [us]"] + tail
 
 
 def csv_row(r: RunMetrics, header: list[str]) -> list[Any]:
@@ -165,7 +173,12 @@ def csv_row(r: RunMetrics, header: list[str]) -> list[Any]:
         "velocity violations [ticks]": r.velocity_violations, "fallbacks [ticks]": r.fallbacks,
         "solver failures [ticks]": r.solver_failures, "tick median [us]": r.tick_us_median,
         "tick p99 [us]": r.tick_us_p99}
+    for c in r.constraints:
+        vals[f"{c.name}: min margin [{c.unit}]"] = c.min_margin
+        vals[f"{c.name}: violated [ticks]"] = c.ticks_violated
     for col in header:
+        if col in vals:
+            continue
         if ": " in col and col.split(": ", 1)[0] in by_task:
             t = by_task[col.split(": ", 1)[0]]
             kind = col.split(": ", 1)[1]

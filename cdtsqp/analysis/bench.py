@@ -69,11 +69,12 @@ class BenchResult:
     memory: dict[str, float] = field(default_factory=dict)
     seconds: float = 0.0
     machine: dict[str, Any] = field(default_factory=dict)
+    constraints: dict[str, Any] = field(default_factory=dict)  # analysis/bench_constraints.py (dual Panda)
 
     def to_dict(self) -> dict[str, Any]:
         return {"ticks": self.ticks, "warmup": self.warmup, "seconds": self.seconds, "stages": list(STAGES),
                 "cases": [asdict(c) for c in self.cases], "scaling": [asdict(c) for c in self.scaling],
-                "memory": self.memory, "machine": self.machine}
+                "memory": self.memory, "machine": self.machine, "constraints": self.constraints}
 
 
 def cpu_model() -> str:
@@ -284,6 +285,12 @@ def run_bench(robots: list[str], ticks: int = 2000, warmup: int = 200, scaling: 
             if on_case:
                 on_case(f"{rb} · {label}")
             res.cases.append(bench_case(s, label, cfg, ticks, warmup, s.robot.name))
+    if "panda" in robots:  # the tick with collision constraints (analysis/bench_constraints.py)
+        from cdtsqp.analysis.bench_constraints import constraint_bench
+
+        if on_case:
+            on_case("panda · qp with arm–arm capsule constraints")
+        res.constraints = constraint_bench(ticks, warmup)
     if scaling:
         with tempfile.TemporaryDirectory(prefix="cdtsqp-chains-") as tmp:
             for k in CHAIN_SIZES:

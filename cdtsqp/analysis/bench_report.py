@@ -49,6 +49,14 @@ def rich_tables(res: BenchResult) -> Group:
         for r in rows:
             t.add_row(*r)
         out.append(t)
+    c = res.constraints
+    if c.get("ticks"):
+        t = Table(title=f"dual Panda with collision constraints ({c['spec']}, {c['controller']}, {c['pairs']} capsule "
+                        f"pairs, median {c['active_pairs_median']:g} active, {c['ticks']} ticks), median / p99 [µs]")
+        for h in ("tick with constraints", "tick without", "ratio of medians", "constraint rows alone"):
+            t.add_column(h, justify="right")
+        t.add_row(_cell(c["with"]), _cell(c["without"]), f"{c['ratio_median']:.2f}", _cell(c["rows"]))
+        out.append(t)
     m = res.memory
     mem = Table(title="memory")
     mem.add_column("peak RSS of the process [MB]", justify="right")
@@ -118,6 +126,12 @@ def write_bench(res: BenchResult, out: Path) -> dict[str, Path]:
         blocks.append(DocTable(head, rows, "Synthetic dual chains (relative + absolute pose, posture)."))
         files["scaling.png"] = plot_scaling(res, out / "scaling.png")
         blocks.append(Figure(files["scaling.png"], "Tick time against size; stage breakdown of the QP."))
+    c = res.constraints
+    if c.get("ticks"):
+        blocks.append(DocTable(["tick with constraints", "tick without", "ratio of medians", "constraint rows alone"],
+                               [[_cell(c["with"]), _cell(c["without"]), f"{c['ratio_median']:.2f}", _cell(c["rows"])]],
+                               f"Dual Panda with collision constraints ({c['spec']}, {c['pairs']} capsule pairs, "
+                               f"median {c['active_pairs_median']:g} active, ticks with ≥ {c['min_active']})."))
     m = res.memory
     blocks.append(Bullets([f"peak resident memory of the process: {m.get('max_rss_mb', 0):.0f} MB",
                            f"Python allocation peak of one {m.get('one_run_ticks')}-tick QP run on NAO "

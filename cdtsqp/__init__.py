@@ -33,6 +33,8 @@ _API: dict[str, str] = {  # public name -> module that defines it
     # limits and constraints
     "VelocityBox": "cdtsqp.limits.velocity_box", "LinearConstraint": "cdtsqp.limits.constraint",
     "Constraint": "cdtsqp.limits.constraint", "FixedRows": "cdtsqp.limits.constraint",
+    "Damper": "cdtsqp.limits.damper", "robot_capsules": "cdtsqp.limits.bodies",
+    "CapsulePairs": "cdtsqp.limits.collision",  # (the other kinds: limits/collision.py, limits/cdts_bounds.py)
     # controllers and the tick
     "ClosedFormConfig": "cdtsqp.control.config", "QpConfig": "cdtsqp.control.config",
     "make_controller": "cdtsqp.control.factory", "Command": "cdtsqp.control.base",
@@ -74,7 +76,10 @@ if TYPE_CHECKING:  # for type checkers and editors; not executed
     from cdtsqp.control.factory import make_controller  # noqa: F401
     from cdtsqp.control.step import ControlStep, StepResult  # noqa: F401
     from cdtsqp.errors import CdtsqpError, InputError  # noqa: F401
+    from cdtsqp.limits.bodies import robot_capsules  # noqa: F401
+    from cdtsqp.limits.collision import CapsulePairs  # noqa: F401
     from cdtsqp.limits.constraint import Constraint, FixedRows, LinearConstraint  # noqa: F401
+    from cdtsqp.limits.damper import Damper  # noqa: F401
     from cdtsqp.limits.velocity_box import VelocityBox  # noqa: F401
     from cdtsqp.recording.reader import read_recording  # noqa: F401
     from cdtsqp.recording.recorder import write_recording  # noqa: F401

@@ -94,7 +94,10 @@ class BodyKinematics:
                              dtype=np.float64).reshape(len(self.joints), robot.n)
         self.v_idx = np.asarray(robot.v_idx)
         self.Rb, self.pb = robot.base.rotation.copy(), robot.base.translation.copy()
-        self._oMi = [self.data.oMi[j] for j in self.joints]
+        self._oMi = [self.data.oMi[j] for j in self.joints]  # live references (no copy per tick)
+        self._J = self.data.J  # a live view of Pinocchio's (6, nv) Jacobian
+        nv = robot.model.nv
+        self._all_cols = self.v_idx.shape[0] == nv and bool(np.all(self.v_idx == np.arange(nv)))
         self._T = np.empty((len(self.joints), 4, 4))
 
     def to_model(self, x: np.ndarray, direction: bool = False) -> np.ndarray:
@@ -111,7 +114,7 @@ class BodyKinematics:
         for s, M in enumerate(self._oMi):  # (live references into data.oMi)
             T[s] = M.homogeneous
         P, Q = _ends(T, self.slot, self.A, self.B)
-        return P, Q, np.ascontiguousarray(data.J[:, self.v_idx])
+        return P, Q, (self._J if self._all_cols else np.ascontiguousarray(self._J[:, self.v_idx]))
 
 
 @njit(cache=True, nogil=True)

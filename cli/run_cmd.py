@@ -26,7 +26,8 @@ def validate(spec: Spec) -> None:
 
     with user_errors():
         s = load_scenario(spec_path(spec))
-    typer.echo(f"{spec}: valid — robot {s.robot.name} ({s.robot.n} joints), {len(s.tasks)} tasks, "
+    cons = f", {len(s.constraints)} constraints (QP only)" if s.constraints else ""
+    typer.echo(f"{spec}: valid — robot {s.robot.name} ({s.robot.n} joints), {len(s.tasks)} tasks{cons}, "
                f"{s.ticks} ticks of {s.dt} s, controllers: {', '.join(s.spec.controllers)}")
 
 

@@ -83,3 +83,14 @@ def test_closed_form_ignores_the_constraints_and_the_qp_does_not():
     assert cons[0].min_margin() < 0.0
     q, f = with_c[1](th).command, without[1](th).command
     assert np.linalg.norm(q.qdot - f.qdot) > 1e-6  # the QP: the rows change the command
+
+
+def test_cli_validate_names_the_constraints_and_refuses_a_bad_geom(tmp_path):
+    from cdtsqp.cli.main import app
+    from typer.testing import CliRunner
+
+    r = CliRunner().invoke(app, ["validate", "panda_swap"])
+    assert r.exit_code == 0 and "1 constraints (QP only)" in r.output, r.output
+    path = write(tmp_path, lambda d: d["constraints"].append({**ARM_BODY, "geoms": ["LHand"]}))
+    r = CliRunner().invoke(app, ["validate", str(path)])
+    assert r.exit_code == 2 and "constraints[2].geoms[0]" in r.output and "LForeArm_geom" in r.output, r.output

@@ -39,3 +39,11 @@ def test_bench_json_and_bad_robot():
     assert r.exit_code == 2 and "nao" in r.output
     r = CliRunner().invoke(app, ["bench", "--robot", "nao", "--solver", "gurobi"])
     assert r.exit_code == 2 and "daqp" in r.output
+
+
+def test_constraint_bench_times_the_tick_with_and_without():
+    from cdtsqp.analysis.bench_constraints import constraint_bench
+
+    doc = constraint_bench(ticks=200, warmup=20)
+    assert doc["pairs"] == 121 and doc["ticks"] > 50 and doc["active_pairs_median"] >= 10
+    assert doc["with"]["median"] > 0 and doc["without"]["median"] > 0 and doc["ratio_median"] > 0

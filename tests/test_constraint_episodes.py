@@ -19,7 +19,8 @@ from cdtsqp.sim.kinematic import KinematicSim
 from cdtsqp.tasks.target import Target
 
 EPISODES = 500
-EPISODE_TICKS = 30
+EPISODE_TICKS = 12  # 60 ms: the starts lie on the closed form's way through the constraints
+PATH_TICKS = 600  # starts come from the first 3 s of the closed form's nominal run
 TOL = 1e-3  # [m] / [rad]: the QP's allowance below the bound (beyond the start's own violation)
 
 
@@ -73,7 +74,7 @@ def test_qp_holds_the_constraints_where_the_closed_form_does_not(name):
     # the closed form's nominal run: the starts (it drives straight into the constraints)
     cf = s.control_step(cf_name)
     theta, path = sim.reset(s.theta0), []
-    for _ in range(s.ticks):
+    for _ in range(min(s.ticks, PATH_TICKS)):
         path.append(theta)
         theta = sim.step(cf(theta).command.qdot, s.dt)
     path = np.array(path)
@@ -95,6 +96,6 @@ def test_qp_holds_the_constraints_where_the_closed_form_does_not(name):
         start, low, finite, _ = _episode(cf, sim, cons, theta0, EPISODE_TICKS)
         cf_bad += bool(np.any(low - np.minimum(start, 0.0) < -TOL))
     print(f"\n{name}: {EPISODES} episodes of {EPISODE_TICKS} ticks: QP episodes below a bound by > 1 mm "
-          f"beyond the start: {qp_bad} (worst {worst * 1e3:+.3f} mm); closed form: {cf_bad}")
+          f"beyond the start: {qp_bad} (worst {worst * 1e3:+.4f} mm); closed form: {cf_bad}")
     assert qp_bad == 0, worst
     assert cf_bad > EPISODES // 20  # the episodes do threaten the constraints

@@ -36,7 +36,7 @@ def constraint_bench(ticks: int = 2000, warmup: int = 200, min_active: int = 10)
     sim = make_simulator(s.robot, {"type": "kinematic"})
     theta = sim.reset(s.theta0)
     path, active = [], []
-    for i in range(max(ticks + warmup, s.ticks)):  # the configurations of the constrained run, looped
+    for i in range(ticks + warmup):  # the configurations of the constrained run (looped past its end)
         if i % s.ticks == 0:
             step.reset()
             theta = sim.reset(s.theta0)
@@ -44,7 +44,7 @@ def constraint_bench(ticks: int = 2000, warmup: int = 200, min_active: int = 10)
         res = step(theta)
         active.append(int(np.count_nonzero(k.margins < k.damper.influence)))
         theta = sim.step(res.command.qdot, s.dt)
-    path, active = path[: ticks + warmup], np.array(active[: ticks + warmup])
+    active = np.array(active)
     cons = list(s.constraints)
     with_c = s.control_step(name)
     s.constraints.clear()

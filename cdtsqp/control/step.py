@@ -193,7 +193,7 @@ class ControlStep:
         then reports the non-finite value)."""
         chi = self._chi if self._chi_of is None else float(self._chi_of(theta))
         lb, ub = self.box(theta) if self.controller.uses_bounds else (None, None)  # (the closed form ignores it)
-        rows = tuple(k.rows(c, theta) for k in self.constraints) if self.constraints else ()
+        rows = _nonempty(k.rows(c, theta) for k in self.constraints) if self.constraints else ()
         tasks = self.tasks
         kernels = self._level_kernels(tasks) if c.tick is not None else None
         if kernels is not None and self._flat and kernels[0] is not None:  # one level, in order
@@ -229,6 +229,12 @@ class ControlStep:
         problem, err = self.problem(c, theta)
         cmd = self.controller.compute(problem)
         return StepResult(cmd, c, problem.levels, problem.chi, err)
+
+
+def _nonempty(rows) -> tuple:
+    """The tick's constraint rows without empty blocks (a damper whose entries are all outside
+    their influence distance, docs/design.md §5.7, gives none: the QP then sees no rows at all)."""
+    return tuple(r for r in rows if not (np.size(r.C) == 0 and np.size(r.lower) == 0 and np.size(r.upper) == 0))
 
 
 def _check_tasks(tasks: list[Task]) -> None:

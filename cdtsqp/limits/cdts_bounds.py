@@ -33,8 +33,8 @@ class RelativeDistanceBound(DistanceConstraint):
             raise InputError(f"constraint {name!r}", "min/max", "a lower or an upper bound [m]")
         if d_min is not None and d_max is not None and not d_min < d_max:
             raise InputError(f"constraint {name!r}", "min/max", "min < max [m]", f"{d_min} / {d_max}")
-        self.bounds = [(1.0, float(d_min)) if d_min is not None else None, (-1.0, float(d_max)) if d_max is not None else None]
-        self.bounds = [b for b in self.bounds if b is not None]
+        # (sign, bound): margin = sign·(‖p_r‖ − bound), +1 for d_min, −1 for d_max
+        self.bounds = [(s, float(b)) for s, b in ((1.0, d_min), (-1.0, d_max)) if b is not None]
         super().__init__(name, Damper(0.0, eta, influence), ["min" if s > 0 else "max" for s, _ in self.bounds])
 
     def evaluate(self, c, theta):

@@ -24,6 +24,10 @@ from cdtsqp.errors import InputError
 from cdtsqp.limits.constraint import LinearConstraint
 
 
+_EMPTY = np.zeros(0)
+_EMPTY.flags.writeable = False
+
+
 class Damper(NamedTuple):
     """The velocity damper's parameters."""
 
@@ -69,11 +73,14 @@ class DistanceConstraint:
         """The active entries' rows ``J_d q̇ ≥ −η (d − d_safe)`` (none: a (0, n) block)."""
         d, state = self.evaluate(c, theta)
         dm = self.damper
-        self.margins = d - dm.d_safe
+        self.margins = margins = d - dm.d_safe
         active = np.flatnonzero(d < dm.influence)
-        J = self.jacobian(state, active) if active.size else np.zeros((0, theta.shape[0]))
-        lower = -dm.eta * self.margins[active]
-        return LinearConstraint(self.name, J, lower, np.full(active.size, np.inf), self.unit, relax=True)
+        if not active.size:
+            return LinearConstraint(self.name, np.zeros((0, theta.shape[0])), _EMPTY, _EMPTY, self.unit, True)
+        lower = margins[active]
+        lower *= -dm.eta
+        return LinearConstraint(self.name, self.jacobian(state, active), lower, np.full(active.size, np.inf),
+                                self.unit, True)
 
     def min_margin(self) -> float:
         """The smallest margin d − d_safe of the last tick (inf without entries)  [value_unit]."""

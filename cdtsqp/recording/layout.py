@@ -13,6 +13,8 @@ grows with the number of chunks (about 0.3 ms each for 2000 ticks) more than wit
     /plots/qdot               Scalars (n) [rad/s]
     /plots/timing             Scalars [tick µs, solve µs]
     /plots/status             Scalars [status code, fallback 0/1, χ]
+    /plots/constraints        Scalars (c): each constraint's margin d − d_safe (recording/closest.py)
+    /world/constraints/<name> the closest pair of a collision constraint per tick (Arrows3D)
     /log                      TextLog of the run's events
     /world/robot/<body>[/<geom>]  MJCF geometry (static) and body world poses (at the first and
                               last tick and wherever the joints travelled 1 mrad since the last)

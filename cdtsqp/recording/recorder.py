@@ -112,6 +112,8 @@ def blueprint(meta: RunMeta, target: np.ndarray | None = None) -> rrb.Blueprint:
                     rrb.TimeSeriesView(origin=L.PLOT_QDOT, name="q̇ [rad/s]"),
                     rrb.TimeSeriesView(origin=L.PLOT_TIMING, name="tick and solve time [µs]"),
                     rrb.TimeSeriesView(origin=L.PLOT_STATUS, name="solver status, fallback and χ"),
+                    *([rrb.TimeSeriesView(origin=closest.PLOT_CONSTRAINTS, name="constraint margins d − d_safe")]
+                      if meta.constraints else []),
                     rrb.TextDocumentView(origin=L.META, name="run metadata"),
                     active_tab=0),
                 row_shares=[1, 1, 2]),

@@ -52,6 +52,11 @@ def constraint_bench(ticks: int = 2000, warmup: int = 200, min_active: int = 10)
     s.constraints.extend(cons)
     clock = time.perf_counter_ns
     t_with, t_without, t_rows = (np.empty(len(path)) for _ in range(3))
+    for i in np.argsort(-active)[:20]:  # compile every path of the constrained tick before timing
+        with_c(path[i])
+        without(path[i])
+    with_c.reset()
+    without.reset()
     gc.collect()
     for i, th in enumerate(path):
         if i % s.ticks == 0:

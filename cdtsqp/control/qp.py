@@ -89,7 +89,7 @@ from cdtsqp.control.optimum import (  # noqa: F401 - SHORTCUT_MARGIN: re-exporte
 )
 from cdtsqp.control.solvers import DaqpSolver, QpResult, QpSolver, make_solver
 from cdtsqp.errors import InputError
-from cdtsqp.limits.constraint import StackedRows, stack_rows, worst_violation
+from cdtsqp.limits.constraint import StackedRows, rows_inside, stack_rows, worst_violation
 from cdtsqp.tasks.terms import TaskTerms
 
 NO_REG = (0.0, 0.0, None)
@@ -404,6 +404,8 @@ class QpController:
 
     def _check_rows(self, x, rows: StackedRows, A0, b0, lb, ub, sigma, lam, status, solve_us, iters, d0) -> Command:
         """x if it satisfies every general row to BOUND_TOL (as a per-joint change of q̇), else the fallback."""
+        if rows_inside(rows.C, x, rows.lower, rows.upper, rows.scale, -BOUND_TOL):  # (one compiled pass)
+            return Command(x, sigma, lam, "ok", False, solve_us, iters)
         viol, i = worst_violation(rows, x)
         if not viol <= BOUND_TOL:
             why = f"solution violates constraint {rows.names[rows.index[i]]!r} by {viol:.2e} rad/s ({status})"

@@ -76,9 +76,10 @@ def constraint_info(k) -> dict:
 
 def constraint_margins(step: ControlStep) -> np.ndarray | None:
     """Each constraint's smallest margin at the last tick (NaN for a constraint without margins)."""
-    if not step.constraints:
+    cons = getattr(step, "constraints", ())  # (a wrapped step, e.g. in tests, may have none)
+    if not cons:
         return None
-    return np.array([k.min_margin() if hasattr(k, "min_margin") else np.nan for k in step.constraints])
+    return np.array([k.min_margin() if hasattr(k, "min_margin") else np.nan for k in cons])
 
 
 class TickOutput(NamedTuple):

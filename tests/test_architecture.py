@@ -106,7 +106,9 @@ def test_the_tick_never_imports_the_yaml_layer_or_the_recorder():
 
 
 def test_the_public_api_resolves():
-    assert 25 <= len(cdtsqp.__all__) <= 45
+    # issue 11 asked for about 30 names; each capability since (moving targets, constraints, your own
+    # robot, reproduction, sweeps) adds a few. The cap keeps the flat namespace a list a reader can scan.
+    assert 25 <= len(cdtsqp.__all__) <= 60
     for name in cdtsqp.__all__:
         assert getattr(cdtsqp, name) is not None, name
 

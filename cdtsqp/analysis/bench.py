@@ -71,11 +71,13 @@ class BenchResult:
     seconds: float = 0.0
     machine: dict[str, Any] = field(default_factory=dict)
     trajectory: list[dict[str, Any]] = field(default_factory=list)  # analysis/bench_moving.py
+    constraints: dict[str, Any] = field(default_factory=dict)  # analysis/bench_constraints.py (dual Panda)
 
     def to_dict(self) -> dict[str, Any]:
         return {"ticks": self.ticks, "warmup": self.warmup, "seconds": self.seconds, "stages": list(STAGES),
                 "cases": [asdict(c) for c in self.cases], "scaling": [asdict(c) for c in self.scaling],
-                "memory": self.memory, "machine": self.machine, "trajectory": self.trajectory}
+                "memory": self.memory, "machine": self.machine, "trajectory": self.trajectory,
+                "constraints": self.constraints}
 
 
 def cpu_model() -> str:
@@ -290,6 +292,12 @@ def run_bench(robots: list[str], ticks: int = 2000, warmup: int = 200, scaling: 
             if on_case:
                 on_case(f"{rb} · {label} · trajectory target")
             res.trajectory.append(time_moving_target(s, label, ticks, warmup))
+    if "panda" in robots:  # the tick with collision constraints (analysis/bench_constraints.py)
+        from cdtsqp.analysis.bench_constraints import constraint_bench
+
+        if on_case:
+            on_case("panda · qp with arm–arm capsule constraints")
+        res.constraints = constraint_bench(ticks, warmup)
     if scaling:
         with tempfile.TemporaryDirectory(prefix="cdtsqp-chains-") as tmp:
             for k in CHAIN_SIZES:

@@ -15,6 +15,7 @@ from cdtsqp.cli.inspect_cmd import inspect
 from cdtsqp.cli.robots_cmd import kinematics, robots
 from cdtsqp.cli.run_cmd import run, schema, tick, validate
 from cdtsqp.cli.serve_cmd import serve
+from cdtsqp.cli.sweep_cmd import sweep, sweep_report
 
 app = typer.Typer(no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Two-arm control in the cooperative dual task-space: closed-form and QP.")
@@ -52,3 +53,5 @@ app.command()(serve)
 app.command()(compare)
 app.command()(reproduce)
 app.command()(bench)
+app.command()(sweep)
+app.command("sweep-report")(sweep_report)

@@ -23,7 +23,7 @@ LAYERS = [
     {"scenario"},
     {"run"},
     {"recording"},
-    {"analysis", "service"},
+    {"analysis", "service", "sweep"},
     {"cli"},
 ]
 RANK = {name: k for k, layer in enumerate(LAYERS) for name in layer}

@@ -145,9 +145,11 @@ def _initial(spec: Spec, robot: Robot, path: Path) -> np.ndarray:
     return theta
 
 
-def build_scenario(spec: Spec, path: Path) -> Scenario:
-    """Runtime objects for ``spec`` (loaded from ``path``): each task built by its own type."""
-    robot = _resolve_robot(spec, path)
+def build_scenario(spec: Spec, path: Path, robot: Robot | None = None) -> Scenario:
+    """Runtime objects for ``spec`` (loaded from ``path``): each task built by its own type.
+
+    ``robot``: the spec's robot already loaded (a sweep builds many scenarios of one robot)."""
+    robot = robot if robot is not None else _resolve_robot(spec, path)
     theta0 = _initial(spec, robot, path)
     tasks: list[Task] = []
     groups: dict[str, str] = {}

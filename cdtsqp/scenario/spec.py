@@ -23,6 +23,7 @@ from cdtsqp.control.config import ControllerConfig
 from cdtsqp.data import numbers as _num
 from cdtsqp.data.yaml_io import load_yaml
 from cdtsqp.errors import SpecError
+from cdtsqp.scenario.sweep_spec import SweepSpec
 from cdtsqp.tasks import TASK_TYPES, Target
 from cdtsqp.sim import SimulatorConfig
 
@@ -120,6 +121,9 @@ class Spec(_Strict):
     controllers: dict[str, ControllerConfig] = Field(min_length=1)
     simulator: SimulatorConfig = Field(default_factory=lambda: {"type": "kinematic"})
     output: str = Field("logs", description="directory for recordings (relative to the current dir)")
+    sweep: SweepSpec | None = Field(None, description="what `cdtsqp sweep` varies per sample (initial Θ, target "
+                                                      "offsets, gains, controller parameters, payload, noise, "
+                                                      "simulator); `cdtsqp run` ignores it")
 
     @field_validator("duration")
     @classmethod
@@ -212,6 +216,6 @@ def _spec_error(path: Path, exc: ValidationError, lines: dict[tuple, int]) -> Sp
 
 
 # pydantic puts union member tags into error locations; they are not fields of the file
-_UNION_TAGS = {"closed_form", "qp", "kinematic", "mujoco", "ChiSpec", "float", "str", "list[float]",
+_UNION_TAGS = {"closed_form", "qp", "kinematic", "mujoco", "ChiSpec", "float", "str", "list[float]", "Range", "Grid",
                "dict[str,float]", "literal['home']", "literal['model']", "constrained-float", "Target"}
 _TAG_PREFIXES = ("function-", "constrained-", "literal[", "list[", "dict[")

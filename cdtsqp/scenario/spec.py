@@ -181,6 +181,23 @@ def load_spec(path: str | Path) -> Spec:
     return spec
 
 
+def load_sweep_file(path: str | Path) -> SweepSpec:
+    """A sweep file: the fields of a ``sweep:`` block, at the top level or under ``sweep:``
+    (SpecError naming file, line and field)."""
+    path = Path(path)
+    doc = load_yaml(path, SpecError, "YAML sweep file")
+    data, lines = doc.data, doc.lines
+    if isinstance(data, dict) and set(data) == {"sweep"}:
+        data = data["sweep"]
+        lines = {k[1:]: v for k, v in lines.items() if k[:1] == ("sweep",)}
+    if not isinstance(data, dict):
+        raise SpecError(path, "", "a YAML mapping with the fields of a sweep block (initial, targets, gains, ...)")
+    try:
+        return SweepSpec.model_validate(data)
+    except ValidationError as exc:
+        raise _spec_error(path, exc, lines) from None
+
+
 def _clean(loc: tuple) -> tuple:
     return tuple(p for p in loc if not (isinstance(p, str) and (p in _UNION_TAGS or p.startswith(_TAG_PREFIXES))))
 

@@ -9,14 +9,11 @@ one Cartesian product, walked by sample index, the first grid fastest).
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from cdtsqp.data import numbers as _num
-from cdtsqp.data.yaml_io import load_yaml
-from cdtsqp.errors import SpecError
 
 Finite = _num.Finite
 
@@ -103,23 +100,3 @@ class SweepSpec(_Strict):
 
 
 DEFAULT_SWEEP = SweepSpec(initial=InitialSweep())  # a spec without a sweep block: Θ₀ ± 0.1 rad
-
-
-def load_sweep_file(path: str | Path) -> SweepSpec:
-    """A sweep file: the fields of a ``sweep:`` block, at the top level or under ``sweep:``
-    (SpecError naming file, line and field)."""
-    from cdtsqp.scenario.spec import _spec_error  # (the spec's error formatter; spec imports this module)
-
-    path = Path(path)
-    doc = load_yaml(path, SpecError, "YAML sweep file")
-    data = doc.data
-    lines = doc.lines
-    if isinstance(data, dict) and set(data) == {"sweep"}:
-        data = data["sweep"]
-        lines = {k[1:]: v for k, v in lines.items() if k[:1] == ("sweep",)}
-    if not isinstance(data, dict):
-        raise SpecError(path, "", "a YAML mapping with the fields of a sweep block (initial, targets, gains, ...)")
-    try:
-        return SweepSpec.model_validate(data)
-    except ValidationError as exc:
-        raise _spec_error(path, exc, lines) from None

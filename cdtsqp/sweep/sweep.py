@@ -14,7 +14,8 @@ from pathlib import Path
 from cdtsqp.errors import InputError
 from cdtsqp.recording.paths import safe_name
 from cdtsqp.scenario.scenario import load_scenario
-from cdtsqp.scenario.sweep_spec import DEFAULT_SWEEP, SweepSpec, load_sweep_file
+from cdtsqp.scenario.spec import load_sweep_file
+from cdtsqp.scenario.sweep_spec import DEFAULT_SWEEP, SweepSpec
 from cdtsqp.sweep.engines import ENGINES, execute
 from cdtsqp.sweep.sampler import Sampler
 from cdtsqp.sweep.store import SweepStore

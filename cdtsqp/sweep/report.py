@@ -66,7 +66,7 @@ def _num(a: np.ndarray) -> np.ndarray:
 
 
 def _save(fig, path: Path) -> Path:
-    fig.savefig(path, dpi=DPI, bbox_inches="tight")
+    fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
 
@@ -91,7 +91,7 @@ def rates(cols: dict[str, np.ndarray]) -> list[dict]:
 
 
 def _plot_rates(rs: list[dict], path: Path) -> Path:
-    fig, ax = plt.subplots(figsize=(max(4.0, 0.9 * len(rs) + 2), 3.2))
+    fig, ax = plt.subplots(figsize=(max(4.0, 0.9 * len(rs) + 2), 3.2), layout="constrained")
     x = np.arange(len(rs))
     r = np.array([d["rate"] for d in rs])
     err = np.array([[d["rate"] - d["lo"] for d in rs], [d["hi"] - d["rate"] for d in rs]])
@@ -104,20 +104,30 @@ def _plot_rates(rs: list[dict], path: Path) -> Path:
     return _save(fig, path)
 
 
-def _plot_distribution(cols, names: list[str], col: str, label: str, log: bool, path: Path) -> Path | None:
-    data = []
-    for c in names:
-        v = _num(cols[col][cols["controller"] == c])
-        data.append(v[np.isfinite(v) & ((v > 0) if log else True)])
-    if not any(d.size for d in data):
+def _plot_distributions(cols, names: list[str], path: Path) -> Path | None:
+    """One box plot per quantity of DISTRIBUTIONS, one box per controller (runs that have a value)."""
+    shown = [d for d in DISTRIBUTIONS if d[0] in cols]
+    if not shown:
         return None
-    fig, ax = plt.subplots(figsize=(max(4.0, 0.9 * len(names) + 2), 3.2))
-    ax.boxplot([d if d.size else [np.nan] for d in data], showfliers=True)
-    ax.set_xticks(np.arange(1, len(names) + 1), names, rotation=30, ha="right")
-    if log:
-        ax.set_yscale("log")
-    ax.set_ylabel(label)
-    ax.set_title(f"{label} per controller (runs that have a value)")
+    ncol = min(3, len(shown))
+    nrow = math.ceil(len(shown) / ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(max(3.4, 0.7 * len(names) + 1.6) * ncol, 2.9 * nrow),
+                             squeeze=False)
+    for ax, (col, label, log) in zip(axes.flat, shown):
+        data = []
+        for c in names:
+            v = _num(cols[col][cols["controller"] == c])
+            data.append(v[np.isfinite(v) & ((v > 0) if log else True)])
+        if any(d.size for d in data):
+            ax.boxplot([d if d.size else [np.nan] for d in data])
+            if log:
+                ax.set_yscale("log")
+        ax.set_xticks(np.arange(1, len(names) + 1), names, rotation=30, ha="right", fontsize=7)
+        ax.set_title(label, fontsize=9)
+    for ax in list(axes.flat)[len(shown):]:
+        ax.axis("off")
+    fig.subplots_adjust(hspace=0.7, wspace=0.35)
+    fig.suptitle("distributions per controller (runs that have a value; log axes drop zeros)")
     return _save(fig, path)
 
 
@@ -165,8 +175,8 @@ def _plot_failure_maps(cols, names: list[str], params: list[str], path: Path) ->
     for ax in list(axes.flat)[k:]:
         ax.axis("off")
     axes.flat[0].legend(fontsize=7)
+    fig.subplots_adjust(hspace=0.55, wspace=0.4)
     fig.suptitle("failure rate over the varied parameters (binned by quantiles)")
-    fig.tight_layout()
     return _save(fig, path)
 
 
@@ -186,8 +196,8 @@ def _plot_failure_scatter(cols, names: list[str], px: str, py: str, path: Path) 
     for ax in list(axes.flat)[len(names):]:
         ax.axis("off")
     axes.flat[0].legend(fontsize=7)
+    fig.subplots_adjust(hspace=0.45, wspace=0.35)
     fig.suptitle("where the runs fail")
-    fig.tight_layout()
     return _save(fig, path)
 
 
@@ -212,11 +222,9 @@ def sweep_report(folder: str | Path) -> dict[str, Path]:
                 "violation or fallback"))
     blocks.append(Figure(_plot_rates(rs, folder / "success.png"), "success rate per controller, 95 % Wilson interval"))
     blocks.append(Heading("Distributions"))
-    for col, label, log in DISTRIBUTIONS:
-        if col in cols:
-            p = _plot_distribution(cols, names, col, label, log, folder / f"dist_{col}.png")
-            if p is not None:
-                blocks.append(Figure(p, label))
+    dist = _plot_distributions(cols, names, folder / "distributions.png")
+    if dist is not None:
+        blocks.append(Figure(dist, ", ".join(label for col, label, _ in DISTRIBUTIONS if col in cols)))
     params = [c for c in cols if c.startswith(PARAM_PREFIX)]
     telling = _telling(cols, params)
     blocks.append(Heading("Failure maps"))

@@ -22,7 +22,7 @@ from cdtsqp.errors import InputError, SpecError
 from cdtsqp.scenario.scenario import load_scenario
 from cdtsqp.scenario.sweep_spec import SweepSpec
 from cdtsqp.sweep import worker
-from cdtsqp.sweep.report import read_results, sweep_report, wilson
+from cdtsqp.sweep.report import read_results, wilson
 from cdtsqp.sweep.rows import is_timing
 from cdtsqp.sweep.sampler import Sampler
 from cdtsqp.sweep.sweep import prepare_job, run_sweep
@@ -215,25 +215,42 @@ def test_an_interrupted_sweep_resumes_without_redoing_samples(spec, reference, t
         run_sweep(spec, 8, seed=7, controllers=CONTROLLERS, out=out, workers=2, progress=stop, report=False)
     finished = {p.name: p.stat().st_mtime_ns for p in (out / "samples").glob("*.json")}
     assert len(finished) >= 3 and not list(out.glob("samples/.*part"))
-    res = run_sweep(spec, 8, seed=7, controllers=CONTROLLERS, out=out, workers=2)
+    res = run_sweep(spec, 8, seed=7, controllers=CONTROLLERS, out=out, workers=2, report=False)
     assert res.resumed == len(finished) and res.computed == 8 - len(finished)
     assert {p.name: p.stat().st_mtime_ns for p in (out / "samples").glob("*.json") if p.name in finished} == finished
     assert strip(parquet_rows(out)) == strip(reference)
-    again = run_sweep(spec, 8, seed=7, controllers=CONTROLLERS, out=out, report=False)  # nothing left to do
-    assert again.computed == 0 and again.resumed == 8
-    # the report, rebuilt from the Parquet file alone
+    # the same command through the CLI: nothing left to run; the report, from the Parquet file alone
+    r = CliRunner().invoke(app, ["sweep", str(spec), "--samples", "8", "--seed", "7", "-c", ",".join(CONTROLLERS),
+                                 "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "8 samples × 2 controllers = 16 rows" in r.output and "0 run now, 8 resumed" in r.output
     cols = read_results(out)
-    files = sweep_report(out)
-    text = files["report.md"].read_text()
+    text = (out / "report.md").read_text()
     for c in CONTROLLERS:
         m = cols["controller"] == c
         k, n = int(cols["success"][m].astype(bool).sum()), int(m.sum())
         lo, hi = wilson(k, n)
         assert f"| {c} | {n} | {k} | {k / n:.3f} [{lo:.3f}, {hi:.3f}]" in text
-    assert (out / "success.png").is_file() and (out / "failure_maps.png").is_file()
-    assert files["report.html"].stat().st_size > 10_000  # figures embedded
+    for png in ("success.png", "distributions.png", "failure_maps.png", "failure_scatter.png"):
+        assert (out / png).stat().st_size > 5_000, png
+    assert (out / "report.html").stat().st_size > 50_000  # figures embedded
+    (out / "report.md").unlink()
+    r = CliRunner().invoke(app, ["sweep-report", str(out)])
+    assert r.exit_code == 0 and (out / "report.md").read_text() == text
     with pytest.raises(InputError):  # another sweep (a new seed) in the same folder
         run_sweep(spec, 2, seed=8, controllers=CONTROLLERS, out=out)
+
+
+def test_the_readme_sweep_block_fits_the_nao_tray():
+    text = (TASKS.parent / "README.md").read_text()
+    block = text.split("## Sweeps", 1)[1].split("```yaml", 1)[1].split("```", 1)[0]
+    sweep = SweepSpec.model_validate(yaml.safe_load(block)["sweep"])
+    s = load_scenario(TASKS / "nao_tray.yaml")
+    smp = Sampler(s, sweep, "README.md")
+    assert smp.grid_size == 3 * 2 * 2 and smp.spec_for(smp.draw(0, 5)).simulator.type == "kinematic"
+    spec = smp.spec_for(smp.draw(0, 6))  # gains grid 6 % 3 = 0, lambda grid 0, simulator grid 1: mujoco
+    assert spec.simulator.type == "mujoco" and spec.simulator.disturbance.payload.mass == smp.draw(0, 6)["payload"]
+    assert spec.tasks[0].gain == 0.4 and spec.controllers["qp-dls"].lambda_ == 1.0e-4
 
 
 def test_cli_bad_input_is_exit_2(spec, tmp_path):

@@ -95,8 +95,5 @@ class SweepSpec(_Strict):
     simulator: Annotated[list[Literal["kinematic", "mujoco"]], Field(min_length=1)] | None = Field(
         None, description="simulator types, one per sample by grid (default: the spec's)")
 
-    def is_empty(self) -> bool:
-        return self == SweepSpec()
-
 
 DEFAULT_SWEEP = SweepSpec(initial=InitialSweep())  # a spec without a sweep block: Θ₀ ± 0.1 rad

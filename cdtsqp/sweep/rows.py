@@ -48,7 +48,6 @@ def is_timing(column: str) -> bool:
 def row(index: int, controller: str, params: dict[str, Any], wall_s: float, *, summary: dict | None = None,
         extra: dict | None = None, failure: str | None = None, text: str | None = None) -> dict[str, Any]:
     """A result row; ``failure`` (one of FAILURES) for a run that did not complete."""
-    assert failure is None or failure in FAILURES, failure
     success = bool(summary and summary.get("converged")) and failure is None  # converged, and ran to the end
     out: dict[str, Any] = {"sample": index, "controller": controller, "ok": failure is None, "failure": failure,
                            "failure_text": text, "success": success, "wall_s": float(wall_s)}

@@ -184,11 +184,24 @@ def test_failing_samples_are_rows_and_the_sweep_goes_on(spec, monkeypatch):
 # ------------------------------------------------------------------ the local engine
 
 
-def test_a_worker_killed_mid_sweep_costs_nothing(spec, reference, tmp_path):
-    """SIGKILL one pool process after the first finished sample: the pool is replaced, its
-    unfinished samples run again, and the results equal the in-process ones, bit for bit."""
+def test_dead_workers_cost_their_samples_at_most(spec, reference, tmp_path, monkeypatch):
+    """SIGKILL one pool process after the first finished sample: the pool is replaced and its
+    unfinished samples run again. Sample 3 kills its worker every time: it is recorded as failed
+    ("worker"), and every other row equals the in-process one, bit for bit."""
     import multiprocessing as mp
 
+    from cdtsqp.sweep import engines
+
+    real = worker.run_sample
+
+    def run_sample(job, index):  # (the forked workers inherit this patch)
+        if index == 3:
+            os._exit(3)
+        return real(job, index)
+
+    run_sample.__module__, run_sample.__qualname__ = worker.__name__, "run_sample"
+    monkeypatch.setattr(worker, "run_sample", run_sample)
+    monkeypatch.setattr(engines, "run_sample", run_sample)
     killed = []
 
     def progress(p):
@@ -200,8 +213,11 @@ def test_a_worker_killed_mid_sweep_costs_nothing(spec, reference, tmp_path):
 
     res = run_sweep(spec, 8, seed=7, controllers=CONTROLLERS, out=tmp_path / "s", workers=2, progress=progress,
                     report=False)
-    assert killed and res.computed == 8 and res.failed_runs == 0
-    assert strip(parquet_rows(tmp_path / "s")) == strip(reference)
+    assert killed and res.computed == 8 and res.failed_runs == 2
+    rows = parquet_rows(tmp_path / "s")
+    assert [r["failure"] for r in rows if r["sample"] == 3] == ["worker", "worker"]
+    assert rows[6]["p.gain.hands_apart"] == reference[6]["p.gain.hands_apart"]  # its parameters are kept
+    assert strip([r for r in rows if r["sample"] != 3]) == strip([r for r in reference if r["sample"] != 3])
 
 
 def test_an_interrupted_sweep_resumes_without_redoing_samples(spec, reference, tmp_path):

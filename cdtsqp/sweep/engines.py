@@ -3,8 +3,9 @@ or a cluster). Both call the same ``worker.run_sample`` and yield each sample's 
 finishes; the driver writes it (cdtsqp/sweep/store.py), so a cluster's workers write nothing.
 
 A worker that dies (killed, out of memory, a crash in compiled code) does not stop the sweep: the
-local engine starts a new pool and submits its unfinished samples again; Ray retries the task.
-A sample that was running when a worker died MAX_STRIKES times is recorded as failed ("worker").
+local engine starts a new pool, runs the samples that were in flight one at a time (so a death is
+then the sample's own), and the rest as before; Ray retries the task. A sample whose worker died
+MAX_STRIKES times is recorded as failed ("worker").
 Workers use one BLAS thread each (the samples are the parallelism), on both engines.
 
 On Linux the local pool forks from the driver after it has built the base scenario, so a new
@@ -35,7 +36,7 @@ Idle = Callable[[], None]
 
 
 def _worker_died(job: SweepJob, index: int, text: str) -> dict[str, Any]:
-    params: dict[str, Any] = {}
+    params = prepare(job).sampler.draw(job.seed, index)  # (drawn here too: a failure map shows where)
     return {"index": index, "params": params,
             "rows": [rows.row(index, c, params, 0.0, failure="worker", text=text) for c in job.controllers]}
 
@@ -61,20 +62,27 @@ def run_local(job: SweepJob, todo: list[int], workers: int, idle: Idle | None = 
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
-    queue, strikes = deque(todo), {}
+    queue, suspects, strikes = deque(todo), deque(), {}
     fork = sys.platform.startswith("linux")
     if fork:
         prepare(job)  # built here, inherited by every forked worker
     with _env(ONE_THREAD):
-        while queue:
+        while queue or suspects:
             pool = ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork" if fork else "spawn"))
             outstanding: dict[Any, int] = {}  # future -> sample, in submission order
-            broken, finished = False, False
+            broken = finished = alone = False
             try:
-                while queue or outstanding:
-                    while queue and len(outstanding) < 2 * workers:
-                        i = queue.popleft()
-                        outstanding[pool.submit(run_sample, job, i)] = i
+                while queue or suspects or outstanding:
+                    if suspects:  # after a worker died: its suspects one at a time, so a death is theirs
+                        if not outstanding:
+                            i = suspects.popleft()
+                            outstanding[pool.submit(run_sample, job, i)] = i
+                            alone = True
+                    else:
+                        alone = False
+                        while queue and len(outstanding) < 2 * workers:
+                            i = queue.popleft()
+                            outstanding[pool.submit(run_sample, job, i)] = i
                     done, _ = wait(list(outstanding), timeout=POLL_S, return_when=FIRST_COMPLETED)
                     for f in [f for f in outstanding if f in done]:
                         try:
@@ -91,15 +99,19 @@ def run_local(job: SweepJob, todo: list[int], workers: int, idle: Idle | None = 
                 finished = True
             finally:  # interrupted (the caller stopped): do not wait for the samples in flight
                 pool.shutdown(wait=finished and not broken, cancel_futures=True)
-            if broken:  # the pool runs samples in submission order: the first `workers` were in flight
-                again = list(outstanding.values())
-                for i in again[:workers]:
-                    strikes[i] = strikes.get(i, 0) + 1
-                for i in reversed(again):
-                    if strikes.get(i, 0) >= MAX_STRIKES:
-                        yield _worker_died(job, i, f"a worker died {MAX_STRIKES} times while running this sample")
-                    else:
-                        queue.appendleft(i)
+            if not broken:
+                continue
+            again = list(outstanding.values())
+            if alone:  # the sample ran alone: the death was its own
+                i = again[0]
+                strikes[i] = strikes.get(i, 0) + 1
+                if strikes[i] >= MAX_STRIKES:
+                    yield _worker_died(job, i, f"its worker died each of the {MAX_STRIKES} times it ran alone")
+                else:
+                    suspects.appendleft(i)
+            else:  # the pool runs samples in submission order: the first `workers` were in flight
+                suspects.extend(again[:workers])
+                queue.extendleft(reversed(again[workers:]))
 
 
 def run_ray(job: SweepJob, todo: list[int], workers: int | None, address: str | None,

@@ -122,6 +122,9 @@ def _plot_distributions(cols, names: list[str], path: Path) -> Path | None:
             ax.boxplot([d if d.size else [np.nan] for d in data])
             if log:
                 ax.set_yscale("log")
+        else:
+            ax.text(0.5, 0.5, "no run has a value", transform=ax.transAxes, ha="center", va="center")
+            ax.set_xlim(0.5, len(names) + 0.5)
         ax.set_xticks(np.arange(1, len(names) + 1), names, rotation=30, ha="right", fontsize=7)
         ax.set_title(label, fontsize=9)
     for ax in list(axes.flat)[len(shown):]:

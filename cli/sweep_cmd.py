@@ -46,9 +46,14 @@ def sweep(
                     task["id"] = bar.add_task("sweep", total=p.total, completed=p.resumed, failed=failed)
                 bar.update(task["id"], completed=p.done, failed=failed)
 
-            res = run_sweep(spec, samples, seed=seed, controllers=names, out=out, engine=engine, workers=workers,
-                            address=address, record=record, timeout=timeout, sweep=sweep_file, force=force,
-                            progress=progress)
+            try:
+                res = run_sweep(spec, samples, seed=seed, controllers=names, out=out, engine=engine,
+                                workers=workers, address=address, record=record, timeout=timeout, sweep=sweep_file,
+                                force=force, progress=progress)
+            except KeyboardInterrupt:  # every finished sample is on disk: the same command resumes
+                bar.stop()
+                console.print("interrupted: the finished samples are kept; run the same command to resume")
+                raise typer.Exit(130) from None
     typer.echo(f"{res.samples} samples × {len(res.controllers)} controllers = {res.rows} rows in {res.parquet} "
                f"({res.computed} run now, {res.resumed} resumed, {res.failed_runs} failed runs, {res.seconds:.0f} s)")
     if res.report:

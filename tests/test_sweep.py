@@ -180,6 +180,22 @@ def test_failing_samples_are_rows_and_the_sweep_goes_on(spec, monkeypatch):
     assert rows[0]["failure"] == "exception" and "ZeroDivisionError" in rows[0]["failure_text"]
     assert rows[1]["ok"] and not rows[0]["success"]
 
+    from cdtsqp.sim.kinematic import KinematicSim
+
+    class NanAfter10(KinematicSim):  # the measured Θ turns NaN at tick 10
+        def step(self, qdot, dt):
+            self.k = getattr(self, "k", 0) + 1
+            theta = super().step(qdot, dt)
+            return theta * np.nan if self.k >= 10 else theta
+
+    def nan_sim(scenario, controller, on_tick=None):
+        return real(scenario, controller, NanAfter10(scenario.robot), on_tick=on_tick)
+
+    monkeypatch.setattr(worker, "run_scenario", nan_sim)
+    rows = worker.run_sample(prepare_job(spec, controllers=CONTROLLERS), 0)["rows"]
+    assert [r["failure"] for r in rows] == ["nan", "nan"] and rows[0]["ticks"] == 10
+    assert "not finite" in rows[0]["failure_text"] and not rows[0]["success"]
+
 
 # ------------------------------------------------------------------ the local engine
 

@@ -27,6 +27,8 @@ def sweep(
     record: Annotated[bool, typer.Option("--record", help="keep every run's Rerun recording in DIR/runs")] = False,
     timeout: Annotated[float, typer.Option("--timeout", help="wall time per run [s]; 0: none")] = 300.0,
     force: Annotated[bool, typer.Option("--force", help="start over in a folder that holds another sweep")] = False,
+    no_report: Annotated[bool, typer.Option("--no-report", help="write results.parquet only (draw the report "
+                                            "later with `cdtsqp sweep-report DIR`)")] = False,
 ) -> None:
     """Run SPEC for many sampled starts, targets, gains, payloads or seeds; write results.parquet and a report."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
@@ -49,7 +51,7 @@ def sweep(
             try:
                 res = run_sweep(spec, samples, seed=seed, controllers=names, out=out, engine=engine,
                                 workers=workers, address=address, record=record, timeout=timeout, sweep=sweep_file,
-                                force=force, progress=progress)
+                                force=force, report=not no_report, progress=progress)
             except KeyboardInterrupt:  # every finished sample is on disk: the same command resumes
                 bar.stop()
                 console.print("interrupted: the finished samples are kept; run the same command to resume")

@@ -253,9 +253,12 @@ def test_an_interrupted_sweep_resumes_without_redoing_samples(spec, reference, t
     assert strip(parquet_rows(out)) == strip(reference)
     # the same command through the CLI: nothing left to run; the report, from the Parquet file alone
     r = CliRunner().invoke(app, ["sweep", str(spec), "--samples", "8", "--seed", "7", "-c", ",".join(CONTROLLERS),
-                                 "--out", str(out)])
+                                 "--out", str(out), "--no-report"])
     assert r.exit_code == 0, r.output
     assert "8 samples × 2 controllers = 16 rows" in r.output and "0 run now, 8 resumed" in r.output
+    assert not (out / "report.md").exists()
+    r = CliRunner().invoke(app, ["sweep-report", str(out)])
+    assert r.exit_code == 0 and "report.html" in r.output
     cols = read_results(out)
     text = (out / "report.md").read_text()
     for c in CONTROLLERS:
@@ -266,9 +269,6 @@ def test_an_interrupted_sweep_resumes_without_redoing_samples(spec, reference, t
     for png in ("success.png", "distributions.png", "failure_maps.png", "failure_scatter.png"):
         assert (out / png).stat().st_size > 5_000, png
     assert (out / "report.html").stat().st_size > 50_000  # figures embedded
-    (out / "report.md").unlink()
-    r = CliRunner().invoke(app, ["sweep-report", str(out)])
-    assert r.exit_code == 0 and (out / "report.md").read_text() == text
     with pytest.raises(InputError):  # another sweep (a new seed) in the same folder
         run_sweep(spec, 2, seed=8, controllers=CONTROLLERS, out=out)
 

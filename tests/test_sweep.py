@@ -290,7 +290,7 @@ def test_cli_bad_input_is_exit_2(spec, tmp_path):
         return CliRunner().invoke(app, list(map(str, args)))
 
     for args, word in [(("--samples", 0), "--samples"), (("--samples", 2, "-c", "nope"), "nope"),
-                       (("--samples", 2, "--engine", "spark"), "--engine")]:
+                       (("--samples", 2, "--engine", "spark"), "--engine"), (("--samples", 2, "--seed", -1), "--seed")]:
         r = cli("sweep", spec, *args, "--out", tmp_path / "o")
         assert r.exit_code == 2 and word in r.output and "Traceback" not in r.output
     r = cli("sweep-report", tmp_path)

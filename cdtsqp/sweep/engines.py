@@ -35,10 +35,11 @@ ONE_THREAD = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_N
 Idle = Callable[[], None]
 
 
-def _worker_died(job: SweepJob, index: int, text: str) -> dict[str, Any]:
+def _worker_died(job: SweepJob, index: int, text: str, kind: str = "worker") -> dict[str, Any]:
+    """The rows of a sample that gave no result (its worker died, or run_sample itself raised)."""
     params = prepare(job).sampler.draw(job.seed, index)  # (drawn here too: a failure map shows where)
     return {"index": index, "params": params,
-            "rows": [rows.row(index, c, params, 0.0, failure="worker", text=text) for c in job.controllers]}
+            "rows": [rows.row(index, c, params, 0.0, failure=kind, text=text) for c in job.controllers]}
 
 
 @contextmanager
@@ -90,6 +91,8 @@ def run_local(job: SweepJob, todo: list[int], workers: int, idle: Idle | None = 
                         except BrokenProcessPool:
                             broken = True
                             break
+                        except Exception as exc:  # noqa: BLE001 -- run_sample raised: a row, not the sweep's end
+                            result = _worker_died(job, outstanding[f], f"{type(exc).__name__}: {exc}", "exception")
                         del outstanding[f]
                         yield result
                     if broken:
@@ -121,7 +124,7 @@ def run_ray(job: SweepJob, todo: list[int], workers: int | None, address: str | 
     here. At most two tasks per CPU are pending at once."""
     try:
         import ray
-        from ray.exceptions import RayError
+        from ray.exceptions import RayError, RayTaskError
     except ImportError:
         raise InputError("--engine", "", "Ray installed for --engine ray: pip install 'cdtsqp[ray]'", "ray") from None
     started = False
@@ -152,8 +155,10 @@ def run_ray(job: SweepJob, todo: list[int], workers: int | None, address: str | 
                 i = outstanding.pop(ref)
                 try:
                     yield ray.get(ref)
-                except RayError as exc:  # the worker died MAX_STRIKES times (or the task could not run)
-                    yield _worker_died(job, i, f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}")
+                except RayError as exc:  # run_sample raised, or its worker died MAX_STRIKES times
+                    first = str(exc).splitlines()[0] if str(exc) else ""
+                    kind = "exception" if isinstance(exc, RayTaskError) else "worker"
+                    yield _worker_died(job, i, f"{type(exc).__name__}: {first}", kind)
             if idle is not None:
                 idle()
     finally:

@@ -106,6 +106,8 @@ def run_sweep(spec: str | Path, samples: int, *, seed: int = 0, controllers: lis
     t0 = time.perf_counter()
     if isinstance(samples, bool) or not isinstance(samples, int) or not 0 < samples <= MAX_SAMPLES:
         raise InputError("--samples", "", f"a whole number of samples in [1, {MAX_SAMPLES}]", repr(samples))
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+        raise InputError("--seed", "", "a whole number ≥ 0 (below 2**63)", repr(seed))
     if engine not in ENGINES:
         raise InputError("--engine", "", f"one of {', '.join(ENGINES)}", repr(engine))
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):

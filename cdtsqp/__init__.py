@@ -45,7 +45,7 @@ _API: dict[str, str] = {  # public name -> module that defines it
     "RunLog": "cdtsqp.run.runlog", "read_recording": "cdtsqp.recording.reader",
     "write_recording": "cdtsqp.recording.recorder",
     # sweeps: many runs of one spec, locally or on Ray
-    "run_sweep": "cdtsqp.sweep.sweep", "sweep_report": "cdtsqp.sweep.report", "SweepSpec": "cdtsqp.scenario.sweep_spec",
+    "run_sweep": "cdtsqp.sweep.sweep", "sweep_report": "cdtsqp.sweep.report",
     # errors
     "CdtsqpError": "cdtsqp.errors", "InputError": "cdtsqp.errors",
 }
@@ -88,7 +88,6 @@ if TYPE_CHECKING:  # for type checkers and editors; not executed
     from cdtsqp.run.runner import RunResult  # noqa: F401
     from cdtsqp.run.runner import run as run_scenario  # noqa: F401
     from cdtsqp.scenario.scenario import Scenario, load_scenario  # noqa: F401
-    from cdtsqp.scenario.sweep_spec import SweepSpec  # noqa: F401
     from cdtsqp.sim import make_simulator  # noqa: F401
     from cdtsqp.sweep.report import sweep_report  # noqa: F401
     from cdtsqp.sweep.sweep import run_sweep  # noqa: F401

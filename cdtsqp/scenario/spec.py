@@ -24,6 +24,7 @@ from cdtsqp.data import numbers as _num
 from cdtsqp.data.yaml_io import load_yaml
 from cdtsqp.errors import SpecError
 from cdtsqp.scenario.constraints import ConstraintSpec
+from cdtsqp.scenario.sweep_spec import SweepSpec
 from cdtsqp.tasks import TASK_TYPES, Target
 from cdtsqp.sim import SimulatorConfig
 
@@ -135,6 +136,9 @@ class Spec(_Strict):
                                           "QP controllers, ignored (and their violations counted) by closed-form ones")
     simulator: SimulatorConfig = Field(default_factory=lambda: {"type": "kinematic"})
     output: str = Field("logs", description="directory for recordings (relative to the current dir)")
+    sweep: SweepSpec | None = Field(None, description="what `cdtsqp sweep` varies per sample (initial Θ, target "
+                                                      "offsets, gains, controller parameters, payload, noise, "
+                                                      "simulator); `cdtsqp run` ignores it")
     settle: _num.NonNegative = Field(0.0, description="tracking metrics (summary 'tracking') leave out the "
                                                       "first settle seconds [s]")
 
@@ -194,6 +198,23 @@ def load_spec(path: str | Path) -> Spec:
     return spec
 
 
+def load_sweep_file(path: str | Path) -> SweepSpec:
+    """A sweep file: the fields of a ``sweep:`` block, at the top level or under ``sweep:``
+    (SpecError naming file, line and field)."""
+    path = Path(path)
+    doc = load_yaml(path, SpecError, "YAML sweep file")
+    data, lines = doc.data, doc.lines
+    if isinstance(data, dict) and set(data) == {"sweep"}:
+        data = data["sweep"]
+        lines = {k[1:]: v for k, v in lines.items() if k[:1] == ("sweep",)}
+    if not isinstance(data, dict):
+        raise SpecError(path, "", "a YAML mapping with the fields of a sweep block (initial, targets, gains, ...)")
+    try:
+        return SweepSpec.model_validate(data)
+    except ValidationError as exc:
+        raise _spec_error(path, exc, lines) from None
+
+
 def _clean(loc: tuple) -> tuple:
     return tuple(p for p in loc if not (isinstance(p, str) and (p in _UNION_TAGS or p.startswith(_TAG_PREFIXES))))
 
@@ -229,6 +250,6 @@ def _spec_error(path: Path, exc: ValidationError, lines: dict[tuple, int]) -> Sp
 
 
 # pydantic puts union member tags into error locations; they are not fields of the file
-_UNION_TAGS = {"closed_form", "qp", "kinematic", "mujoco", "ChiSpec", "float", "str", "list[float]",
+_UNION_TAGS = {"closed_form", "qp", "kinematic", "mujoco", "ChiSpec", "float", "str", "list[float]", "Range", "Grid",
                "dict[str,float]", "literal['home']", "literal['model']", "constrained-float", "Target"}
 _TAG_PREFIXES = ("function-", "constrained-", "literal[", "list[", "dict[")

@@ -25,6 +25,7 @@ import pinocchio as pin
 from numba import njit
 
 from cdtsqp import dq
+from cdtsqp.robot.model import set_theta
 
 if TYPE_CHECKING:
     from cdtsqp.robot.model import Robot
@@ -90,7 +91,7 @@ def _no_plan() -> None:
 class KinematicsPlan:
     """What :func:`arm_poses` needs of one robot, resolved once (see :func:`plan`)."""
 
-    __slots__ = ("model", "data", "frames", "fids", "q_neutral", "q_map", "v_map", "LT")
+    __slots__ = ("model", "data", "frames", "fids", "q_neutral", "q_map", "v_map", "LT", "q_idx", "continuous")
 
     def __init__(self, robot: Robot):
         self.model, self.data = robot.model, robot.data
@@ -99,6 +100,9 @@ class KinematicsPlan:
         self.frames = tuple(robot.data.oMf[f] for f in self.fids)
         self.q_neutral = robot.q_neutral
         self.q_map = _index_map(robot.q_idx, robot.model.nq)
+        self.q_idx, self.continuous = robot.q_idx, robot.continuous
+        if robot.continuous.any():  # continuous joints: Θ is the angle, q holds (cos θ, sin θ)
+            self.q_map = robot.q_idx
         self.v_map = _index_map(robot.v_idx, robot.model.nv)
         L = _L
         xb = robot.base_dq
@@ -112,6 +116,8 @@ class KinematicsPlan:
         """Θ (n,) → the full Pinocchio configuration (nq,) (Θ itself when they coincide)."""
         if self.q_map is None:
             return np.asarray(theta, dtype=np.float64)
+        if self.continuous.any():
+            return set_theta(self.q_neutral.copy(), self.q_idx, self.continuous, theta)
         q = self.q_neutral.copy()
         q[self.q_map] = theta
         return q

@@ -24,6 +24,7 @@ from cdtsqp import dq
 from cdtsqp.data import ROBOTS_DIR
 from cdtsqp.errors import InputError, RobotError
 from cdtsqp.robot.descriptor import ActuationSpec, Descriptor, read_descriptor
+from cdtsqp.robot.sources import resolve_model
 
 if TYPE_CHECKING:  # MuJoCo is imported where a model is compiled (≈0.4 s; not needed for URDF robots)
     import mujoco
@@ -68,11 +69,14 @@ class Robot:
     q_home: np.ndarray  # (n,) [rad]
     base: pin.SE3  # world placement of the model root
     actuation: Actuation | None
+    continuous: np.ndarray | None = None  # (n,) bool: continuous joints (pinocchio q = (cos θ, sin θ))
     base_dq: np.ndarray | None = field(init=False, repr=False)  # (8,) unit DQ of base; None = identity
 
     def __post_init__(self) -> None:
         identity = self.base.isIdentity(0.0)
         object.__setattr__(self, "base_dq", None if identity else _ro(dq.from_se3(self.base)))
+        if self.continuous is None:
+            object.__setattr__(self, "continuous", _ro(np.zeros(len(self.joint_names), dtype=bool)))
 
     @property
     def n(self) -> int:
@@ -88,10 +92,9 @@ class Robot:
         return len(self.arm_joints[1])
 
     def full_q(self, theta: np.ndarray) -> np.ndarray:
-        """Θ (n,) -> full pinocchio configuration (nq,)."""
-        q = self.q_neutral.copy()
-        q[self.q_idx] = theta
-        return q
+        """Θ (n,) [rad or m] -> full pinocchio configuration (nq,); a continuous joint's angle θ
+        becomes its (cos θ, sin θ) pair."""
+        return set_theta(self.q_neutral.copy(), self.q_idx, self.continuous, theta)
 
     def check_theta(self, theta, source: str = "--q") -> np.ndarray:
         """Return Θ as a finite float64 (n,) array within one turn (2π) beyond each joint's limits,
@@ -147,6 +150,32 @@ class Robot:
             raise RobotError(str(self.model_path), "", "the joints of the descriptor",
                              got=f"missing {e}") from None
         return mj.jnt_qposadr[ids].copy(), mj.jnt_dofadr[ids].copy()
+
+
+def set_theta(q: np.ndarray, q_idx: np.ndarray, continuous: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Write Θ into the pinocchio configuration ``q`` in place (and return it): ``q[q_idx] = Θ``,
+    except a continuous joint (nq = 2) whose pair is ``(cos θ, sin θ)``."""
+    q[q_idx] = theta
+    if continuous.any():
+        th = np.asarray(theta, dtype=np.float64)[continuous]
+        q[q_idx[continuous]] = np.cos(th)
+        q[q_idx[continuous] + 1] = np.sin(th)
+    return q
+
+
+# Pinocchio joint models an arm may hold: revolute, continuous (revolute unbounded) and prismatic.
+REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
+CONTINUOUS = ("JointModelRUBX", "JointModelRUBY", "JointModelRUBZ", "JointModelRevoluteUnboundedUnaligned")
+PRISMATIC = ("JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned")
+
+
+def joint_kind(model: pin.Model, j: int) -> str | None:
+    """"revolute", "continuous" or "prismatic" for joint id ``j``; None for any other kind."""
+    short = model.joints[j].shortname()
+    for kind, names in (("revolute", REVOLUTE), ("continuous", CONTINUOUS), ("prismatic", PRISMATIC)):
+        if short in names:
+            return kind
+    return None
 
 
 def _resolve(name_or_path: str | Path) -> Path:
@@ -241,7 +270,7 @@ def load_robot(name_or_path: str | Path) -> Robot:
     path = _resolve(name_or_path).resolve()
     src = str(path)
     desc: Descriptor = read_descriptor(path)
-    model_path = (path.parent / desc.model).resolve()
+    model_path = resolve_model(desc.model, path.parent, src)
     model0 = _parse_model(model_path, src)
 
     arm_joints: list[tuple[str, ...]] = []
@@ -254,9 +283,9 @@ def load_robot(name_or_path: str | Path) -> Robot:
             if jn in owner:
                 raise RobotError(src, fld, "each joint in one arm only, once", got=f"{jn!r} already in {owner[jn]}")
             j = model0.getJointId(jn)
-            if model0.nqs[j] != 1 or model0.nvs[j] != 1:
-                raise RobotError(src, fld, "a 1-DOF joint (revolute or prismatic with nq = nv = 1)",
-                                 got=f"{jn!r} with nq={model0.nqs[j]}, nv={model0.nvs[j]}")
+            if joint_kind(model0, j) is None:
+                raise RobotError(src, fld, "a revolute, continuous or prismatic joint",
+                                 got=f"{jn!r}, a {model0.joints[j].shortname()} (nq={model0.nqs[j]}, nv={model0.nvs[j]})")
             owner[jn] = f"arms[{a}]"
         arm_joints.append(tuple(arm.joints))
         fld = f"arms[{a}].end_effector"
@@ -273,10 +302,12 @@ def load_robot(name_or_path: str | Path) -> Robot:
     joints = arm_joints[0] + arm_joints[1]
     jids = [model0.getJointId(jn) for jn in joints]
     q_idx = np.array([model0.idx_qs[j] for j in jids], dtype=int)
+    continuous = np.array([joint_kind(model0, j) == "continuous" for j in jids], dtype=bool)
     v_idx = np.array([model0.idx_vs[j] for j in jids], dtype=int)
 
     # Position limits: model, then overrides; they must be finite.
     q_min, q_max = model0.lowerPositionLimit[q_idx].copy(), model0.upperPositionLimit[q_idx].copy()
+    q_min[continuous], q_max[continuous] = -np.inf, np.inf  # (cos, sin) bounds are no angle limits
     for jn, (lo, hi) in desc.limits.position.items():
         _known_joint(model0, jn, src, f"limits.position.{jn}", model_path)
         if not lo < hi:
@@ -285,7 +316,8 @@ def load_robot(name_or_path: str | Path) -> Robot:
             q_min[joints.index(jn)], q_max[joints.index(jn)] = lo, hi
     for i, jn in enumerate(joints):
         if not (np.isfinite(q_min[i]) and np.isfinite(q_max[i]) and abs(q_min[i]) < 1e10 and abs(q_max[i]) < 1e10):
-            raise RobotError(src, f"limits.position.{jn}", "finite position limits [rad] (the model has none)")
+            why = "a continuous joint, which has none" if continuous[i] else "the model has none"
+            raise RobotError(src, f"limits.position.{jn}", f"finite position limits [rad] ({why})")
     # Velocity limits: overrides, else the model's (URDF), else an error.
     v_max = model0.velocityLimit[v_idx].copy()
     for jn, v in desc.limits.velocity.items():
@@ -330,5 +362,5 @@ def load_robot(name_or_path: str | Path) -> Robot:
         ee_frame_ids=(ee_ids[0], ee_ids[1]),
         q_idx=_ro(q_idx), v_idx=_ro(v_idx), q_neutral=_ro(pin.neutral(model0)),
         q_min=_ro(q_min), q_max=_ro(q_max), v_max=_ro(v_max), q_home=_ro(q_home),
-        base=base, actuation=_actuation(desc.actuation, joints, src),
+        base=base, actuation=_actuation(desc.actuation, joints, src), continuous=_ro(continuous),
     )

@@ -12,7 +12,7 @@ from typing import Annotated
 import typer
 from cdtsqp.cli.compare_cmd import bench, compare, reproduce
 from cdtsqp.cli.inspect_cmd import inspect
-from cdtsqp.cli.robots_cmd import kinematics, robots
+from cdtsqp.cli.robots_cmd import kinematics, robots_app
 from cdtsqp.cli.run_cmd import run, schema, tick, validate
 from cdtsqp.cli.serve_cmd import serve
 
@@ -41,7 +41,7 @@ def main(
     """Two-arm control in the cooperative dual task-space: closed-form and QP."""
 
 
-app.command()(robots)
+app.add_typer(robots_app, name="robots")
 app.command()(kinematics)
 app.command()(validate)
 app.command()(schema)

@@ -1,4 +1,5 @@
-"""`cdtsqp robots` and `cdtsqp kinematics`: the shipped robots, and the CDTS at given configurations."""
+"""`cdtsqp robots` (list, `add`, `show`) and `cdtsqp kinematics`: the robots, a descriptor written for
+a URDF/MJCF (cdtsqp.robot.authoring.add_robot), and the CDTS at given configurations."""
 
 from __future__ import annotations
 
@@ -19,7 +20,92 @@ if TYPE_CHECKING:  # the library is imported inside the commands (start-up time)
     from cdtsqp.robot.model import Robot
 
 
-def robots(json: Annotated[bool, typer.Option("--json", help="print JSON")] = False, wide: Wide = False) -> None:
+robots_app = typer.Typer(invoke_without_command=True, no_args_is_help=False, rich_markup_mode=None,
+                         help="List the shipped robots; `add` writes a descriptor for a model, `show` prints one.")
+
+
+@robots_app.callback()
+def robots_main(ctx: typer.Context,
+                json: Annotated[bool, typer.Option("--json", help="print JSON")] = False, wide: Wide = False) -> None:
+    """List the shipped robots: DOF, arms, end-effector frames, descriptor (`add`, `show`: see their --help)."""
+    if ctx.invoked_subcommand is None:
+        robots(json=json, wide=wide)
+
+
+def _joint_list(text: Optional[str], option: str) -> Optional[list[str]]:
+    if text is None:
+        return None
+    names = [j.strip() for j in text.split(",") if j.strip()]
+    if not names:
+        raise InputError(option, "", "comma-separated joint names, root to tip", repr(text))
+    return names
+
+
+@robots_app.command("add")
+def robots_add(
+    name: Annotated[str, typer.Argument(help="the robot's name (the descriptor's name field)")],
+    model: Annotated[str, typer.Option("--model", help="a URDF/MJCF file, or PACKAGE:ROBOT (example-robot-data:baxter)")],
+    ee1: Annotated[str, typer.Option("--ee1", help="arm 1's end-effector frame (URDF link, MJCF site/body)")],
+    ee2: Annotated[str, typer.Option("--ee2", help="arm 2's end-effector frame")],
+    out: Annotated[Optional[Path], typer.Option("--out", help="descriptor file to write (default ./NAME.yaml)")] = None,
+    arm1: Annotated[Optional[str], typer.Option("--arm1", help="arm 1's joints 'j1,j2,...' (default: found)")] = None,
+    arm2: Annotated[Optional[str], typer.Option("--arm2", help="arm 2's joints (default: found)")] = None,
+    velocity: Annotated[Optional[float], typer.Option(
+        "--velocity", help="[rad/s] velocity limit for joints the model has none for (else asked on a terminal)")] = None,
+    force: Annotated[bool, typer.Option("--force", help="overwrite an existing --out")] = False,
+    json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
+) -> None:
+    """Write a commented descriptor YAML for a model: chains, limits, a home pose (σ_min of each arm)."""
+    import sys
+
+    from cdtsqp.robot.authoring import add_robot
+
+    with user_errors():
+        ask = None
+        if velocity is None and sys.stdin.isatty():
+            def ask(joint: str) -> float:
+                return typer.prompt(f"velocity limit of {joint} [rad/s] (the model has none)", type=float)
+        added = add_robot(name, model, ee1, ee2, out=out, force=force, arm1=_joint_list(arm1, "--arm1"),
+                          arm2=_joint_list(arm2, "--arm2"), velocity=velocity, ask=ask)
+    p = added.proposal
+    doc = {"descriptor": str(added.path), "model": str(p.model_path), "arms": [list(a) for a in p.arms],
+           "home": p.home, "sigma_min": list(p.sigma_min), "velocity_given": p.v_given}
+    if json:
+        print_json(doc)
+        return
+    Console().print(f"wrote {added.path} ({added.robot.n} joints: arm 1 {len(p.arms[0])}, arm 2 {len(p.arms[1])}); "
+                    f"σ_min at home: arm 1 {p.sigma_min[0]:.3g}, arm 2 {p.sigma_min[1]:.3g}"
+                    + (f"; velocity limits given for {', '.join(p.v_given)}" if p.v_given else ""), highlight=False)
+
+
+@robots_app.command("show")
+def robots_show(
+    robot: Annotated[str, typer.Argument(help="a shipped robot name or a descriptor path")],
+    json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
+) -> None:
+    """Print a robot's chains (joint kind, limits, home), end-effector frames and model."""
+    from cdtsqp.robot.authoring import robot_summary
+    from cdtsqp.robot.model import load_robot
+
+    with user_errors():
+        doc = robot_summary(load_robot(robot))
+    if json:
+        print_json(doc)
+        return
+    console = Console()
+    console.print(f"[bold]{doc['name']}[/bold]: {doc['description']}\nmodel {doc['model']}\n"
+                  f"descriptor {doc['descriptor']}", highlight=False)
+    for arm in doc["arms"]:
+        t = Table(title=f"{arm['name']} → {arm['end_effector']}  (σ_min at home {arm['sigma_min_home']:.3g})")
+        for col in ("joint", "kind", "lo", "hi", "v_max", "home"):
+            t.add_column(col)
+        for j in arm["joints"]:
+            t.add_row(j["name"], j["kind"], f"{j['lo']:.4g}", f"{j['hi']:.4g}", f"{j['v_max']:.4g}", f"{j['home']:.4g}")
+        console.print(t)
+    console.print(f"frames ({len(doc['frames'])}): {', '.join(doc['frames'])}", highlight=False)
+
+
+def robots(json: bool = False, wide: bool = False) -> None:
     """List the shipped robots: DOF, arms, end-effector frames, descriptor."""
     from cdtsqp.robot.model import load_robot, shipped_robots
 

@@ -31,7 +31,7 @@ import rerun_bindings
 from rerun.chunk import Chunk
 
 from cdtsqp.recording import layout as L
-from cdtsqp.recording import mjcf_scene
+from cdtsqp.recording import mjcf_scene, pin_scene
 from cdtsqp.recording.paths import atomic_path
 from cdtsqp.recording.rrd_columns import Columns, cached, static_chunk
 from cdtsqp.run.runlog import RunLog, RunMeta
@@ -326,7 +326,13 @@ def _chunks(log: RunLog, model_path: Path | None) -> list[Chunk]:
     w.static += [static_chunk(L.META, rr.TextDocument(meta_document(log), media_type="text/plain")),
                  _static(L.WORLD, "coords")]
     robot = None
-    if model_path is not None:  # before any file is opened: a bad model leaves no file
+    if model_path is not None and Path(model_path).suffix.lower() == ".urdf":  # Pinocchio draws a URDF
+        sc = pin_scene.scene(model_path)  # before any file is opened: a bad model leaves no file
+        rows = display_rows(log.q)
+        robot = Columns(L.TICK, rows, L.SIM_TIME, log.t[rows]) if log.ticks else None
+        pos, quat = pin_scene.tracks(sc, tuple(log.meta.joint_names), log.q[rows], source=str(model_path))
+        w.static += sc.chunks + pin_scene.poses(robot, sc.paths, pos, quat)
+    elif model_path is not None:  # before any file is opened: a bad model leaves no file
         model, geometry = _scene(model_path)
         qadr = mjcf_scene.qpos_addresses(model, log.meta.joint_names, str(model_path))
         rows = display_rows(log.q)
@@ -345,7 +351,7 @@ def _chunks(log: RunLog, model_path: Path | None) -> list[Chunk]:
 def write_recording(log: RunLog, path: Path, *, model_path: Path | None = None) -> Path:
     """Write the whole run to ``path`` (.rrd) and return it.
 
-    ``model_path``: the MJCF whose geometry is drawn; None uses ``log.meta.model_path`` (and an
+    ``model_path``: the MJCF (drawn through MuJoCo) or URDF (through Pinocchio) whose geometry is drawn; None uses ``log.meta.model_path`` (and an
     empty one draws no robot, only the frames). The file appears atomically (written aside,
     then renamed), so a reader never sees a half-written recording under ``path``.
     """

@@ -202,3 +202,22 @@ def add_robot(name: str, model: str, ee1: str, ee2: str, *, out: Path | None = N
         raise
     os.replace(tmp, out)
     return Added(out, p, load_robot(out))
+
+
+def robot_summary(r: Robot) -> dict:
+    """A loaded robot's chains (kind, limits [rad or m], v_max, home), frames and files, as a dict."""
+    kinds = {jn: joint_kind(r.model, r.model.getJointId(jn)) for jn in r.joint_names}
+    q = r.full_q(r.q_home)
+    arms = []
+    for k in range(2):
+        idx = [r.joint_names.index(j) for j in r.arm_joints[k]]
+        cols = [int(r.v_idx[i]) for i in idx]
+        arms.append({"name": r.arm_names[k], "end_effector": r.ee_frames[k],
+                     "sigma_min_home": _sigma_min(r.model, r.model.createData(), q, r.ee_frame_ids[k], cols),
+                     "joints": [{"name": r.joint_names[i], "kind": kinds[r.joint_names[i]], "lo": r.q_min[i],
+                                 "hi": r.q_max[i], "v_max": r.v_max[i], "home": r.q_home[i]} for i in idx]})
+    frames = [f.name for f in r.model.frames if f.type in (pin.FrameType.BODY, pin.FrameType.OP_FRAME)]
+    return {"name": r.name, "description": r.description, "descriptor": str(r.descriptor_path),
+            "model": str(r.model_path), "arms": arms, "frames": frames,
+            "base": {"position": r.base.translation, "rpy": pin.rpy.matrixToRpy(r.base.rotation)},
+            "actuation": None if r.actuation is None else r.actuation.type}

@@ -5,10 +5,14 @@ limits and proposes a home pose; :func:`descriptor_yaml` writes it as a commente
 :func:`add_robot` does both, writes the file and loads it back with :func:`cdtsqp.robot.model.load_robot`
 (so what it writes is what every command accepts).
 
-Home rule: among the limits' mid-point and 512 seeded samples within the central 60 % of every
+Home rule: X samples within the central 60 % of every
 joint's range (continuous joints: of [-π, π]), the pose that maximises ``min(σ1, σ2)`` — the
 smallest singular value of each arm's own 6×n_k geometric Jacobian at its end-effector — so it is
-at least 20 % of the range away from every limit and as far from a singularity as sampled.
+at least 20 % of the range away from every limit and as far from a singularity as sampled. With a
+MuJoCo model (URDF), poses with the fewest body pairs closer than ``HOME_CLEARANCE`` (contact
+exclusions aside) come first; then poses whose relative rotation between the hands is at most
+``MAX_RELATIVE_ANGLE`` (far from the branch of x_r at π, docs/design.md §3.2); then the largest
+``min(σ1, σ2)``.
 """
 
 from __future__ import annotations
@@ -30,7 +34,9 @@ from cdtsqp.robot.model import Robot, _parse_model, joint_kind, load_robot, set_
 from cdtsqp.robot.sources import is_package_ref, resolve_model
 
 CONTINUOUS_RANGE = 2 * np.pi  # [rad] position limits written for a continuous joint: ±2π
-_SAMPLES = 512
+HOME_CLEARANCE = 0.05  # [m] distance between non-excluded bodies sought at home (MuJoCo geom margin)
+MAX_RELATIVE_ANGLE = np.pi / 2  # [rad] sought bound on the hands' relative rotation at home
+_SAMPLES = 2048
 _CENTRAL = 0.6  # the sampled share of each joint's range, centred
 
 
@@ -50,6 +56,10 @@ class Proposal:
     v_given: list[str]  # joints whose velocity limit the model lacked (given by the user)
     home: np.ndarray  # (n,)
     sigma_min: tuple[float, float]  # each arm's σ_min at home
+    mujoco_model: str | None = None  # the MJCF compiled for MuJoCo (relative to the descriptor)
+    exclude: list[tuple[str, str]] = ()  # body pairs without contacts: adjacent or always touching
+    exclude_home: list[tuple[str, str]] = ()  # ... and those still touching at the home pose
+    camera: dict | None = None
 
     @property
     def joints(self) -> list[str]:
@@ -64,8 +74,10 @@ def _sigma_min(model: pin.Model, data: pin.Data, q: np.ndarray, fid: int, vcols:
 
 
 def propose_home(model: pin.Model, ee: tuple[str, str], arms: tuple[list[str], list[str]],
-                 q_min: np.ndarray, q_max: np.ndarray, seed: int = 0) -> tuple[np.ndarray, tuple[float, float]]:
-    """The home pose of the module's rule and each arm's σ_min there."""
+                 q_min: np.ndarray, q_max: np.ndarray, seed: int = 0,
+                 touching: Callable[[np.ndarray], int] | None = None) -> tuple[np.ndarray, tuple[float, float]]:
+    """The home pose of the module's rule and each arm's σ_min there. With ``touching`` (Θ -> number
+    of body pairs in contact), the fewest contacts come first, then the largest σ_min."""
     joints = arms[0] + arms[1]
     jids = [model.getJointId(j) for j in joints]
     q_idx = np.array([model.idx_qs[j] for j in jids])
@@ -78,22 +90,28 @@ def propose_home(model: pin.Model, ee: tuple[str, str], arms: tuple[list[str], l
     fids = [model.getFrameId(f) for f in ee]
     cols = [[model.idx_vs[model.getJointId(j)] for j in a] for a in arms]
     q0 = pin.neutral(model)
-    best, best_s = cands[0], (-1.0, -1.0)
+    best, best_s, best_key = cands[0], (-1.0, -1.0), (np.inf, True, 0.0)
     for th in cands:
         q = set_theta(q0.copy(), q_idx, cont, th)
         s = tuple(_sigma_min(model, data, q, fids[k], cols[k]) for k in range(2))
-        if min(s) > min(best_s):
-            best, best_s = th, s
+        R = data.oMf[fids[0]].rotation.T @ data.oMf[fids[1]].rotation
+        wide = pin.log3(R) @ pin.log3(R) > MAX_RELATIVE_ANGLE**2  # x_r near the ±π branch (docs/design.md §3.2)
+        key = (touching(th) if touching is not None else 0, bool(wide), -min(s))
+        if key < best_key:
+            best, best_s, best_key = th, s, key
     return best, best_s
 
 
 def propose(name: str, model: str, ee1: str, ee2: str, *, arm1: list[str] | None = None,
             arm2: list[str] | None = None, velocity: float | None = None,
-            ask: Callable[[str], float] | None = None, out_dir: Path = Path(".")) -> Proposal:
+            ask: Callable[[str], float] | None = None, out_dir: Path = Path("."),
+            mujoco: bool = True) -> Proposal:
     """Everything a descriptor for ``model`` (a file or ``PACKAGE:ROBOT``) needs.
 
     A joint whose velocity limit the model lacks gets ``velocity`` [rad/s] if given, else
-    ``ask(joint)``; with neither, a RobotError names the joint.
+    ``ask(joint)``; with neither, a RobotError names the joint. For a URDF with ``mujoco``, the
+    MuJoCo model is written into ``out_dir`` (:func:`cdtsqp.robot.mujoco_export.export_mujoco`), its
+    contact exclusions found, and the home pose chosen with the fewest remaining contacts.
     """
     src = str(model)
     model_path = resolve_model(model, Path.cwd(), src, "--model")
@@ -125,10 +143,66 @@ def propose(name: str, model: str, ee1: str, ee2: str, *, arm1: list[str] | None
             raise RobotError(str(model_path), f"joint {j!r}", "a velocity limit > 0 [rad/s]", got=repr(v))
         v_max[k] = v
         v_given.append(j)
-    home, sig = propose_home(pm, (ee1, ee2), arms, q_min, q_max)
+    mj = _mujoco_side(model_path, Path(out_dir), name, joints, q_min, q_max) if mujoco and \
+        model_path.suffix.lower() == ".urdf" else None
+    home, sig = propose_home(pm, (ee1, ee2), arms, q_min, q_max, touching=mj.count if mj else None)
     written = model if is_package_ref(model) and not Path(model).exists() else \
         os.path.relpath(model_path, Path(out_dir).resolve())
-    return Proposal(name, written, model_path, (ee1, ee2), arms, kinds, q_min, q_max, v_max, v_given, home, sig)
+    extra = {}
+    if mj is not None:
+        extra = dict(mujoco_model=mj.path.name, exclude=mj.exclude, exclude_home=mj.touching(home),
+                     camera=_camera(pm, set_theta(pin.neutral(pm), np.array([pm.idx_qs[i] for i in jids]),
+                                                  np.array([kinds[j] == "continuous" for j in joints]), home),
+                                    (ee1, ee2)))
+    return Proposal(name, written, model_path, (ee1, ee2), arms, kinds, q_min, q_max, v_max, v_given, home, sig,
+                    **extra)
+
+
+class _MujocoSide:
+    """The MJCF written for MuJoCo, its exclusions, and a counter of the other contacts at a Θ."""
+
+    def __init__(self, path: Path, joints: list[str], exclude: list[tuple[str, str]]):
+        import mujoco
+
+        self.path, self.exclude, self._mujoco = path, exclude, mujoco
+        self.m = mujoco.MjModel.from_xml_path(str(path))
+        self.margin = self.m.geom_margin.copy()
+        self.d = mujoco.MjData(self.m)
+        self.adr = [self.m.jnt_qposadr[self.m.joint(j).id] for j in joints]
+        self._off = set(exclude)
+
+    def touching(self, theta: np.ndarray, clearance: float = 0.0) -> list[tuple[str, str]]:
+        """Body pairs (not excluded) closer than ``clearance`` [m] at Θ (0: in contact)."""
+        from cdtsqp.robot.mujoco_export import contacts
+
+        self.m.geom_margin[:] = self.margin + clearance
+        self.d.qpos[:] = self.m.qpos0
+        self.d.qpos[self.adr] = theta
+        self._mujoco.mj_forward(self.m, self.d)
+        return [p for p in contacts(self.m, self.d) if p not in self._off]
+
+    def count(self, theta: np.ndarray) -> int:
+        """Body pairs closer than HOME_CLEARANCE at Θ (what the home rule minimises)."""
+        return len(self.touching(theta, HOME_CLEARANCE))
+
+
+def _mujoco_side(urdf: Path, out_dir: Path, name: str, joints: list[str], q_min: np.ndarray,
+                 q_max: np.ndarray) -> _MujocoSide:
+    from cdtsqp.robot.mujoco_export import contact_exclusions, export_mujoco
+
+    path = export_mujoco(urdf, out_dir, name)
+    lo, hi = np.maximum(q_min, -np.pi), np.minimum(q_max, np.pi)  # continuous joints: one turn
+    return _MujocoSide(path, joints, contact_exclusions(path, tuple(joints), lo, hi))
+
+
+def _camera(model: pin.Model, q: np.ndarray, ee: tuple[str, str]) -> dict:
+    """Look at the hands' midpoint at home from the robot's front (+x), 3× the root-to-hands distance away."""
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    p = [data.oMf[model.getFrameId(f)].translation for f in ee]
+    mid = 0.5 * (p[0] + p[1])
+    return {"azimuth": 180.0, "elevation": -20.0, "distance": float(np.round(max(3 * np.linalg.norm(mid), 1.0), 2)),
+            "lookat": [float(np.round(v, 3)) for v in mid]}
 
 
 def _flow(x) -> str:
@@ -164,6 +238,21 @@ def descriptor_yaml(p: Proposal) -> str:
               + ("from the model, except " + ", ".join(p.v_given) + " (given to robots add)"
                  if p.v_given else "all from the model") + ".", "  velocity:"]
     lines += [f"    {j}: {_num(v)}" for j, v in zip(p.joints, p.v_max)]
+    if p.mujoco_model is not None:
+        lines += ["", "# For the MuJoCo simulator: the MJCF compiled from the URDF by robots add (collision meshes",
+                  "# as STL in the folder beside it; visuals dropped). Position-servo gains are derived from the",
+                  "# mass matrix at home (cdtsqp/sim/actuation.py) unless an actuation block gives them.",
+                  "mujoco:", f"  model: {_flow(p.mujoco_model)}",
+                  "  # Body pairs without contacts: adjacent (at most two moving joints apart) or touching in",
+                  "  # every sampled configuration (cdtsqp/robot/mujoco_export.py)"
+                  + ("; the last ones still touch at home." if p.exclude_home else "."),
+                  "  exclude:"]
+        lines += [f"    - {_flow(list(pair))}" for pair in list(p.exclude) + list(p.exclude_home)] or ["    []"]
+        if not (list(p.exclude) + list(p.exclude_home)):
+            lines[-2] = "  exclude: []"
+            lines.pop()
+        lines += ["  # Rendered frames (simulator.render): azimuth, elevation [deg], distance, lookat [m].",
+                  f"  camera: {_flow(p.camera)}"]
     return "\n".join(lines) + "\n"
 
 
@@ -180,7 +269,7 @@ def add_robot(name: str, model: str, ee1: str, ee2: str, *, out: Path | None = N
               **kw) -> Added:
     """Write the descriptor ``out`` (default ``./NAME.yaml``) for ``model`` and load it back.
 
-    ``kw``: :func:`propose`'s ``arm1``, ``arm2``, ``velocity``, ``ask``. An existing ``out`` is
+    ``kw``: :func:`propose`'s ``arm1``, ``arm2``, ``velocity``, ``ask``, ``mujoco``. An existing ``out`` is
     refused unless ``force``.
     """
     from cdtsqp.errors import InputError

@@ -1,8 +1,9 @@
 """The robot descriptor (YAML) schema, validated by pydantic.
 
-A descriptor names a model file (MJCF or URDF), the two arms (joints, end-effector frame), the
-home pose, limit overrides, the world placement of the model root and, optionally, how a
-simulator should actuate the joints. This module checks only the *shape* of the file; checks
+A descriptor names a model file (MJCF or URDF, or ``PACKAGE:ROBOT``), the two arms (joints,
+end-effector frame), the home pose, limit overrides, the world placement of the model root and,
+optionally, how a simulator should actuate the joints and what MuJoCo needs for a URDF (``mujoco``:
+a compiled MJCF, contact exclusions, a camera). This module checks only the *shape* of the file; checks
 against the model (joint names, frames, limits) live in :mod:`cdtsqp.robot.model`.
 Every problem becomes a :class:`~cdtsqp.errors.RobotError` naming the file and the field path
 (``arms[1].joints[3]``, ``limits.velocity.LWristYaw``).
@@ -78,6 +79,23 @@ class ActuationSpec(_Strict):
         return self
 
 
+class CameraSpec(_Strict):
+    """The free camera of MuJoCo's rendered frames (``simulator.render``)."""
+
+    azimuth: Finite = 150.0  # [deg] 180 looks along -x
+    elevation: Finite = -20.0  # [deg]
+    distance: NonNegative = 0.0  # [m], 0 = from the model's extent
+    lookat: tuple[Coordinate, Coordinate, Coordinate] | None = None  # [m] world point; None = the robot's centre of mass
+
+
+class MujocoSpec(_Strict):
+    """What the MuJoCo simulator needs beyond ``model`` (written by ``cdtsqp robots add`` for a URDF)."""
+
+    model: str | None = None  # MJCF for MuJoCo, relative to the descriptor; None = ``model`` itself
+    exclude: list[tuple[str, str]] = []  # body pairs whose contacts are switched off
+    camera: CameraSpec | None = None
+
+
 class Descriptor(_Strict):
     """A whole descriptor file."""
 
@@ -89,6 +107,7 @@ class Descriptor(_Strict):
     limits: LimitsSpec = LimitsSpec()
     base: BaseSpec | None = None
     actuation: ActuationSpec | None = None
+    mujoco: MujocoSpec | None = None
 
     @field_validator("arms")
     @classmethod
@@ -100,7 +119,7 @@ class Descriptor(_Strict):
 
 _MODELS: dict[tuple, type[BaseModel]] = {
     (): Descriptor, ("arms", int): ArmSpec, ("limits",): LimitsSpec,
-    ("base",): BaseSpec, ("actuation",): ActuationSpec,
+    ("base",): BaseSpec, ("actuation",): ActuationSpec, ("mujoco",): MujocoSpec, ("mujoco", "camera"): CameraSpec,
 }
 # Pydantic adds the branch of a union to the error location ("list[float]", "function-after[...]").
 _BRANCH = re.compile(r"^(list|dict|tuple|float|int|str|bool|function-\w+|constrained-\w+|literal)\b|\[")

@@ -70,6 +70,9 @@ class Robot:
     base: pin.SE3  # world placement of the model root
     actuation: Actuation | None
     continuous: np.ndarray | None = None  # (n,) bool: continuous joints (pinocchio q = (cos θ, sin θ))
+    mujoco_path: Path | None = None  # the MJCF MuJoCo simulates (descriptor mujoco.model); None = model_path
+    contact_exclude: tuple[tuple[str, str], ...] = ()  # body pairs without contacts (mujoco.exclude)
+    camera: dict | None = None  # rendered frames' camera (mujoco.camera): azimuth, elevation [deg], distance, lookat [m]
     base_dq: np.ndarray | None = field(init=False, repr=False)  # (8,) unit DQ of base; None = identity
 
     def __post_init__(self) -> None:
@@ -125,15 +128,20 @@ class Robot:
         pin.framesForwardKinematics(self.model, self.data, self.full_q(theta))
         return tuple(self.base * self.data.oMf[f] for f in self.ee_frame_ids)
 
+    @property
+    def sim_model_path(self) -> Path:
+        """The model file MuJoCo loads: ``mujoco.model`` of the descriptor, else ``model``."""
+        return self.mujoco_path or self.model_path
+
     def mujoco_model(self) -> mujoco.MjModel:
         """The model file compiled by MuJoCo, with the root bodies moved to ``base``."""
         import mujoco
 
         try:
-            mj = mujoco.MjModel.from_xml_path(str(self.model_path))
+            mj = mujoco.MjModel.from_xml_path(str(self.sim_model_path))
         except ValueError as e:
             raise RobotError(str(self.descriptor_path), "model", "a model file MuJoCo can load",
-                             got=f"{self.model_path}: {e}") from None
+                             got=f"{self.sim_model_path}: {e}") from None
         R, p = self.base.rotation, self.base.translation
         qb = np.empty(4)
         mujoco.mju_mat2Quat(qb, R.reshape(-1))
@@ -350,6 +358,13 @@ def load_robot(name_or_path: str | Path) -> Robot:
             raise RobotError(src, fld, f"a value inside the limits [{q_min[i]:.6g}, {q_max[i]:.6g}] rad of {jn}",
                              got=f"{q_home[i]:.6g}")
 
+    mj = desc.mujoco
+    mujoco_path = None
+    if mj is not None and mj.model is not None:
+        mujoco_path = (path.parent / mj.model).resolve()
+        if not mujoco_path.is_file():
+            raise RobotError(src, "mujoco.model", "an existing MJCF file (relative to the descriptor)",
+                             got=str(mujoco_path))
     b = desc.base
     base = pin.SE3.Identity() if b is None else pin.SE3(pin.rpy.rpyToMatrix(*b.rpy), np.array(b.position, float))
     model = model0
@@ -363,4 +378,6 @@ def load_robot(name_or_path: str | Path) -> Robot:
         q_idx=_ro(q_idx), v_idx=_ro(v_idx), q_neutral=_ro(pin.neutral(model0)),
         q_min=_ro(q_min), q_max=_ro(q_max), v_max=_ro(v_max), q_home=_ro(q_home),
         base=base, actuation=_actuation(desc.actuation, joints, src), continuous=_ro(continuous),
+        mujoco_path=mujoco_path, contact_exclude=tuple(tuple(p) for p in (mj.exclude if mj else ())),
+        camera=None if mj is None or mj.camera is None else mj.camera.model_dump(),
     )

@@ -120,6 +120,8 @@ def drive(scenario: Scenario, controller: str, source: TickSource, sim: Simulato
     """
     log = RunLog(run_meta(scenario, controller, sim.name), scenario.ticks)
     theta = sim.reset(scenario.theta0)
+    for text in getattr(sim, "reset_warnings", ()):  # e.g. MuJoCo bodies in contact at the start
+        log.event(0, "warn", text)
     try:
         return _loop(scenario, source, sim, log, theta, on_tick)
     except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: keep what was computed, then stop

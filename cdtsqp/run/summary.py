@@ -173,6 +173,7 @@ def _misbehaviour(log: RunLog, absqd: np.ndarray, vel_v: np.ndarray, pos_v: np.n
     """Warnings for a run that ran but broke the robot's limits (closed-form laws do not enforce
     them): |q̇| above v_max, and commands that would take a joint past its position range."""
     m, out = log.meta, []
+    out += [e.text for e in log.events if e.tick == 0 and e.level == "warn" and "at the initial pose" in e.text]
     if int(vel_v.sum()):
         with np.errstate(invalid="ignore", divide="ignore"):
             ratio = np.where(np.isfinite(absqd), absqd, np.inf) / m.v_max

@@ -44,6 +44,8 @@ def main() -> int:
                     cam.lookat[:] = d.subtree_com[1]
                     reach = np.linalg.norm(d.xpos[1:] - d.subtree_com[1], axis=1).max()
                     cam.distance = float(frames["distance"]) or max(4.0 * reach, 0.5)
+                    if "lookat" in frames and np.all(np.isfinite(frames["lookat"])):
+                        cam.lookat[:] = frames["lookat"]  # the descriptor's mujoco.camera.lookat
                 renderer.update_scene(d, camera=cam)
                 path = f"{out_dir}/{frames['prefix']}{i:05d}.png"
                 Image.fromarray(renderer.render()).save(path)

@@ -3,6 +3,11 @@
 The robot gives arrays in Θ order (``cdtsqp.robot.model.Actuation``); the sim spec gives each of
 ``type``, ``kp``, ``kv``, ``forcerange`` once for all joints or as ``{joint name: value}``.
 A field set in the sim spec replaces the robot's field.
+
+Position servos without ``kp`` anywhere get gains from the mass matrix at home (``derived_gains``):
+``kp_i = ω² M_ii``, ``kv_i = 2 ω M_ii`` with ``ω = 40 rad/s`` — each joint alone a critically damped
+servo of natural frequency ω on its own diagonal inertia [kg·m²] (``pin.crba`` at Θ_home; the other
+joints still). A joint of zero inertia gets the smallest positive one of the arm joints.
 """
 
 from __future__ import annotations
@@ -65,6 +70,20 @@ def _force_range(value: Any, joints: list[str], field: str, source: str) -> tupl
     return lo, hi
 
 
+SERVO_OMEGA = 40.0  # [rad/s] natural frequency of the derived position servos
+
+
+def derived_gains(robot, omega: float = SERVO_OMEGA) -> tuple[np.ndarray, np.ndarray]:
+    """(kp [N·m/rad], kv [N·m·s/rad]) in Θ order from the diagonal of the mass matrix at home (module rule)."""
+    import pinocchio as pin
+
+    M = pin.crba(robot.model, robot.model.createData(), robot.full_q(robot.q_home))
+    Mii = np.diag(M)[np.asarray(robot.v_idx)].copy()  # [kg·m²] (kg for a prismatic joint)
+    pos = Mii[Mii > 0]
+    Mii[Mii <= 0] = pos.min() if pos.size else 1.0
+    return omega**2 * Mii, 2.0 * omega * Mii
+
+
 def resolve_actuation(robot, override: Any = None, source: str = "sim", prefix: str = "simulator.actuation") -> Actuation:
     """Merge ``robot.actuation`` (descriptor) with ``override`` (sim spec); fields set in the override win."""
     base = getattr(robot, "actuation", None)
@@ -76,6 +95,9 @@ def resolve_actuation(robot, override: Any = None, source: str = "sim", prefix: 
 
     kind = pick("type") or "position"
     kp, kv = pick("kp"), pick("kv")
+    if kind == "position" and kp is None and getattr(robot, "model", None) is not None:
+        kp, derived_kv = derived_gains(robot)
+        kv = derived_kv if kv is None else kv
     if kind == "position" and kp is None:
         raise SpecError(source, f"{prefix}.kp",
                         "a position-servo stiffness kp [N·m/rad] (the robot descriptor gives none)")

@@ -1,6 +1,7 @@
 """MuJoCo backend: the robot's own MJCF with servos, gravity, soft joint stops and disturbances.
 
-The model file is the one Pinocchio reads (``robot.model_path``); actuators are added here
+The model file is the one Pinocchio reads (``robot.model_path``), or the MJCF ``robots add`` compiled
+from a URDF (the descriptor's ``mujoco.model``, with its contact exclusions); actuators are added here
 through ``mujoco.MjSpec``, so robot files stay actuator-free. The controller sees the simulated
 ``qpos`` mapped to Θ by joint name (plus optional seeded Gaussian noise), never the command.
 
@@ -75,10 +76,14 @@ class MujocoSim(StopState):
         self.q_min = np.asarray(robot.q_min, dtype=np.float64).copy()  # [rad]
         self.q_max = np.asarray(robot.q_max, dtype=np.float64).copy()  # [rad]
         self.actuation = resolve_actuation(robot, config.actuation, source)
+        path = getattr(robot, "mujoco_path", None) or robot.model_path
         try:
-            spec = mujoco.MjSpec.from_file(str(robot.model_path))
+            spec = mujoco.MjSpec.from_file(str(path))
         except ValueError as err:
-            raise RobotError(str(robot.model_path), "", "an MJCF file MuJoCo can load", str(err)) from None
+            hint = " (for a URDF, `cdtsqp robots add` writes one: the descriptor's mujoco.model)" \
+                if Path(path).suffix.lower() == ".urdf" else ""
+            raise RobotError(str(path), "", f"an MJCF file MuJoCo can load{hint}", str(err)) from None
+        self._exclude_contacts(spec)
         self.timestep = float(spec.option.timestep if config.timestep == "model" else config.timestep)
         self._setup_options(spec)
         self._setup_joints(spec)
@@ -106,6 +111,31 @@ class MujocoSim(StopState):
         self._rng = np.random.default_rng(config.seed)
 
     # ------------------------------------------------------------------ model building
+
+    def _exclude_contacts(self, spec) -> None:
+        """The descriptor's ``mujoco.exclude`` body pairs: no contacts between them."""
+        src = str(getattr(self.robot, "descriptor_path", "robot"))
+        for i, pair in enumerate(getattr(self.robot, "contact_exclude", ())):
+            for name in pair:
+                if spec.body(name) is None:
+                    raise RobotError(src, f"mujoco.exclude[{i}]", "two body names of the MuJoCo model", got=repr(name))
+            spec.add_exclude(bodyname1=pair[0], bodyname2=pair[1])
+
+    def initial_contacts(self) -> list[tuple[str, str]]:
+        """Body pairs in contact now (after :meth:`reset`: at the initial pose), sorted by name."""
+        m, d = self.model, self.data
+        return sorted({tuple(sorted((m.body(m.geom_bodyid[c.geom1]).name, m.body(m.geom_bodyid[c.geom2]).name)))
+                       for c in d.contact[: d.ncon]})
+
+    @property
+    def reset_warnings(self) -> list[str]:
+        """One sentence per problem of the initial state (the runner logs them as warn events at tick 0)."""
+        pairs = self.initial_contacts()
+        if not pairs:
+            return []
+        return [f"{len(pairs)} body pair(s) in contact at the initial pose: "
+                + ", ".join(f"{a}–{b}" for a, b in pairs)
+                + " (they push the arms from the start; switch a pair off in the descriptor's mujoco.exclude)"]
 
     def _setup_options(self, spec) -> None:
         spec.option.timestep = self.timestep
@@ -284,6 +314,10 @@ class MujocoSim(StopState):
         render = self.config.render
         if render is None or not self.frames:
             raise SpecError(self.source, "simulator.render", "a render block {width, height, every} to record frames")
+        cam = getattr(self.robot, "camera", None) or {}
+        for key in ("azimuth", "elevation", "distance", "lookat"):  # the descriptor's mujoco.camera
+            if cam.get(key) is not None:
+                kwargs.setdefault(key, cam[key])
         return render_frames(self.model, np.array(self.frames), out_dir, render.width, render.height, **kwargs)
 
 

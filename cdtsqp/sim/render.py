@@ -53,6 +53,7 @@ def render_frames(
     azimuth: float = 150.0,  # [deg] 180 looks along -x, at the robot's front
     elevation: float = -20.0,  # [deg]
     distance: float = 0.0,  # [m], 0 = from the model's extent
+    lookat: Sequence[float] | None = None,  # [m] world point looked at; None = the robot's centre of mass
     timeout: float | None = None,  # [s], None = 60 s + 2 s per frame
 ) -> RenderResult:
     """Render one PNG per row of ``qpos`` (k, nq) of ``model`` (an ``MjModel``) into ``out_dir``."""
@@ -73,7 +74,8 @@ def render_frames(
         mjb, frames = Path(tmp, "model.mjb"), Path(tmp, "frames.npz")
         mujoco.mj_saveModel(model, str(mjb), None)
         np.savez(frames, qpos=qpos, width=width, height=height, prefix=prefix,
-                 azimuth=azimuth, elevation=elevation, distance=distance)
+                 azimuth=azimuth, elevation=elevation, distance=distance,
+                 lookat=np.full(3, np.nan) if lookat is None else np.asarray(lookat, dtype=float))
         for backend in backends:
             env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
             try:

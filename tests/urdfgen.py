@@ -42,8 +42,8 @@ endsolid t
 """
 
 
-def _link(name: str, m: float = 0.5, visual: str = "") -> str:
-    return f'<link name="{name}">{_INERTIAL.format(m=m)}{visual}</link>'
+def _link(name: str, m: float = 0.5, visual: str = "", collision: str = "") -> str:
+    return f'<link name="{name}">{_INERTIAL.format(m=m)}{visual}{collision}</link>'
 
 
 def _joint(name: str, kind: str, parent: str, child: str, xyz: str, axis: str, velocity: float | None,
@@ -61,11 +61,18 @@ def _joint(name: str, kind: str, parent: str, child: str, xyz: str, axis: str, v
 
 def dual_arm_urdf(kinds1=("revolute", "revolute", "revolute"), kinds2=("revolute", "revolute", "revolute"),
                   torso: str | None = None, mesh: str | None = None, no_velocity: tuple[str, ...] = (),
-                  name: str = "duo") -> str:
+                  name: str = "duo", ee_box: float | None = None, collision_mesh: str | None = None) -> str:
     """A root link, an optional shared torso joint of kind ``torso``, and two arms ``a`` and ``b``
     (joints ``a1..``, ``b1..`` of the given kinds, 0.2 m links, end-effector links ``a_ee``/``b_ee``
-    on fixed joints). ``mesh``: a ``filename`` for a visual mesh on every arm link."""
+    on fixed joints). ``mesh``: a ``filename`` for a visual mesh on every arm link; ``collision_mesh``
+    (``filename`` and ``scale``) a collision mesh on every arm link; ``ee_box``: a collision cube
+    of that side [m] on each end-effector link."""
     vis = f'<visual><geometry><mesh filename="{mesh}"/></geometry></visual>' if mesh else ""
+    col = ""
+    if collision_mesh:
+        fn, scale = collision_mesh
+        col = f'<collision><geometry><mesh filename="{fn}" scale="{scale}"/></geometry></collision>'
+    box = f'<collision><geometry><box size="{ee_box} {ee_box} {ee_box}"/></geometry></collision>' if ee_box else ""
     parts = [_link("root", 2.0, '<visual><geometry><box size="0.1 0.3 0.1"/></geometry></visual>')]
     top = "root"
     if torso:
@@ -76,10 +83,10 @@ def dual_arm_urdf(kinds1=("revolute", "revolute", "revolute"), kinds2=("revolute
         for k, kind in enumerate(kinds, start=1):
             jn, ln = f"{s}{k}", f"{s}_link{k}"
             xyz = f"0 {y} 0.2" if k == 1 else "0.2 0 0"
-            parts += [_link(ln, visual=vis),
+            parts += [_link(ln, visual=vis, collision=col),
                       _joint(jn, kind, parent, ln, xyz, _AXES[k - 1], None if jn in no_velocity else 2.0)]
             parent = ln
-        parts += [_link(f"{s}_ee", 0.1), f'<joint name="{s}_ee_fixed" type="fixed"><parent link="{parent}"/>'
+        parts += [_link(f"{s}_ee", 0.1, collision=box), f'<joint name="{s}_ee_fixed" type="fixed"><parent link="{parent}"/>'
                   f'<child link="{s}_ee"/><origin xyz="0.15 0 0"/></joint>']
     return f'<?xml version="1.0"?>\n<robot name="{name}">\n' + "\n".join(parts) + "\n</robot>\n"
 
@@ -93,3 +100,27 @@ def write_package(root: Path, pkg: str = "duo_description", **kw) -> Path:
     f = root / pkg / "urdf" / "duo.urdf"
     f.write_text(dual_arm_urdf(mesh=f"package://{pkg}/meshes/tet.stl", **kw))
     return f
+
+
+OBJ = """# a 1 x 2 x 3 box corner fan (8 vertices, 12 triangles)
+v 0 0 0
+v 1 0 0
+v 1 2 0
+v 0 2 0
+v 0 0 3
+v 1 0 3
+v 1 2 3
+v 0 2 3
+f 1 3 2
+f 1 4 3
+f 5 6 7
+f 5 7 8
+f 1 2 6
+f 1 6 5
+f 2 3 7
+f 2 7 6
+f 3 4 8
+f 3 8 7
+f 4 1 5
+f 4 5 8
+"""

@@ -3,7 +3,8 @@
 MuJoCo reads URDF but not ``package://`` URIs nor DAE meshes. :func:`export_mujoco` writes
 ``<out>/<name>.mujoco.xml`` and ``<out>/<name>_meshes/*.stl``: each ``<collision>`` mesh is resolved
 (:func:`cdtsqp.robot.sources.resolve_uri`), loaded by Pinocchio's mesh loader (coal/assimp: DAE,
-STL, OBJ, ...) with its scale applied and written as a binary STL; visuals are dropped (the
+STL, OBJ, ...) with its scale applied and written as a binary STL of its convex hull (what MuJoCo
+collides anyway); visuals are dropped (the
 recordings draw the URDF's own visuals through Pinocchio). Fixed links stay bodies
 (``fusestatic="false"``), so every end-effector link of the descriptor is a MuJoCo body.
 
@@ -37,6 +38,26 @@ def write_stl(path: Path, vertices: np.ndarray, triangles: np.ndarray) -> None:
         f.write(b"cdtsqp robots add".ljust(80, b" "))
         f.write(np.uint32(len(v)).tobytes())
         f.write(rec.tobytes())
+
+
+def convex_hull(vertices: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The convex hull of a mesh, triangles wound outward. MuJoCo collides a mesh through its convex
+    hull anyway, so nothing changes for contacts, and the files stay small (shipped models)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    v = np.asarray(vertices, dtype=float)
+    try:
+        hull = ConvexHull(v)
+    except (QhullError, ValueError):  # flat or degenerate: keep the mesh as it is
+        return v, np.asarray(triangles)
+    tri = hull.simplices.copy()
+    n = np.cross(v[tri[:, 1]] - v[tri[:, 0]], v[tri[:, 2]] - v[tri[:, 0]])
+    flip = np.einsum("ij,ij->i", n, hull.equations[:, :3]) < 0
+    tri[flip] = tri[flip][:, [0, 2, 1]]
+    used = np.unique(tri)
+    remap = np.full(len(v), -1)
+    remap[used] = np.arange(len(used))
+    return v[used], remap[tri]
 
 
 def _load_mesh(path: Path, scale: np.ndarray, src: str) -> tuple[np.ndarray, np.ndarray]:
@@ -77,11 +98,10 @@ def mujoco_urdf(urdf: Path, mesh_dir: Path, mesh_prefix: str) -> str:
             key = (str(f), scale)
             if key not in done:
                 name = f"{len(done)}_{f.stem}.stl"
-                if f.suffix.lower() == ".stl" and scale == (1.0, 1.0, 1.0):  # MuJoCo reads it as it is
-                    (mesh_dir / name).write_bytes(f.read_bytes())
-                else:  # DAE and the rest: through Pinocchio's loader, scale applied
-                    v, t = _load_mesh(f, np.array(scale), src)
-                    write_stl(mesh_dir / name, v, t)
+                # every format (DAE, OBJ, ASCII STL, which MuJoCo does not read either) through
+                # Pinocchio's loader, the scale applied, out as a binary STL of its convex hull
+                v, t = convex_hull(*_load_mesh(f, np.array(scale), src))
+                write_stl(mesh_dir / name, v, t)
                 done[key] = f"{mesh_prefix}/{name}"
             mesh.set("filename", done[key])
             if "scale" in mesh.attrib:

@@ -4,8 +4,10 @@ The robot gives arrays in Θ order (``cdtsqp.robot.model.Actuation``); the sim s
 ``type``, ``kp``, ``kv``, ``forcerange`` once for all joints or as ``{joint name: value}``.
 A field set in the sim spec replaces the robot's field.
 
-Position servos without ``kp`` anywhere get gains from the mass matrix at home (``derived_gains``):
-``kp_i = ω² M_ii``, ``kv_i = 2 ω M_ii`` with ``ω = 40 rad/s`` — each joint alone a critically damped
+Position servos without ``kp`` anywhere, of a robot whose descriptor names a ``mujoco.model`` (what
+``cdtsqp robots add`` writes for a URDF), get gains from the mass matrix at home (``derived_gains``;
+other robots still need ``kp``):
+``kp_i = ω² M_ii``, ``kv_i = 2 ω M_ii`` with ``ω = 80 rad/s`` — each joint alone a critically damped
 servo of natural frequency ω on its own diagonal inertia [kg·m²] (``pin.crba`` at Θ_home; the other
 joints still). A joint of zero inertia gets the smallest positive one of the arm joints.
 """
@@ -70,7 +72,7 @@ def _force_range(value: Any, joints: list[str], field: str, source: str) -> tupl
     return lo, hi
 
 
-SERVO_OMEGA = 40.0  # [rad/s] natural frequency of the derived position servos
+SERVO_OMEGA = 80.0  # [rad/s] natural frequency of the derived position servos
 
 
 def derived_gains(robot, omega: float = SERVO_OMEGA) -> tuple[np.ndarray, np.ndarray]:
@@ -95,7 +97,7 @@ def resolve_actuation(robot, override: Any = None, source: str = "sim", prefix: 
 
     kind = pick("type") or "position"
     kp, kv = pick("kp"), pick("kv")
-    if kind == "position" and kp is None and getattr(robot, "model", None) is not None:
+    if kind == "position" and kp is None and getattr(robot, "mujoco_path", None) is not None:
         kp, derived_kv = derived_gains(robot)
         kv = derived_kv if kv is None else kv
     if kind == "position" and kp is None:

@@ -87,6 +87,7 @@ class MujocoSim(StopState):
         self.timestep = float(spec.option.timestep if config.timestep == "model" else config.timestep)
         self._setup_options(spec)
         self._setup_joints(spec)
+        self._hold_other_joints(spec)
         self._add_actuators(spec)
         payload = config.disturbance.payload if config.disturbance else None
         if payload is not None:
@@ -157,6 +158,15 @@ class MujocoSim(StopState):
             if np.isfinite(act.force_lo[i]) or np.isfinite(act.force_hi[i]):
                 j.actfrclimited = _TRUE
                 j.actfrcrange = [max(act.force_lo[i], -1e10), min(act.force_hi[i], 1e10)]
+
+    def _hold_other_joints(self, spec) -> None:
+        """Joints outside Θ (a torso, a head, fingers, wheels) are held at 0, where Pinocchio keeps
+        them (its neutral configuration): a joint equality each, so gravity cannot move them."""
+        theta = set(self.robot.joint_names)
+        for j in spec.joints:
+            if j.name not in theta and j.type in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
+                spec.add_equality(type=mujoco.mjtEq.mjEQ_JOINT, objtype=mujoco.mjtObj.mjOBJ_JOINT, name1=j.name,
+                                  data=np.zeros(12), solref=[2.0 * self.timestep, 1.0])
 
     def _add_actuators(self, spec) -> None:
         act = self.actuation

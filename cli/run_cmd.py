@@ -30,8 +30,14 @@ def validate(spec: Spec) -> None:
                f"{s.ticks} ticks of {s.dt} s, controllers: {', '.join(s.spec.controllers)}")
 
 
-def schema() -> None:
-    """Print the JSON Schema of task specs (for editor completion)."""
+def schema(descriptor: Annotated[bool, typer.Option(
+        "--descriptor", help="the robot descriptor's schema instead of the task spec's")] = False) -> None:
+    """Print the JSON Schema of task specs, or of robot descriptors (for editor completion)."""
+    if descriptor:
+        from cdtsqp.robot.descriptor import schema as descriptor_schema
+
+        typer.echo(_json.dumps(descriptor_schema(), indent=2))
+        return
     from cdtsqp.scenario.spec import schema as spec_schema
 
     typer.echo(_json.dumps(spec_schema(), indent=2))

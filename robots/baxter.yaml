@@ -14,9 +14,9 @@ arms:
 
 # Home [rad; m for prismatic joints], Θ order (arm 1 then arm 2): the pose of the rule in
 # cdtsqp/robot/authoring.py, >= 20 % of each range inside the limits, with the smallest
-# singular value of each arm's 6xn Jacobian sigma_min = 0.191, 0.192.
-home: [-0.6927, 0.0186, 1.4794, 1.5285, -0.0992, 1.1431, -0.7215, -0.0234, 0.4077, -1.1472, 1.5838, -0.1328,
-  0.8656, 1.8184]
+# singular value of each arm's 6xn Jacobian sigma_min = 0.2, 0.196.
+home: [0.9695, -0.3094, -0.6835, 1.9402, -0.6975, 0.749, -0.2808, 0.5789, -0.353, -1.4942, 1.6159, -0.0774,
+  -0.4796, -1.5922]
 
 limits:
   # Velocity limits [rad/s] (m/s for prismatic joints): all from the model.
@@ -36,13 +36,13 @@ limits:
     right_w1: 4.0
     right_w2: 4.0
 
-# For the MuJoCo simulator: the MJCF compiled from the URDF by robots add (collision meshes
-# as STL in the folder beside it; visuals dropped). Position-servo gains are derived from the
+# For the MuJoCo simulator: the URDF as MuJoCo reads it, written by robots add (collision
+# meshes as convex-hull STLs in the folder beside it; visuals dropped). Position-servo gains are derived from the
 # mass matrix at home (cdtsqp/sim/actuation.py) unless an actuation block gives them.
 mujoco:
-  model: baxter.mujoco.xml
+  model: baxter.mujoco.urdf
   # Body pairs without contacts: adjacent (at most two moving joints apart) or touching in
-  # every sampled configuration (cdtsqp/robot/mujoco_export.py); the last ones still touch at home.
+  # every sampled configuration (cdtsqp/robot/mujoco_export.py).
   exclude:
     - [collision_head_link_1, head]
     - [collision_head_link_1, left_upper_elbow_visual]
@@ -67,7 +67,5 @@ mujoco:
     - [right_upper_elbow, right_upper_shoulder]
     - [right_upper_elbow_visual, torso]
     - [right_upper_shoulder, torso]
-    - [left_upper_elbow, torso]
-    - [left_upper_forearm_visual, left_wrist]
   # Rendered frames (simulator.render): azimuth, elevation [deg], distance, lookat [m].
-  camera: {azimuth: 180.0, elevation: -20.0, distance: 1.0, lookat: [-0.144, 0.079, 0.23]}
+  camera: {azimuth: 180.0, elevation: -20.0, distance: 2.0, lookat: [0.504, -0.341, 0.27]}

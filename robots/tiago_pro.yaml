@@ -16,9 +16,9 @@ arms:
 
 # Home [rad; m for prismatic joints], Θ order (arm 1 then arm 2): the pose of the rule in
 # cdtsqp/robot/authoring.py, >= 20 % of each range inside the limits, with the smallest
-# singular value of each arm's 6xn Jacobian sigma_min = 0.139, 0.146.
-home: [3.4233, -1.5695, -0.3908, -1.2422, -0.1388, 0.9043, -1.0855, -0.7486, 0.1028, 0.4791, -1.3724, 2.097,
-  0.5839, 1.0511]
+# singular value of each arm's 6xn Jacobian sigma_min = 0.124, 0.187.
+home: [3.2691, -0.5865, 1.3349, -1.5138, -0.5425, 1.6178, -0.3496, -1.948, -0.6753, 0.1569, -1.7094, -0.3519,
+  1.3787, -0.1815]
 
 limits:
   # Velocity limits [rad/s] (m/s for prismatic joints): all from the model.
@@ -38,11 +38,11 @@ limits:
     arm_right_6_joint: 2.5
     arm_right_7_joint: 2.5
 
-# For the MuJoCo simulator: the MJCF compiled from the URDF by robots add (collision meshes
-# as STL in the folder beside it; visuals dropped). Position-servo gains are derived from the
+# For the MuJoCo simulator: the URDF as MuJoCo reads it, written by robots add (collision
+# meshes as convex-hull STLs in the folder beside it; visuals dropped). Position-servo gains are derived from the
 # mass matrix at home (cdtsqp/sim/actuation.py) unless an actuation block gives them.
 mujoco:
-  model: tiago_pro.mujoco.xml
+  model: tiago_pro.mujoco.urdf
   # Body pairs without contacts: adjacent (at most two moving joints apart) or touching in
   # every sampled configuration (cdtsqp/robot/mujoco_export.py).
   exclude:
@@ -67,4 +67,4 @@ mujoco:
     - [gripper_right_inner_finger_right_link, gripper_right_outer_finger_right_link]
     - [torso_base_link, torso_lift_link]
   # Rendered frames (simulator.render): azimuth, elevation [deg], distance, lookat [m].
-  camera: {azimuth: 180.0, elevation: -20.0, distance: 3.62, lookat: [0.827, -0.077, 0.876]}
+  camera: {azimuth: 180.0, elevation: -20.0, distance: 2.65, lookat: [0.633, 0.244, 0.563]}

@@ -32,7 +32,7 @@ def test_collision_meshes_become_stl_files_mujoco_reads(tmp_path):
     urdf = _meshed(tmp_path)
     (tmp_path / "out").mkdir()
     mjcf = export_mujoco(urdf, tmp_path / "out", "duo")
-    assert mjcf == tmp_path / "out" / "duo.mujoco.xml"
+    assert mjcf == tmp_path / "out" / "duo.mujoco.urdf"
     stls = sorted((tmp_path / "out" / "duo_meshes").glob("*.stl"))
     assert [f.name for f in stls] == ["0_box.stl"]  # one file for the six uses of the same mesh
     m = mujoco.MjModel.from_xml_path(str(mjcf))  # relative mesh paths: loads from anywhere
@@ -60,7 +60,7 @@ def test_ascii_stl_meshes_are_converted_and_mujoco_agrees_with_pinocchio(tmp_pat
                                   collision_mesh=("tet.stl", "1 1 1")))
     added = add_robot("duo", str(urdf), "a_ee", "b_ee", out=tmp_path / "duo.yaml")
     r = added.robot
-    assert r.mujoco_path == (tmp_path / "duo.mujoco.xml").resolve() and r.camera["azimuth"] == 180.0
+    assert r.mujoco_path == (tmp_path / "duo.mujoco.urdf").resolve() and r.camera["azimuth"] == 180.0
     m = mujoco.MjModel.from_xml_path(str(r.mujoco_path))
     d = mujoco.MjData(m)
     adr = [m.jnt_qposadr[m.joint(j).id] for j in r.joint_names]
@@ -81,7 +81,7 @@ def test_contacts_at_the_initial_pose_are_named_unless_excluded(tmp_path):
     raw = {"name": "duo", "model": "duo.urdf", "home": [0.0] * 6,
            "arms": [{"name": "a", "joints": ["a1", "a2", "a3"], "end_effector": "a_ee"},
                     {"name": "b", "joints": ["b1", "b2", "b3"], "end_effector": "b_ee"}],
-           "mujoco": {"model": "duo.mujoco.xml"}}
+           "mujoco": {"model": "duo.mujoco.urdf"}}
     (tmp_path / "d.yaml").write_text(yaml.safe_dump(raw))
     sim = make_simulator(load_robot(tmp_path / "d.yaml"), {"type": "mujoco"})
     sim.reset(np.zeros(6))
@@ -130,7 +130,7 @@ def test_servo_gains_from_the_mass_matrix_at_home(tmp_path):
 
 
 DESCRIPTOR_CASES = {
-    "mujoco model missing": ({"model": "absent.xml"}, "mujoco.model", "existing MJCF"),
+    "mujoco model missing": ({"model": "absent.xml"}, "mujoco.model", "existing model file for MuJoCo"),
     "unknown mujoco field": ({"meshes": "x"}, "mujoco.meshes", "known fields: model, exclude, camera"),
     "exclude not pairs": ({"exclude": [["a_ee"]]}, "mujoco.exclude[0][1]", "required"),
     "camera field": ({"camera": {"zoom": 2}}, "mujoco.camera.zoom", "known fields: azimuth"),

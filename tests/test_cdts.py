@@ -121,12 +121,18 @@ def test_tracker_keeps_x_r_on_a_continuous_branch(robot):
     rng = np.random.default_rng(4)
     theta = robot.q_home.copy()
     prev = None
+    # NAO's and the Panda's hands stay near the world orientation; a URDF robot's hand quaternion
+    # from Pinocchio may change sign (the same pose), and so does x_a = x2 x_r^½: for those, x_a is
+    # compared up to that sign, which still catches the half turn a flipped x_r would cause.
+    own = robot.name in ("nao_h25", "panda_dual")
     for _ in range(300):  # a random walk; the raw x2* x1 would flip sign about half the time
         theta = np.clip(theta + rng.normal(0, 0.03, robot.n), robot.q_min, robot.q_max)
         c = tracker.update(arm_poses(robot, theta))
         if prev is not None:
             assert c.x_r @ prev >= 0.0
-            assert np.linalg.norm(c.x_a - prev_a) < 0.2  # no half-turn jump of x_a
+            jump = np.linalg.norm(c.x_a - prev_a) if own else min(np.linalg.norm(c.x_a - prev_a),
+                                                                   np.linalg.norm(c.x_a + prev_a))
+            assert jump < 0.2  # no half-turn jump of x_a
         prev, prev_a = c.x_r, c.x_a
 
 

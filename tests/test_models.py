@@ -215,30 +215,67 @@ def test_panda_home_faces_the_tools_about_0p3_m_apart_away_from_limits_and_singu
         assert np.linalg.svd(J, compute_uv=False)[-1] > 0.1
 
 
-# ------------------------------------------------------------------------- both robots
-def test_tool_frames_have_the_same_orientation_at_home(robot):
+# ------------------------------------------------------------------------- every robot
+HAND_CRAFTED = ("nao_h25", "panda_dual")  # MJCF models written here; the others are URDFs set up by robots add
+
+
+@pytest.fixture(scope="module", params=HAND_CRAFTED)
+def mjcf_robot(request):
+    return load_robot(request.param)
+
+
+def test_tool_frames_have_the_same_orientation_at_home(mjcf_robot):
+    robot = mjcf_robot
     x1, x2 = robot.ee_placements(robot.q_home)
     angle = np.linalg.norm(pin.log3(x2.rotation.T @ x1.rotation))
     assert angle < 1e-6
     assert np.linalg.norm(pin.log3(x1.rotation)) < 1e-6  # = the world (torso) orientation
 
 
+def test_urdf_robots_home_follows_the_robots_add_rule(robot):
+    from cdtsqp.robot.authoring import MAX_RELATIVE_ANGLE
+
+    if robot.name in HAND_CRAFTED:
+        pytest.skip("hand-crafted home (test above)")
+    x1, x2 = robot.ee_placements(robot.q_home)
+    assert np.linalg.norm(pin.log3(x2.rotation.T @ x1.rotation)) <= MAX_RELATIVE_ANGLE
+    span = robot.q_max - robot.q_min
+    assert np.all(robot.q_home >= robot.q_min + 0.2 * span) and np.all(robot.q_home <= robot.q_max - 0.2 * span)
+    assert robot.sim_model_path != robot.model_path and robot.sim_model_path.suffix == ".urdf"
+
+
+def _ee_pose(mj, md, name):
+    """World position and rotation of an end-effector: an MJCF site, or a body (URDF links)."""
+    if mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_SITE, name) >= 0:
+        s = mj.site(name).id
+        return md.site_xpos[s], md.site_xmat[s].reshape(3, 3)
+    b = mj.body(name).id
+    return md.xpos[b], md.xmat[b].reshape(3, 3)
+
+
 def test_pinocchio_and_mujoco_agree_on_both_end_effectors(robot):
     mj = robot.mujoco_model()
     md = mujoco.MjData(mj)
     names = [mj.joint(i).name for i in range(mj.njnt)]
-    assert tuple(names) == tuple(robot.model.names)[1:]  # same joints, same order
     qadr, dadr = robot.mujoco_indices(mj)
-    np.testing.assert_array_equal(qadr, robot.q_idx)
-    np.testing.assert_array_equal(dadr, robot.v_idx)
-    sites = [mj.site(name).id for name in robot.ee_frames]
+    if robot.name in HAND_CRAFTED:  # one MJCF for both
+        assert tuple(names) == tuple(robot.model.names)[1:]  # same joints, same order
+        np.testing.assert_array_equal(qadr, robot.q_idx)
+        np.testing.assert_array_equal(dadr, robot.v_idx)
+    else:  # MuJoCo's copy of the URDF orders its bodies its own way; continuous joints have nq = 1 there
+        assert sorted(names) == sorted(tuple(robot.model.names)[1:])
     worst_p = worst_R = 0.0
     for theta in random_thetas(robot, CONFIGS, seed=2):
-        md.qpos[:] = robot.full_q(theta)
+        if robot.name in HAND_CRAFTED:
+            md.qpos[:] = robot.full_q(theta)
+        else:
+            md.qpos[:] = 0.0
+            md.qpos[qadr] = theta
         mujoco.mj_kinematics(mj, md)
-        for s, placed in zip(sites, robot.ee_placements(theta)):
-            worst_p = max(worst_p, np.abs(md.site_xpos[s] - placed.translation).max())
-            worst_R = max(worst_R, np.abs(md.site_xmat[s].reshape(3, 3) - placed.rotation).max())
+        for name, placed in zip(robot.ee_frames, robot.ee_placements(theta)):
+            p, R = _ee_pose(mj, md, name)
+            worst_p = max(worst_p, np.abs(p - placed.translation).max())
+            worst_R = max(worst_R, np.abs(R - placed.rotation).max())
     assert worst_p < 1e-9 and worst_R < 1e-9
 
 
@@ -247,20 +284,34 @@ def test_pinocchio_and_mujoco_agree_on_the_mass_matrix(robot):
     mj = robot.mujoco_model()
     md = mujoco.MjData(mj)
     M = np.zeros((mj.nv, mj.nv))
+    qadr, dadr = robot.mujoco_indices(mj)
     for theta in random_thetas(robot, 20, seed=5):
         q = robot.full_q(theta)
-        md.qpos[:] = q
+        if robot.name in HAND_CRAFTED:
+            md.qpos[:] = q
+        else:  # compare over Θ (the other joints at 0 in both)
+            md.qpos[:] = 0.0
+            md.qpos[qadr] = theta
         mujoco.mj_forward(mj, md)
         mujoco.mj_fullM(mj, md, M)
         Mp = pin.crba(robot.model, robot.data, q)
         Mp = np.triu(Mp) + np.triu(Mp, 1).T
-        np.testing.assert_allclose(Mp, M, atol=1e-9)
+        if robot.name in HAND_CRAFTED:
+            np.testing.assert_allclose(Mp, M, atol=1e-9)
+        else:
+            np.testing.assert_allclose(Mp[np.ix_(robot.v_idx, robot.v_idx)], M[np.ix_(dadr, dadr)], atol=1e-9)
     assert sum(robot.model.inertias[j].mass for j in range(1, robot.model.njoints)) > 0.5
 
 
 def test_home_pose_has_no_contacts(robot):
+    """No contacts at home but those the descriptor switches off (mujoco.exclude)."""
     mj = robot.mujoco_model()
     md = mujoco.MjData(mj)
-    md.qpos[:] = robot.full_q(robot.q_home)
+    qadr, _ = robot.mujoco_indices(mj)
+    md.qpos[:] = 0.0 if robot.name not in HAND_CRAFTED else robot.full_q(robot.q_home)
+    md.qpos[qadr] = robot.q_home
     mujoco.mj_forward(mj, md)
-    assert md.ncon == 0, [(mj.geom(c.geom1).name, mj.geom(c.geom2).name) for c in md.contact[: md.ncon]]
+    off = {tuple(sorted(p)) for p in robot.contact_exclude}
+    kept = [c for c in md.contact[: md.ncon]
+            if tuple(sorted((mj.body(mj.geom_bodyid[c.geom1]).name, mj.body(mj.geom_bodyid[c.geom2]).name))) not in off]
+    assert len(kept) == 0, [(mj.geom(c.geom1).name, mj.geom(c.geom2).name) for c in kept]

@@ -5,14 +5,13 @@ limits and proposes a home pose; :func:`descriptor_yaml` writes it as a commente
 :func:`add_robot` does both, writes the file and loads it back with :func:`cdtsqp.robot.model.load_robot`
 (so what it writes is what every command accepts).
 
-Home rule: X samples within the central 60 % of every
-joint's range (continuous joints: of [-π, π]), the pose that maximises ``min(σ1, σ2)`` — the
-smallest singular value of each arm's own 6×n_k geometric Jacobian at its end-effector — so it is
-at least 20 % of the range away from every limit and as far from a singularity as sampled. With a
-MuJoCo model (URDF), poses with the fewest body pairs closer than ``HOME_CLEARANCE`` (contact
-exclusions aside) come first; then poses whose relative rotation between the hands is at most
-``MAX_RELATIVE_ANGLE`` (far from the branch of x_r at π, docs/design.md §3.2); then the largest
-``min(σ1, σ2)``.
+Home rule: among the limits' mid-point and ``_SAMPLES`` (8192) seeded samples within the central
+60 % of every joint's range (continuous joints: of [-π, π]) — so at least 20 % of the range away
+from every limit — with a MuJoCo model (URDF), the poses with the fewest body pairs closer than
+``HOME_CLEARANCE`` (contact exclusions aside) come first; then those whose relative rotation
+between the hands is at most ``MAX_RELATIVE_ANGLE`` (far from the branch of x_r at π,
+docs/design.md §3.2); then the largest ``min(σ1, σ2)``, the smallest singular value of each arm's
+own 6×n_k geometric Jacobian at its end-effector (as far from a singularity as sampled).
 """
 
 from __future__ import annotations
@@ -35,8 +34,8 @@ from cdtsqp.robot.sources import is_package_ref, resolve_model
 
 CONTINUOUS_RANGE = 2 * np.pi  # [rad] position limits written for a continuous joint: ±2π
 HOME_CLEARANCE = 0.05  # [m] distance between non-excluded bodies sought at home (MuJoCo geom margin)
-MAX_RELATIVE_ANGLE = np.pi / 2  # [rad] sought bound on the hands' relative rotation at home
-_SAMPLES = 2048
+MAX_RELATIVE_ANGLE = np.pi / 3  # [rad] sought bound on the hands' relative rotation at home
+_SAMPLES = 8192
 _CENTRAL = 0.6  # the sampled share of each joint's range, centred
 
 
@@ -239,8 +238,8 @@ def descriptor_yaml(p: Proposal) -> str:
                  if p.v_given else "all from the model") + ".", "  velocity:"]
     lines += [f"    {j}: {_num(v)}" for j, v in zip(p.joints, p.v_max)]
     if p.mujoco_model is not None:
-        lines += ["", "# For the MuJoCo simulator: the MJCF compiled from the URDF by robots add (collision meshes",
-                  "# as STL in the folder beside it; visuals dropped). Position-servo gains are derived from the",
+        lines += ["", "# For the MuJoCo simulator: the URDF as MuJoCo reads it, written by robots add (collision",
+                  "# meshes as convex-hull STLs in the folder beside it; visuals dropped). Position-servo gains are derived from the",
                   "# mass matrix at home (cdtsqp/sim/actuation.py) unless an actuation block gives them.",
                   "mujoco:", f"  model: {_flow(p.mujoco_model)}",
                   "  # Body pairs without contacts: adjacent (at most two moving joints apart) or touching in",

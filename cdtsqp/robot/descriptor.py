@@ -91,7 +91,7 @@ class CameraSpec(_Strict):
 class MujocoSpec(_Strict):
     """What the MuJoCo simulator needs beyond ``model`` (written by ``cdtsqp robots add`` for a URDF)."""
 
-    model: str | None = None  # MJCF for MuJoCo, relative to the descriptor; None = ``model`` itself
+    model: str | None = None  # the file MuJoCo loads (MJCF, or a URDF it reads), relative to the descriptor; None = ``model``
     exclude: list[tuple[str, str]] = []  # body pairs whose contacts are switched off
     camera: CameraSpec | None = None
 
@@ -175,6 +175,11 @@ def parse_descriptor(raw: Any, source: Path) -> Descriptor:
             expected += f" (and {len(errs) - 1} more problem(s): {others}{', ...' if len(errs) > 4 else ''})"
         got = None if first["type"] in ("missing", "value_error") else _short(first.get("input"))
         raise RobotError(str(source), field_path(first["loc"]), expected, got=got) from None
+
+
+def schema() -> dict[str, Any]:
+    """JSON Schema of a descriptor (``cdtsqp schema --descriptor``)."""
+    return Descriptor.model_json_schema()
 
 
 def read_descriptor(path: Path) -> Descriptor:

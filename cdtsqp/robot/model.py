@@ -363,7 +363,7 @@ def load_robot(name_or_path: str | Path) -> Robot:
     if mj is not None and mj.model is not None:
         mujoco_path = (path.parent / mj.model).resolve()
         if not mujoco_path.is_file():
-            raise RobotError(src, "mujoco.model", "an existing MJCF file (relative to the descriptor)",
+            raise RobotError(src, "mujoco.model", "an existing model file for MuJoCo (relative to the descriptor)",
                              got=str(mujoco_path))
     b = desc.base
     base = pin.SE3.Identity() if b is None else pin.SE3(pin.rpy.rpyToMatrix(*b.rpy), np.array(b.position, float))

@@ -1,7 +1,7 @@
 """A MuJoCo model (MJCF) compiled from a URDF at ``robots add`` time, never at run time (docs/design.md §6).
 
 MuJoCo reads URDF but not ``package://`` URIs nor DAE meshes. :func:`export_mujoco` writes
-``<out>/<name>.mujoco.xml`` and ``<out>/<name>_meshes/*.stl``: each ``<collision>`` mesh is resolved
+``<out>/<name>.mujoco.urdf`` and ``<out>/<name>_meshes/*.stl``: each ``<collision>`` mesh is resolved
 (:func:`cdtsqp.robot.sources.resolve_uri`), loaded by Pinocchio's mesh loader (coal/assimp: DAE,
 STL, OBJ, ...) with its scale applied and written as a binary STL of its convex hull (what MuJoCo
 collides anyway); visuals are dropped (the
@@ -16,6 +16,7 @@ descriptor's ``mujoco.exclude`` and applied by the simulator.
 
 from __future__ import annotations
 
+import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -109,12 +110,15 @@ def mujoco_urdf(urdf: Path, mesh_dir: Path, mesh_prefix: str) -> str:
     for old in root.findall("mujoco"):
         root.remove(old)
     mj = ET.SubElement(root, "mujoco")
-    ET.SubElement(mj, "compiler", discardvisual="true", fusestatic="false", strippath="false", balanceinertia="true")
+    ET.SubElement(mj, "compiler", discardvisual="true", fusestatic="false", strippath="false")
     return ET.tostring(root, encoding="unicode")
 
 
 def export_mujoco(urdf: Path, out_dir: Path, name: str) -> Path:
-    """Write ``out_dir/<name>.mujoco.xml`` (and its meshes) compiled from ``urdf``; return its path."""
+    """Write ``out_dir/<name>.mujoco.urdf`` (and its meshes) for MuJoCo from ``urdf``; return its path.
+
+    It stays a URDF (MuJoCo's URDF reader, exact in double precision like Pinocchio's; an MJCF
+    written by MuJoCo rounds poses to about 1e-7 m), with the ``<mujoco>`` compiler block."""
     import mujoco
 
     mesh_dir = out_dir / f"{name}_meshes"
@@ -123,15 +127,13 @@ def export_mujoco(urdf: Path, out_dir: Path, name: str) -> Path:
     tmp = out_dir / f".{name}.mujoco.part.urdf"
     tmp.write_text(text, encoding="utf-8")
     try:
-        spec = mujoco.MjSpec.from_file(str(tmp))
-        spec.compile()
+        mujoco.MjModel.from_xml_path(str(tmp))
     except Exception as e:
+        tmp.unlink(missing_ok=True)
         raise RobotError(str(urdf), "", "a URDF MuJoCo compiles (after mesh conversion)",
                          got=" ".join(str(e).split())) from None
-    finally:
-        tmp.unlink(missing_ok=True)
-    out = out_dir / f"{name}.mujoco.xml"
-    out.write_text(spec.to_xml(), encoding="utf-8")
+    out = out_dir / f"{name}.mujoco.urdf"
+    os.replace(tmp, out)
     return out
 
 

@@ -1,7 +1,7 @@
 """MuJoCo backend: the robot's own MJCF with servos, gravity, soft joint stops and disturbances.
 
-The model file is the one Pinocchio reads (``robot.model_path``), or the MJCF ``robots add`` compiled
-from a URDF (the descriptor's ``mujoco.model``, with its contact exclusions); actuators are added here
+The model file is the one Pinocchio reads (``robot.model_path``), or the copy ``robots add`` wrote
+for a URDF (the descriptor's ``mujoco.model``, with its contact exclusions); actuators are added here
 through ``mujoco.MjSpec``, so robot files stay actuator-free. The controller sees the simulated
 ``qpos`` mapped to Θ by joint name (plus optional seeded Gaussian noise), never the command.
 
@@ -81,8 +81,8 @@ class MujocoSim(StopState):
             spec = mujoco.MjSpec.from_file(str(path))
         except ValueError as err:
             hint = " (for a URDF, `cdtsqp robots add` writes one: the descriptor's mujoco.model)" \
-                if Path(path).suffix.lower() == ".urdf" else ""
-            raise RobotError(str(path), "", f"an MJCF file MuJoCo can load{hint}", str(err)) from None
+                if Path(path) == Path(robot.model_path) and Path(path).suffix.lower() == ".urdf" else ""
+            raise RobotError(str(path), "", f"a model file MuJoCo can load{hint}", str(err)) from None
         self._exclude_contacts(spec)
         self.timestep = float(spec.option.timestep if config.timestep == "model" else config.timestep)
         self._setup_options(spec)

@@ -53,6 +53,7 @@ def robots_add(
     velocity: Annotated[Optional[float], typer.Option(
         "--velocity", help="[rad/s] velocity limit for joints the model has none for (else asked on a terminal)")] = None,
     force: Annotated[bool, typer.Option("--force", help="overwrite an existing --out")] = False,
+    samples: Annotated[int, typer.Option("--samples", min=1, help="poses the home rule samples")] = 8192,
     json: Annotated[bool, typer.Option("--json", help="print JSON")] = False,
 ) -> None:
     """Write a commented descriptor YAML for a model: chains, limits, a home pose (σ_min of each arm)."""
@@ -66,7 +67,7 @@ def robots_add(
             def ask(joint: str) -> float:
                 return typer.prompt(f"velocity limit of {joint} [rad/s] (the model has none)", type=float)
         added = add_robot(name, model, ee1, ee2, out=out, force=force, arm1=_joint_list(arm1, "--arm1"),
-                          arm2=_joint_list(arm2, "--arm2"), velocity=velocity, ask=ask)
+                          arm2=_joint_list(arm2, "--arm2"), velocity=velocity, ask=ask, samples=samples)
     p = added.proposal
     doc = {"descriptor": str(added.path), "model": str(p.model_path), "arms": [list(a) for a in p.arms],
            "home": p.home, "sigma_min": list(p.sigma_min), "velocity_given": p.v_given}

@@ -20,14 +20,20 @@ if TYPE_CHECKING:  # the library is imported inside the commands (start-up time)
     from cdtsqp.scenario.scenario import Scenario
 
 
-def validate(spec: Spec) -> None:
-    """Check a spec (schema, robot, joint names, targets) without running it."""
+def validate(spec: Spec, sim: Annotated[Optional[str], typer.Option(
+        "--sim", help="check for this simulator instead of the spec's: kinematic | mujoco")] = None) -> None:
+    """Check a spec (schema, robot, joint names, targets) and the simulator `run` would build, without running it."""
+    from cdtsqp.run.preflight import preflight
     from cdtsqp.scenario.scenario import load_scenario
 
     with user_errors():
-        s = load_scenario(spec_path(spec))
+        s = _with_simulator(load_scenario(spec_path(spec)), sim)
+        warnings = preflight(s)
     typer.echo(f"{spec}: valid — robot {s.robot.name} ({s.robot.n} joints), {len(s.tasks)} tasks, "
-               f"{s.ticks} ticks of {s.dt} s, controllers: {', '.join(s.spec.controllers)}")
+               f"{s.ticks} ticks of {s.dt} s, controllers: {', '.join(s.spec.controllers)}, "
+               f"simulator {s.spec.simulator.type}")
+    for w in warnings:
+        Console(stderr=True, highlight=False).print(f"warning: {w}", soft_wrap=True, markup=False)
 
 
 def schema(descriptor: Annotated[bool, typer.Option(

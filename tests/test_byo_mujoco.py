@@ -19,6 +19,9 @@ from cdtsqp.sim import MujocoSimConfig, make_simulator
 from cdtsqp.sim.actuation import SERVO_OMEGA, resolve_actuation
 
 
+FEW = 128  # home samples (the rule, not its search, is tested)
+
+
 def _meshed(tmp_path: Path, **kw) -> Path:
     (tmp_path / "pkg" / "meshes").mkdir(parents=True)
     (tmp_path / "pkg" / "meshes" / "box.obj").write_text(OBJ)
@@ -58,7 +61,7 @@ def test_ascii_stl_meshes_are_converted_and_mujoco_agrees_with_pinocchio(tmp_pat
     urdf = tmp_path / "duo.urdf"
     urdf.write_text(dual_arm_urdf(kinds1=("revolute", "continuous", "prismatic"),
                                   collision_mesh=("tet.stl", "1 1 1")))
-    added = add_robot("duo", str(urdf), "a_ee", "b_ee", out=tmp_path / "duo.yaml")
+    added = add_robot("duo", str(urdf), "a_ee", "b_ee", out=tmp_path / "duo.yaml", samples=FEW)
     r = added.robot
     assert r.mujoco_path == (tmp_path / "duo.mujoco.urdf").resolve() and r.camera["azimuth"] == 180.0
     m = mujoco.MjModel.from_xml_path(str(r.mujoco_path))
@@ -118,7 +121,7 @@ def test_always_touching_and_adjacent_pairs_are_excluded(tmp_path):
 def test_servo_gains_from_the_mass_matrix_at_home(tmp_path):
     urdf = tmp_path / "duo.urdf"
     urdf.write_text(dual_arm_urdf())
-    r = add_robot("duo", str(urdf), "a_ee", "b_ee", out=tmp_path / "duo.yaml").robot
+    r = add_robot("duo", str(urdf), "a_ee", "b_ee", out=tmp_path / "duo.yaml", samples=FEW).robot
     act = resolve_actuation(r, None)
     M = pin.crba(r.model, r.model.createData(), r.full_q(r.q_home))
     Mii = np.diag(M)[r.v_idx]
@@ -150,3 +153,55 @@ def test_mujoco_section_errors_name_file_and_field(tmp_path, case):
     with pytest.raises(RobotError) as e:
         load_robot(path)
     assert e.value.field == field and str(path.resolve()) in str(e.value) and words in str(e.value)
+
+
+SPEC = """name: duo_touch
+robot: {robot}
+dt: 0.005
+duration: 0.02
+initial: home
+tasks:
+  - name: grasp
+    primitive: relative_pose
+    target: {{position: [0.0, 0.0, 0.0], quaternion: [1.0, 0.0, 0.0, 0.0], relative: true}}
+    gain: 1.0
+    tolerance: 1.0e-3
+controllers:
+  qp-sri: {{type: qp, damping: sri, lambda_max: 1.0e-2, mu: 1.0e-2, beta: 1.0e-4, priority: strict}}
+simulator: {{type: kinematic}}
+"""
+
+
+def test_validate_and_run_name_the_bodies_in_contact_at_the_start(tmp_path):
+    from typer.testing import CliRunner
+
+    from cdtsqp.cli.main import app
+    from cdtsqp.run.runner import run
+    from cdtsqp.scenario.scenario import load_scenario
+    from cdtsqp.sim import parse_sim_config
+
+    urdf = tmp_path / "duo.urdf"
+    urdf.write_text(dual_arm_urdf(ee_box=0.5))
+    export_mujoco(urdf, tmp_path, "duo")
+    raw = {"name": "duo", "model": "duo.urdf", "home": [0.0] * 6,
+           "arms": [{"name": "a", "joints": ["a1", "a2", "a3"], "end_effector": "a_ee"},
+                    {"name": "b", "joints": ["b1", "b2", "b3"], "end_effector": "b_ee"}],
+           "mujoco": {"model": "duo.mujoco.urdf"}}
+    (tmp_path / "d.yaml").write_text(yaml.safe_dump(raw))
+    spec = tmp_path / "s.yaml"
+    spec.write_text(SPEC.format(robot=tmp_path / "d.yaml"))
+    runner = CliRunner()
+    quiet = runner.invoke(app, ["validate", str(spec)])
+    assert quiet.exit_code == 0 and "warning" not in quiet.output  # kinematic: no contacts to speak of
+    r = runner.invoke(app, ["validate", str(spec), "--sim", "mujoco"])
+    assert r.exit_code == 0 and "simulator mujoco" in r.output
+    assert "warning: 1 body pair(s) in contact at the initial pose: a_ee–b_ee" in r.output
+    s = load_scenario(spec)
+    s.spec.simulator = parse_sim_config({"type": "mujoco"}, "test")
+    res = run(s, "qp-sri")
+    assert res.log.events[0].tick == 0 and res.log.events[0].level == "warn" and "a_ee–b_ee" in res.log.events[0].text
+    assert any("a_ee–b_ee" in w for w in res.summary.warnings_text)
+    raw["mujoco"]["exclude"] = [["a_ee", "nobody"]]
+    (tmp_path / "d.yaml").write_text(yaml.safe_dump(raw))
+    bad = runner.invoke(app, ["validate", str(spec), "--sim", "mujoco"])
+    assert bad.exit_code == 2 and "mujoco.exclude[0]" in bad.output and "d.yaml" in bad.output

@@ -15,13 +15,14 @@ from cdtsqp.robot.kinematics import arm_poses
 from cdtsqp.robot.model import _parse_model, load_robot
 from urdfgen import dual_arm_urdf, write_package
 
+FEW = 128  # home samples (the rule, not its search, is tested)
 MIXED = dict(kinds1=("revolute", "continuous", "prismatic", "revolute"),
              kinds2=("continuous", "revolute", "revolute", "continuous"))
 
 
 def _robot(tmp_path: Path, **kw):
     (tmp_path / "duo.urdf").write_text(dual_arm_urdf(**kw))
-    return add_robot("duo", str(tmp_path / "duo.urdf"), "a_ee", "b_ee", out=tmp_path / "duo.yaml").robot
+    return add_robot("duo", str(tmp_path / "duo.urdf"), "a_ee", "b_ee", out=tmp_path / "duo.yaml", samples=FEW).robot
 
 
 # ------------------------------------------------------------------------------ sources
@@ -154,7 +155,7 @@ def test_robots_add_writes_a_descriptor_that_loads(tmp_path):
         propose("duo", str(urdf), "a_ee", "b_ee")
     assert e.value.field == "joint 'a2'" and e.value.source == str(urdf.resolve())
     asked = []
-    added = add_robot("duo", str(urdf), "a_ee", "b_ee", out=tmp_path / "duo.yaml",
+    added = add_robot("duo", str(urdf), "a_ee", "b_ee", out=tmp_path / "duo.yaml", samples=FEW,
                       ask=lambda j: asked.append(j) or 1.5)
     assert asked == ["a2", "b2"]
     r, p = added.robot, added.proposal
@@ -170,6 +171,39 @@ def test_robots_add_writes_a_descriptor_that_loads(tmp_path):
     assert min(p.sigma_min) > 0.01
     assert yaml.safe_load(descriptor_yaml(p))["home"] == [round(float(v), 4) for v in p.home]
     with pytest.raises(InputError, match="--force"):
-        add_robot("duo", str(urdf), "a_ee", "b_ee", out=tmp_path / "duo.yaml", velocity=1.0)
-    again = add_robot("duo", str(urdf), "a_ee", "b_ee", out=tmp_path / "duo.yaml", velocity=1.0, force=True)
+        add_robot("duo", str(urdf), "a_ee", "b_ee", out=tmp_path / "duo.yaml", samples=FEW, velocity=1.0)
+    again = add_robot("duo", str(urdf), "a_ee", "b_ee", out=tmp_path / "duo.yaml", samples=FEW, velocity=1.0, force=True)
     assert again.robot.v_max[1] == 1.0 and not list(tmp_path.glob(".*.part"))
+
+
+# ------------------------------------------------------------------------------ CLI
+def test_cli_robots_add_show_and_the_descriptor_schema(tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from cdtsqp.cli.main import app
+
+    runner = CliRunner()
+    urdf = tmp_path / "duo.urdf"
+    urdf.write_text(dual_arm_urdf(**MIXED))
+    out = tmp_path / "duo.yaml"
+    r = runner.invoke(app, ["robots", "add", "duo", "--model", str(urdf), "--ee1", "a_ee", "--ee2", "b_ee",
+                            "--out", str(out), "--samples", "64", "--json"])
+    assert r.exit_code == 0, r.output
+    doc = json.loads(r.output)
+    assert doc["arms"] == [["a1", "a2", "a3", "a4"], ["b1", "b2", "b3", "b4"]] and len(doc["sigma_min"]) == 2
+    assert out.is_file() and (tmp_path / "duo.mujoco.urdf").is_file()
+    show = runner.invoke(app, ["robots", "show", str(out), "--json"])
+    assert show.exit_code == 0
+    arms = json.loads(show.output)["arms"]
+    assert [j["kind"] for j in arms[0]["joints"]] == ["revolute", "continuous", "prismatic", "revolute"]
+    assert arms[1]["sigma_min_home"] == pytest.approx(doc["sigma_min"][1], rel=1e-3)  # home written to 1e-4
+    text = runner.invoke(app, ["robots", "show", str(out)])
+    assert text.exit_code == 0 and "continuous" in text.output and "a_ee" in text.output
+    again = runner.invoke(app, ["robots", "add", "duo", "--model", str(urdf), "--ee1", "a_ee", "--ee2", "b_hand",
+                                "--out", str(tmp_path / "other.yaml"), "--samples", "64"])
+    assert again.exit_code == 2 and "--ee2" in again.output and "b_ee" in again.output
+    assert runner.invoke(app, ["robots"]).exit_code == 0  # the list is still there
+    schema = json.loads(runner.invoke(app, ["schema", "--descriptor"]).output)
+    assert {"model", "arms", "mujoco"} <= set(schema["properties"])

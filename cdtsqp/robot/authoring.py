@@ -5,7 +5,7 @@ limits and proposes a home pose; :func:`descriptor_yaml` writes it as a commente
 :func:`add_robot` does both, writes the file and loads it back with :func:`cdtsqp.robot.model.load_robot`
 (so what it writes is what every command accepts).
 
-Home rule: among the limits' mid-point and ``_SAMPLES`` (8192) seeded samples within the central
+Home rule: among the limits' mid-point and ``SAMPLES`` (8192) seeded samples within the central
 60 % of every joint's range (continuous joints: of [-π, π]) — so at least 20 % of the range away
 from every limit — with a MuJoCo model (URDF), the poses with the fewest body pairs closer than
 ``HOME_CLEARANCE`` (contact exclusions aside) come first; then those whose relative rotation
@@ -35,7 +35,7 @@ from cdtsqp.robot.sources import is_package_ref, resolve_model
 CONTINUOUS_RANGE = 2 * np.pi  # [rad] position limits written for a continuous joint: ±2π
 HOME_CLEARANCE = 0.05  # [m] distance between non-excluded bodies sought at home (MuJoCo geom margin)
 MAX_RELATIVE_ANGLE = np.pi / 3  # [rad] sought bound on the hands' relative rotation at home
-_SAMPLES = 8192
+SAMPLES = 8192  # poses the home rule samples
 _CENTRAL = 0.6  # the sampled share of each joint's range, centred
 
 
@@ -74,9 +74,11 @@ def _sigma_min(model: pin.Model, data: pin.Data, q: np.ndarray, fid: int, vcols:
 
 def propose_home(model: pin.Model, ee: tuple[str, str], arms: tuple[list[str], list[str]],
                  q_min: np.ndarray, q_max: np.ndarray, seed: int = 0,
-                 touching: Callable[[np.ndarray], int] | None = None) -> tuple[np.ndarray, tuple[float, float]]:
+                 touching: Callable[[np.ndarray], int] | None = None,
+                 samples: int = SAMPLES) -> tuple[np.ndarray, tuple[float, float]]:
     """The home pose of the module's rule and each arm's σ_min there. With ``touching`` (Θ -> number
-    of body pairs in contact), the fewest contacts come first, then the largest σ_min."""
+    of body pairs too close), the fewest come first; then a relative rotation within
+    ``MAX_RELATIVE_ANGLE``; then the largest σ_min (computed only where the first two tie)."""
     joints = arms[0] + arms[1]
     jids = [model.getJointId(j) for j in joints]
     q_idx = np.array([model.idx_qs[j] for j in jids])
@@ -84,7 +86,7 @@ def propose_home(model: pin.Model, ee: tuple[str, str], arms: tuple[list[str], l
     lo, hi = np.where(cont, -np.pi, q_min), np.where(cont, np.pi, q_max)
     mid, half = (lo + hi) / 2, _CENTRAL * (hi - lo) / 2
     rng = np.random.default_rng(seed)
-    cands = np.vstack([mid, rng.uniform(mid - half, mid + half, size=(_SAMPLES, len(joints)))])
+    cands = np.vstack([mid, rng.uniform(mid - half, mid + half, size=(samples, len(joints)))])
     data = model.createData()
     fids = [model.getFrameId(f) for f in ee]
     cols = [[model.idx_vs[model.getJointId(j)] for j in a] for a in arms]
@@ -92,10 +94,16 @@ def propose_home(model: pin.Model, ee: tuple[str, str], arms: tuple[list[str], l
     best, best_s, best_key = cands[0], (-1.0, -1.0), (np.inf, True, 0.0)
     for th in cands:
         q = set_theta(q0.copy(), q_idx, cont, th)
-        s = tuple(_sigma_min(model, data, q, fids[k], cols[k]) for k in range(2))
+        pin.framesForwardKinematics(model, data, q)
         R = data.oMf[fids[0]].rotation.T @ data.oMf[fids[1]].rotation
-        wide = pin.log3(R) @ pin.log3(R) > MAX_RELATIVE_ANGLE**2  # x_r near the ±π branch (docs/design.md §3.2)
-        key = (touching(th) if touching is not None else 0, bool(wide), -min(s))
+        wide = bool(pin.log3(R) @ pin.log3(R) > MAX_RELATIVE_ANGLE**2)  # x_r near the ±π branch (§3.2)
+        if (0, wide) > best_key[:2]:
+            continue  # cannot win whatever its σ (and contacts only add)
+        near = touching(th) if touching is not None else 0
+        if (near, wide) > best_key[:2]:
+            continue
+        s = tuple(_sigma_min(model, data, q, fids[k], cols[k]) for k in range(2))
+        key = (near, wide, -min(s))
         if key < best_key:
             best, best_s, best_key = th, s, key
     return best, best_s
@@ -104,7 +112,7 @@ def propose_home(model: pin.Model, ee: tuple[str, str], arms: tuple[list[str], l
 def propose(name: str, model: str, ee1: str, ee2: str, *, arm1: list[str] | None = None,
             arm2: list[str] | None = None, velocity: float | None = None,
             ask: Callable[[str], float] | None = None, out_dir: Path = Path("."),
-            mujoco: bool = True) -> Proposal:
+            mujoco: bool = True, samples: int = SAMPLES) -> Proposal:
     """Everything a descriptor for ``model`` (a file or ``PACKAGE:ROBOT``) needs.
 
     A joint whose velocity limit the model lacks gets ``velocity`` [rad/s] if given, else
@@ -144,7 +152,8 @@ def propose(name: str, model: str, ee1: str, ee2: str, *, arm1: list[str] | None
         v_given.append(j)
     mj = _mujoco_side(model_path, Path(out_dir), name, joints, q_min, q_max) if mujoco and \
         model_path.suffix.lower() == ".urdf" else None
-    home, sig = propose_home(pm, (ee1, ee2), arms, q_min, q_max, touching=mj.count if mj else None)
+    home, sig = propose_home(pm, (ee1, ee2), arms, q_min, q_max, touching=mj.count if mj else None,
+                             samples=samples)
     written = model if is_package_ref(model) and not Path(model).exists() else \
         os.path.relpath(model_path, Path(out_dir).resolve())
     extra = {}
@@ -268,7 +277,7 @@ def add_robot(name: str, model: str, ee1: str, ee2: str, *, out: Path | None = N
               **kw) -> Added:
     """Write the descriptor ``out`` (default ``./NAME.yaml``) for ``model`` and load it back.
 
-    ``kw``: :func:`propose`'s ``arm1``, ``arm2``, ``velocity``, ``ask``, ``mujoco``. An existing ``out`` is
+    ``kw``: :func:`propose`'s ``arm1``, ``arm2``, ``velocity``, ``ask``, ``mujoco``, ``samples``. An existing ``out`` is
     refused unless ``force``.
     """
     from cdtsqp.errors import InputError

@@ -78,3 +78,22 @@ def test_a_urdf_without_the_logged_joints_is_a_robot_error(tmp_path):
     with pytest.raises(RobotError, match="a3"):
         write_recording(_log(urdf), tmp_path / "duo.rrd")
     assert not list(tmp_path.glob("*.rrd*"))
+
+
+def test_the_payload_is_drawn_between_the_hands_and_moves_with_them(tmp_path):
+    from cdtsqp.recording.recorder import _pose
+
+    log = make_log(T=30, meta=make_meta(n=4, k=1, payload=[0.05, 0.1, 0.01]))
+    store = _store(write_recording(log, tmp_path / "p.rrd"))
+    p = _temporal(store, L.PAYLOAD, "Transform3D:translation")
+    r = _temporal(store, L.PAYLOAD, "Transform3D:quaternion")  # x, y, z, w
+    (p1, r1), (p2, _) = _pose(log.x1), _pose(log.x2)
+    np.testing.assert_allclose(p[0], 0.5 * (p1[0] + p2[0]), atol=1e-6)  # midway at the start
+    np.testing.assert_allclose(r[0], [0, 0, 0, 1], atol=1e-6)  # world-aligned at the start
+    for i in (10, 29):  # rigid with hand 1: its offset in hand 1's frame stays what it was
+        R1 = pin.Quaternion(*r1[i]).matrix()
+        R10 = pin.Quaternion(*r1[0]).matrix()
+        np.testing.assert_allclose(R1.T @ (p[i] - p1[i]), R10.T @ (p[0] - p1[0]), atol=1e-5)
+    assert read_recording(tmp_path / "p.rrd").meta.payload == [0.05, 0.1, 0.01]
+    plain = _store(write_recording(make_log(T=5), tmp_path / "n.rrd"))
+    assert L.PAYLOAD not in {c.entity_path for c in plain.stream().to_chunks()}

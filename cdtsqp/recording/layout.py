@@ -43,6 +43,7 @@ WORLD = "/world"
 ROBOT = "/world/robot"
 HANDS = ("/world/hands/x1", "/world/hands/x2")
 X_A = "/world/cdts/x_a"
+PAYLOAD = "/world/payload"  # the carried box (MuJoCo's payload), when the run had one
 X_R = "/world/cdts/x_r"
 TARGETS = "/world/targets"
 

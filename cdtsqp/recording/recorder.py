@@ -40,6 +40,7 @@ _PRIM_SIZE = {"pose": 8, "orientation": 4, "translation": 4, "distance": 1}
 _GREY = (150, 150, 150, 255)
 _BLUE = (31, 119, 180, 255)
 _TARGET = (220, 40, 200, 255)
+_PAYLOAD = (140, 90, 50, 255)  # the MuJoCo tray's colour
 _HAND_AXIS = 0.05  # [m]
 _XA_AXIS = 0.08  # [m]
 DISPLAY_TOL = 1e-3  # [rad] joint travel between two redraws of the 3D robot
@@ -196,6 +197,19 @@ def _frames(w: _Writer) -> None:
     w.cols.vectors(L.X_R, "Arrows3D", "origins", p2)
     w.cols.vectors(L.X_R, "Arrows3D", "vectors", _rotate(r2, p_r))
     _targets(w, p1, r2, p2, pa)
+    if log.meta.payload is not None:
+        _payload(w, p1, r1, p2)
+
+
+def _payload(w: _Writer, p1: np.ndarray, r1: np.ndarray, p2: np.ndarray) -> None:
+    """The carried box as the simulator holds it: world-aligned between the hands at the start,
+    then moving rigidly with hand 1 (it is welded to both): pose(t) = X1(t) X1(0)⁻¹ (I, mid₀)."""
+    mid0 = 0.5 * (p1[0] + p2[0])
+    dr = _qmul(r1, _conj(r1[0]))  # R1(t) R1(0)ᵀ
+    pos = p1 + _rotate(dr, np.broadcast_to(mid0 - p1[0], p1.shape))
+    w.static.append(static_chunk(L.PAYLOAD, rr.Boxes3D(half_sizes=[w.log.meta.payload], colors=[_PAYLOAD],
+                                                     fill_mode="solid")))
+    _frame(w, L.PAYLOAD, pos, dr)
 
 
 def _split_target(meta: RunMeta, task: str) -> list[tuple[str, np.ndarray]]:

@@ -76,6 +76,8 @@ class RunMeta:
     # the ticks computed before it, and incomplete_reason says why (docs/design.md §7).
     incomplete: bool = False
     incomplete_reason: str = ""
+    # The object carried in the simulator (MuJoCo's payload): half sizes [m]; the recording draws it.
+    payload: list[float] | None = None
 
     def __post_init__(self) -> None:
         self.spec_path, self.descriptor_path, self.model_path = (

@@ -62,7 +62,15 @@ def run_meta(scenario: Scenario, controller: str, simulator: str) -> RunMeta:
         tolerances={t.name: float(t.tolerance) for t in scenario.tasks},
         dt=spec.dt, duration=spec.duration, simulator=simulator,
         q_min=r.q_min, q_max=r.q_max, v_max=r.v_max, targets=targets, task_primitives=prims,
-        task_units={t.name: t.unit for t in tasks})
+        task_units={t.name: t.unit for t in tasks}, payload=_payload(spec, simulator))
+
+
+def _payload(spec, simulator: str) -> list[float] | None:
+    """Half sizes [m] of the payload the simulator carries between the hands (None: none)."""
+    dist = getattr(spec.simulator, "disturbance", None)
+    if simulator != "mujoco" or dist is None or dist.payload is None:
+        return None
+    return [float(v) for v in dist.payload.size]
 
 
 class TickOutput(NamedTuple):

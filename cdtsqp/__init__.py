@@ -21,6 +21,7 @@ from cdtsqp.version import __version__
 _API: dict[str, str] = {  # public name -> module that defines it
     # robots and kinematics
     "Robot": "cdtsqp.robot.model", "load_robot": "cdtsqp.robot.model", "shipped_robots": "cdtsqp.robot.model",
+    "add_robot": "cdtsqp.robot.authoring", "robot_summary": "cdtsqp.robot.authoring",
     "ArmPoses": "cdtsqp.robot.kinematics", "arm_poses": "cdtsqp.robot.kinematics",
     # the cooperative dual task-space
     "dq": "cdtsqp", "Cdts": "cdtsqp.cdts.space", "CdtsTracker": "cdtsqp.cdts.space", "cdts": "cdtsqp.cdts.space",
@@ -79,6 +80,7 @@ if TYPE_CHECKING:  # for type checkers and editors; not executed
     from cdtsqp.recording.reader import read_recording  # noqa: F401
     from cdtsqp.recording.recorder import write_recording  # noqa: F401
     from cdtsqp.robot.kinematics import ArmPoses, arm_poses  # noqa: F401
+    from cdtsqp.robot.authoring import add_robot, robot_summary  # noqa: F401
     from cdtsqp.robot.model import Robot, load_robot, shipped_robots  # noqa: F401
     from cdtsqp.run.runlog import RunLog  # noqa: F401
     from cdtsqp.run.runner import RunResult  # noqa: F401

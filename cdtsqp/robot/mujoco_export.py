@@ -127,7 +127,13 @@ def export_mujoco(urdf: Path, out_dir: Path, name: str) -> Path:
     tmp = out_dir / f".{name}.mujoco.part.urdf"
     tmp.write_text(text, encoding="utf-8")
     try:
-        mujoco.MjModel.from_xml_path(str(tmp))
+        try:
+            mujoco.MjModel.from_xml_path(str(tmp))
+        except ValueError as e:  # an inertia breaking the triangle inequality (PR2's): let MuJoCo balance it
+            if "balanceinertia" not in str(e):
+                raise
+            tmp.write_text(text.replace('<compiler ', '<compiler balanceinertia="true" '), encoding="utf-8")
+            mujoco.MjModel.from_xml_path(str(tmp))
     except Exception as e:
         tmp.unlink(missing_ok=True)
         raise RobotError(str(urdf), "", "a URDF MuJoCo compiles (after mesh conversion)",

@@ -32,7 +32,7 @@ from rerun.chunk import Chunk
 
 from cdtsqp.recording import closest
 from cdtsqp.recording import layout as L
-from cdtsqp.recording import mjcf_scene
+from cdtsqp.recording import mjcf_scene, pin_scene
 from cdtsqp.recording.paths import atomic_path
 from cdtsqp.recording.rrd_columns import Columns, cached, static_chunk
 from cdtsqp.run.runlog import RunLog, RunMeta
@@ -41,6 +41,7 @@ _PRIM_SIZE = {"pose": 8, "orientation": 4, "translation": 4, "distance": 1}
 _GREY = (150, 150, 150, 255)
 _BLUE = (31, 119, 180, 255)
 _TARGET = (220, 40, 200, 255)
+_PAYLOAD = (140, 90, 50, 255)  # the MuJoCo tray's colour
 _HAND_AXIS = 0.05  # [m]
 _XA_AXIS = 0.08  # [m]
 DISPLAY_TOL = 1e-3  # [rad] joint travel between two redraws of the 3D robot
@@ -203,7 +204,20 @@ def _frames(w: _Writer) -> None:
     w.cols.vectors(L.X_R, "Arrows3D", "origins", p2)
     w.cols.vectors(L.X_R, "Arrows3D", "vectors", _rotate(r2, p_r))
     _targets(w, p1, r2, p2, pa)
+    if log.meta.payload is not None:
+        _payload(w, p1, r1, p2)
     _paths(w, pa)
+
+
+def _payload(w: _Writer, p1: np.ndarray, r1: np.ndarray, p2: np.ndarray) -> None:
+    """The carried box as the simulator holds it: world-aligned between the hands at the start,
+    then moving rigidly with hand 1 (it is welded to both): pose(t) = X1(t) X1(0)⁻¹ (I, mid₀)."""
+    mid0 = 0.5 * (p1[0] + p2[0])
+    dr = _qmul(r1, _conj(r1[0]))  # R1(t) R1(0)ᵀ
+    pos = p1 + _rotate(dr, np.broadcast_to(mid0 - p1[0], p1.shape))
+    w.static.append(static_chunk(L.PAYLOAD, rr.Boxes3D(half_sizes=[w.log.meta.payload], colors=[_PAYLOAD],
+                                                     fill_mode="solid")))
+    _frame(w, L.PAYLOAD, pos, dr)
 
 
 def _paths(w: _Writer, pa: np.ndarray) -> None:
@@ -349,7 +363,13 @@ def _chunks(log: RunLog, model_path: Path | None) -> list[Chunk]:
     w.static += [static_chunk(L.META, rr.TextDocument(meta_document(log), media_type="text/plain")),
                  _static(L.WORLD, "coords")]
     robot = None
-    if model_path is not None:  # before any file is opened: a bad model leaves no file
+    if model_path is not None and Path(model_path).suffix.lower() == ".urdf":  # Pinocchio draws a URDF
+        sc = pin_scene.scene(model_path)  # before any file is opened: a bad model leaves no file
+        rows = display_rows(log.q)
+        robot = Columns(L.TICK, rows, L.SIM_TIME, log.t[rows]) if log.ticks else None
+        pos, quat = pin_scene.tracks(sc, tuple(log.meta.joint_names), log.q[rows], source=str(model_path))
+        w.static += sc.chunks + pin_scene.poses(robot, sc.paths, pos, quat)
+    elif model_path is not None:  # before any file is opened: a bad model leaves no file
         model, geometry = _scene(model_path)
         qadr = mjcf_scene.qpos_addresses(model, log.meta.joint_names, str(model_path))
         rows = display_rows(log.q)
@@ -371,7 +391,7 @@ def _chunks(log: RunLog, model_path: Path | None) -> list[Chunk]:
 def write_recording(log: RunLog, path: Path, *, model_path: Path | None = None) -> Path:
     """Write the whole run to ``path`` (.rrd) and return it.
 
-    ``model_path``: the MJCF whose geometry is drawn; None uses ``log.meta.model_path`` (and an
+    ``model_path``: the MJCF (drawn through MuJoCo) or URDF (through Pinocchio) whose geometry is drawn; None uses ``log.meta.model_path`` (and an
     empty one draws no robot, only the frames). The file appears atomically (written aside,
     then renamed), so a reader never sees a half-written recording under ``path``.
     """

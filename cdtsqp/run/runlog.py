@@ -84,6 +84,8 @@ class RunMeta:
     # "influence"}; ``constraints_enforced`` is False for a controller that ignores them.
     constraints: dict[str, dict[str, Any]] = field(default_factory=dict)
     constraints_enforced: bool = False
+    # The object carried in the simulator (MuJoCo's payload): half sizes [m]; the recording draws it.
+    payload: list[float] | None = None
 
     def __post_init__(self) -> None:
         self.spec_path, self.descriptor_path, self.model_path = (

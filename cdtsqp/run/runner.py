@@ -65,7 +65,7 @@ def run_meta(scenario: Scenario, controller: str, simulator: str) -> RunMeta:
         q_min=r.q_min, q_max=r.q_max, v_max=r.v_max, targets=targets, task_primitives=prims,
         task_units={t.name: t.unit for t in tasks},
         constraints={k.name: constraint_info(k) for k in scenario.constraints},
-        constraints_enforced=spec.controllers[controller].type == "qp")
+        constraints_enforced=spec.controllers[controller].type == "qp", payload=_payload(spec, simulator))
 
 
 def constraint_info(k) -> dict:
@@ -81,6 +81,14 @@ def constraint_margins(step: ControlStep) -> np.ndarray | None:
     if not cons:
         return None
     return np.array([k.min_margin() if hasattr(k, "min_margin") else np.nan for k in cons])
+
+
+def _payload(spec, simulator: str) -> list[float] | None:
+    """Half sizes [m] of the payload the simulator carries between the hands (None: none)."""
+    dist = getattr(spec.simulator, "disturbance", None)
+    if simulator != "mujoco" or dist is None or dist.payload is None:
+        return None
+    return [float(v) for v in dist.payload.size]
 
 
 class TickOutput(NamedTuple):
@@ -140,6 +148,8 @@ def drive(scenario: Scenario, controller: str, source: TickSource, sim: Simulato
     """
     log = RunLog(run_meta(scenario, controller, sim.name), scenario.ticks)
     theta = sim.reset(scenario.theta0)
+    for text in getattr(sim, "reset_warnings", ()):  # e.g. MuJoCo bodies in contact at the start
+        log.event(0, "warn", text)
     try:
         return _loop(scenario, source, sim, log, theta, on_tick)
     except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: keep what was computed, then stop

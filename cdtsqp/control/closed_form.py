@@ -23,6 +23,10 @@ Choices (documented because the paper leaves them open):
   configuration) makes z grow as 1/‖N_s P‖: 0.5 mrad of encoder noise then gave 300–1500 rad/s
   bursts. Damped, z stays bounded, and the strict QP with the same damping on its lower level
   (the SVD of ``A_ℓ Z``) reproduces this law too.
+- ``secondary_inversion: dls`` replaces the own inversion of ``(N_s P)⁺`` by one fixed DLS
+  (``secondary_lambda``) in every controller, so runs differ only by their main-task inversion;
+  ``null_space: gradient`` replaces z by gradient projection ``−K_s ∇c`` (Liégeois), which needs
+  no inverse of ``N_s P`` and so has no algorithmic singularity (docs/design.md §5.2).
 - The closed form ignores the velocity box and the general rows of ``ControlProblem.constraints``
   (it is the paper's law; an explicit law cannot enforce inequalities): use the QP for those. The
   run loop reports box violations.
@@ -79,6 +83,30 @@ def null_space_step(V_null: np.ndarray, N_s: np.ndarray, r_s: np.ndarray, dof: i
         sigma = float(np.sqrt(b @ b))
         factors = Svd(_ONE, np.array([sigma]), (b / sigma)[None, :])
     return V_null @ apply_inverse(B, dof, method, r_s, factors).x
+def gradient_step(V_null: np.ndarray, N_s: np.ndarray, e_s: np.ndarray, gain: float) -> np.ndarray:
+    """Gradient projection ``P z`` with ``z = −K_s ∇c`` (Liégeois; the form law (8) generalises)  [rad/s].
+
+    ``ė_s = −N_s q̇`` gives ``∇e_s = −N_sᵀ``. A one-row task descends ``c = |e_s|``:
+    ``z = K_s sign(e_s) N_sᵀ`` (joint-limit centring, ``e_s = −s``, ``N_s = ∇sᵀ``: ``z = −K_s ∇s``);
+    a task of several rows descends ``c = ½‖e_s‖²``: ``z = K_s N_sᵀ e_s``.
+    """
+    if V_null.shape[1] == 0:
+        return np.zeros(V_null.shape[0])
+    r = np.sign(e_s) if N_s.shape[0] == 1 else e_s
+    z = gain * (N_s.T @ r)
+    return V_null @ (V_null.T @ z)
+
+
+def null_space_leverage(V_null: np.ndarray, grad: np.ndarray) -> float:
+    """``‖V_nullᵀ ∇s‖ / ‖∇s‖`` ∈ [0, 1]: how much of a gradient the free directions can follow  [1].
+
+    At a mirrored configuration of a mirror-symmetric task the free direction is antisymmetric
+    and the joint-limit gradient symmetric, so the leverage is 0 there (docs/design.md §5.2).
+    """
+    g = float(np.linalg.norm(grad))
+    return float(np.linalg.norm(V_null.T @ grad)) / g if g > 0 else 0.0
+
+
 def secondary_residual(N_s: np.ndarray, Ke_s: np.ndarray, qdot_main: np.ndarray) -> np.ndarray:
     """``K_s e_s − N_s N⁺ K e``: what the secondary task still asks for after the main task."""
     return Ke_s - N_s @ qdot_main
@@ -121,6 +149,7 @@ class ClosedFormController:
         self.name = name
         self.config = config
         self.method: Method = config.method()
+        self.secondary: Method = config.secondary_method()  # (N_s P)⁺ of law (8)
         self._main = LevelStack()
         self._svd = WarmSvd()  # the main level's SVD, seeded by the previous tick's
 
@@ -140,13 +169,17 @@ class ClosedFormController:
         else:
             inv = invert(N, dof, self.method, self._svd(N))
             sigma_min, damping = inv.sigma_min, inv.damping
-            if len(sec) == 1:
+            if self.config.null_space == "gradient":
+                steps = [gradient_step(inv.V_null, t.N, t.e, t.gain) for t in sec]
+                qdot = main_law(inv, Ke) + (steps[0] if len(steps) == 1 else
+                                            problem.chi * steps[0] + (1.0 - problem.chi) * steps[1])
+            elif len(sec) == 1:
                 t = sec[0]
-                qdot = law8(inv, Ke, t.N, t.gain * t.e, t.dof, self.method)
+                qdot = law8(inv, Ke, t.N, t.gain * t.e, t.dof, self.secondary)
             else:
                 a, b = sec
                 qdot = law9(inv, Ke, ((a.N, a.gain * a.e, a.dof), (b.N, b.gain * b.e, b.dof)), problem.chi,
-                            self.method)
+                            self.secondary)
         if not all_finite(qdot):
             return zero_command(n, "non-finite command")
         return Command(qdot, sigma_min, damping, "ok", False)

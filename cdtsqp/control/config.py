@@ -32,10 +32,22 @@ class ClosedFormConfig(BaseModel):
     lambda_max: float = Field(1e-2, gt=0, strict=True, allow_inf_nan=False, description="sri: λ_Max of eq. (11) [unit of N]")
     mu: float = Field(1e-2, gt=0, strict=True, allow_inf_nan=False, description="sri: μ, width of the singular region [unit of N]")
     beta: float = Field(1e-4, ge=0, strict=True, allow_inf_nan=False, description="sri: β, constant damping on all directions [unit of N]")
+    null_space: Literal["law8", "gradient"] = Field(
+        "law8", description="secondary step z: 'law8' = (N_s P)⁺ (K_s e_s − N_s N⁺ K e) (eqs. 8, 10); 'gradient' = "
+        "gradient projection −K_s ∇c (Liégeois; c = |e_s| for a one-row task, ½‖e_s‖² otherwise; docs/design.md §5.2)")
+    secondary_inversion: Literal["own", "dls"] = Field(
+        "own", description="law8: (N_s P)⁺ by the controller's own inversion, or one fixed DLS "
+        "(λ = secondary_lambda) for every controller, so only the main-task inversions differ")
+    secondary_lambda: float = Field(1e-2, gt=0, strict=True, allow_inf_nan=False,
+                                    description="λ of the fixed DLS (N_s P)⁺ [unit of N_s]")
 
     def method(self) -> Method:
         """The typed inversion parameters this config selects."""
         return inversion_method(self.inversion, self)
+
+    def secondary_method(self) -> Method:
+        """The inversion of (N_s P) in law (8): the main one, or the fixed DLS."""
+        return Dls(self.secondary_lambda) if self.secondary_inversion == "dls" else self.method()
 
 
 class QpConfig(BaseModel):

@@ -100,6 +100,26 @@ class ChiSpec(_Strict):
         return self
 
 
+class ReachSpec(_Strict):
+    """What a bounded IK (:func:`cdtsqp.scenario.reach.check_reach`) found for the main tasks' targets.
+
+    Recorded in the spec so a reader sees, before running it, whether a target can be met within
+    the joint limits and how far from singular; `cdtsqp reproduce` recomputes it and reports both.
+    """
+
+    residual: _num.NonNegative = Field(description="max_k ‖e_k‖ / tol_k at the best solution within the limits [1]")
+    sigma_min: _num.NonNegative = Field(description="intrinsic σ_min of the main task matrix there [unit of N]")
+    limit_margin: _num.Finite = Field(description="smallest distance of that solution to a joint limit [rad]")
+    reachable: bool = Field(strict=True, description="residual ≤ 1: every main task within its tolerance")
+
+    @model_validator(mode="after")
+    def _agrees(self) -> ReachSpec:
+        if self.reachable != (self.residual <= 1.0):
+            raise ValueError(f"reachable: {self.reachable} disagrees with residual {self.residual:g} "
+                             "(reachable means residual ≤ 1)")
+        return self
+
+
 class Spec(_Strict):
     """A scenario: a robot, a timeline, tasks, controllers to compare, a simulator, an output dir."""
 
@@ -120,6 +140,8 @@ class Spec(_Strict):
     controllers: dict[str, ControllerConfig] = Field(min_length=1)
     simulator: SimulatorConfig = Field(default_factory=lambda: {"type": "kinematic"})
     output: str = Field("logs", description="directory for recordings (relative to the current dir)")
+    reach: ReachSpec | None = Field(None, description="the recorded bounded-IK check of the main targets "
+                                                      "(cdtsqp.scenario.reach); none if not checked")
 
     @field_validator("duration")
     @classmethod

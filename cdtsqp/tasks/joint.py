@@ -39,7 +39,7 @@ class PostureTask(Task):
     @classmethod
     def check_target(cls, spec_name: str, target: Target | None) -> None:
         if target is None or target.given() != {"joints"}:
-            raise ValueError("posture needs target: {joints: {name: rad, ...}} or joints: home|start")
+            raise ValueError("posture needs target: {joints: {name: rad, ...}} or joints: home|start|center")
 
     @classmethod
     def from_spec(cls, spec_name: str, name: str, target: Target | None, common: dict[str, float],
@@ -50,6 +50,8 @@ class PostureTask(Task):
             q = robot.q_home.copy()
         elif j == "start":
             q = np.array(ctx.theta0, dtype=float)
+        elif j == "center":  # as a secondary task: gradient projection P(−k∇s) of joint-limit
+            q = 0.5 * (robot.q_min + robot.q_max)  # centring, for every law (docs/design.md §5.2)
         else:
             q = robot.q_home.copy()
             for joint, v in j.items():

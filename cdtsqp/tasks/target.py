@@ -37,8 +37,8 @@ class Target(BaseModel):
     rpy: Rpy | None = Field(None, description="roll, pitch, yaw [rad], each within ±2π: "
                                               "R = Rz(yaw) Ry(pitch) Rx(roll)")
     distance: Distance | None = Field(None, description=f"distance between the hands [m], at most {WORKSPACE_M:g} m")
-    joints: dict[str, TargetNumber] | Literal["home", "start"] | None = Field(
-        None, description="posture target: joint name -> [rad] (others keep home), or 'home'/'start'")
+    joints: dict[str, TargetNumber] | Literal["home", "start", "center"] | None = Field(
+        None, description="posture target: joint name -> [rad] (others keep home), or 'home'/'start'/'center' (the range centres)")
     value: Positive | None = Field(None, description="manipulability target [task-matrix units]")
     relative: bool = Field(False, description="target given relative to the value at the start: "
                                               "translations/distances add, rotations compose on the right")

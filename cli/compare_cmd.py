@@ -80,13 +80,13 @@ def _print_metrics(metrics, wide: bool = False) -> None:
     from cdtsqp.analysis.report import fmt
 
     t = Table(title="comparison")
-    for col in ("controller", "converged at [s]", "min σ_min", "max |q̇| [rad/s]", "stops", "violations",
+    for col in ("controller", "converged at [s]", "min σ_min", "max |q̇| [rad/s]", "stops", "violations [ticks]",
                 "fallbacks", "tick median / p99 [µs]"):
         t.add_column(Text(col), overflow="fold")
     for r in metrics:
         t.add_row(Text(r.controller), Text(fmt(r.converge_time, 3) if r.converged else "never"),
                   Text(fmt(r.sigma_min_min, 3)), Text(fmt(r.qdot_max, 3)), Text(str(r.stop_events)),
-                  Text(f"{r.position_violations} / {r.velocity_violations}"), Text(str(r.fallbacks)),
+                  Text(f"{r.position_violation_ticks} / {r.velocity_violation_ticks}"), Text(str(r.fallbacks)),
                   Text(f"{fmt(r.tick_us_median, 3)} / {fmt(r.tick_us_p99, 3)}"))
     Console(width=200 if wide else None).print(t)
 

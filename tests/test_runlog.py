@@ -136,3 +136,17 @@ def test_empty_log_and_summary_table_side_by_side():
     text = console.export_text()
     assert "absolute pose: final ‖e‖ / tol" in text and "no ticks recorded" in text
     assert "simulated time [s]" in text and "max |q̇| [rad/s]" in text  # not eaten as markup
+
+
+def test_violations_count_ticks_and_joint_ticks_apart():
+    """A tick where two joints are past their velocity limit is one tick and two joint-ticks."""
+    from runlog_factory import make_log
+
+    from cdtsqp.run.summary import summarize
+
+    log = make_log()
+    arrays = {k: getattr(log, k).copy() for k in RunLog._ARRAYS}
+    arrays["qdot"][:] = 0.0
+    arrays["qdot"][10:15, :2] = 1e3  # 5 ticks, 2 joints each
+    s = summarize(RunLog.from_arrays(log.meta, arrays, list(log.status_names), []))
+    assert s.velocity_violation_ticks == 5 and s.velocity_violations_total == 10

@@ -181,11 +181,12 @@ def metrics_blocks(metrics: list[RunMetrics], logs: list[RunLog]) -> list[Block]
     conv = Table(head, rows, "Convergence per task (tolerances in the spec).",
                  ["ok" if r.converged else "bad" for r in metrics])
     head2 = ["controller", "min σ_min", "median σ_min", "max |q̇| [rad/s]", "stop events (joints)",
-             "position / velocity violations [ticks]", "max penetration [rad]", "fallbacks [ticks]",
+             "position / velocity violations [ticks] ([joint-ticks])", "max penetration [rad]", "fallbacks [ticks]",
              "tick median / p99 [µs]"]
     rows2 = [[r.controller, fmt(r.sigma_min_min, 3), fmt(r.sigma_min_median, 3), fmt(r.qdot_max, 3),
               f"{r.stop_events}" + (f" ({', '.join(r.joints_at_stops)})" if r.joints_at_stops else ""),
-              f"{r.position_violations} / {r.velocity_violations}", fmt(r.max_penetration, 3), r.fallbacks,
+              f"{r.position_violation_ticks} ({r.position_violations}) / {r.velocity_violation_ticks} "
+              f"({r.velocity_violations})", fmt(r.max_penetration, 3), r.fallbacks,
               f"{fmt(r.tick_us_median, 3)} / {fmt(r.tick_us_p99, 3)}"] for r in metrics]
     safety = Table(head2, rows2, "Conditioning, limits and cost.")
     verdicts = []

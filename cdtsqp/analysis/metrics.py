@@ -61,14 +61,16 @@ class RunMetrics:
     qdot_max: float | None  # [rad/s] largest |q̇_j| over joints and ticks
     stop_events: int  # False→True transitions of at_stop, all joints
     joints_at_stops: tuple[str, ...]  # joints that hit a stop at least once
-    position_violations: int  # [ticks × joints] commands taking a joint (further) past its range, > 1e-9 rad
+    position_violations: int  # [joint-ticks] commands taking a joint (further) past its range, > 1e-9 rad
     max_penetration: float | None  # [rad] farthest the measured q was outside its range
-    velocity_violations: int  # [ticks × joints] |q̇| > v_max + 1e-9 rad/s
+    velocity_violations: int  # [joint-ticks] |q̇| > v_max + 1e-9 rad/s
     fallbacks: int  # [ticks] the safe fallback command was used
     solver_failures: int  # [ticks] solver status not "ok"
     tick_us_median: float | None  # [µs]
     tick_us_p99: float | None  # [µs]
     stopped: str | None  # why the run stopped early, or None
+    position_violation_ticks: int = 0  # [ticks] with at least one position violation
+    velocity_violation_ticks: int = 0  # [ticks] with at least one velocity violation
 
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
@@ -134,7 +136,8 @@ def run_metrics(log: RunLog, stopped: str | None = None, units: dict[str, str] |
         max_penetration=getattr(s, "max_penetration", None),
         velocity_violations=s.velocity_violations_total,
         fallbacks=s.fallbacks, solver_failures=s.solver_failures,
-        tick_us_median=s.tick_us_median, tick_us_p99=s.tick_us_p99, stopped=stopped)
+        tick_us_median=s.tick_us_median, tick_us_p99=s.tick_us_p99, stopped=stopped,
+        position_violation_ticks=s.position_violation_ticks, velocity_violation_ticks=s.velocity_violation_ticks)
 
 
 def csv_header(rows: list[RunMetrics]) -> list[str]:
@@ -148,7 +151,8 @@ def csv_header(rows: list[RunMetrics]) -> list[str]:
     for n, u in names:
         cols += [f"{n}: converge time [s]", f"{n}: steady-state error [{u}]", f"{n}: final error [{u}]"]
     return cols + ["min sigma_min [1]", "median sigma_min [1]", "max |qdot| [rad/s]", "stop events",
-                   "position violations [ticks]", "max penetration [rad]", "velocity violations [ticks]",
+                   "position violations [ticks]", "position violations [joint-ticks]", "max penetration [rad]",
+                   "velocity violations [ticks]", "velocity violations [joint-ticks]",
                    "fallbacks [ticks]",
                    "solver failures [ticks]", "tick median [us]", "tick p99 [us]"]
 
@@ -161,8 +165,10 @@ def csv_row(r: RunMetrics, header: list[str]) -> list[Any]:
         "converged": r.converged, "converge time [s]": r.converge_time,
         "min sigma_min [1]": r.sigma_min_min, "median sigma_min [1]": r.sigma_min_median,
         "max |qdot| [rad/s]": r.qdot_max, "stop events": r.stop_events,
-        "position violations [ticks]": r.position_violations, "max penetration [rad]": r.max_penetration,
-        "velocity violations [ticks]": r.velocity_violations, "fallbacks [ticks]": r.fallbacks,
+        "position violations [ticks]": r.position_violation_ticks,
+        "position violations [joint-ticks]": r.position_violations, "max penetration [rad]": r.max_penetration,
+        "velocity violations [ticks]": r.velocity_violation_ticks,
+        "velocity violations [joint-ticks]": r.velocity_violations, "fallbacks [ticks]": r.fallbacks,
         "solver failures [ticks]": r.solver_failures, "tick median [us]": r.tick_us_median,
         "tick p99 [us]": r.tick_us_p99}
     for col in header:

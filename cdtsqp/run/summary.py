@@ -60,10 +60,10 @@ class Summary:
     stop_events: dict[str, int]  # joint -> number of False→True transitions of at_stop
     stop_events_total: int
     position_violations: dict[str, int]  # joint -> ticks whose command q + q̇ dt leaves [q_min, q_max] (further) by > 1e-9
-    position_violations_total: int
+    position_violations_total: int  # [joint-ticks]: the per-joint counts summed (a tick may count several times)
     max_penetration: float | None  # [rad] farthest the measured q was outside its range
     velocity_violations: dict[str, int]  # joint -> ticks with |q̇| > v_max + 1e-9
-    velocity_violations_total: int
+    velocity_violations_total: int  # [joint-ticks]
     solver_failures: int  # ticks whose status is not in SUCCESS_STATUSES
     fallbacks: int  # ticks that used the safe fallback command
     status_counts: dict[str, int]
@@ -77,6 +77,8 @@ class Summary:
     # One sentence per way the run misbehaved though it ran (velocity bursts above the limits,
     # commands past the position limits); the numbers above stay as measured.
     warnings_text: tuple[str, ...] = ()
+    position_violation_ticks: int = 0  # [ticks] with at least one joint commanded past its position range
+    velocity_violation_ticks: int = 0  # [ticks] with at least one |q̇| above its limit
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict (no NaN: missing values are None)."""
@@ -128,9 +130,11 @@ def summarize(log: RunLog) -> Summary:
     out_now = np.maximum(np.maximum(m.q_min - q, q - m.q_max), 0.0)
     q_next = q + qdot * m.dt
     out_next = np.maximum(q_next - m.q_max, m.q_min - q_next)
-    pos_v = (out_next > out_now + LIMIT_EPS).sum(axis=0)
+    pos_bad = out_next > out_now + LIMIT_EPS
+    pos_v = pos_bad.sum(axis=0)
     penetration = _f(out_now.max()) if out_now.size else None
-    vel_v = (absqd > m.v_max + LIMIT_EPS).sum(axis=0)
+    vel_bad = absqd > m.v_max + LIMIT_EPS
+    vel_v = vel_bad.sum(axis=0)
 
     codes = np.bincount(log.status, minlength=len(log.status_names)) if T else []
     status_counts = {log.status_names[c]: int(n) for c, n in enumerate(codes) if n}
@@ -159,7 +163,9 @@ def summarize(log: RunLog) -> Summary:
         solve_us_p99=_finite_stat(solve_us, lambda a: np.percentile(a, 99)),
         warnings=levels.count("warn"), errors=levels.count("error"))
     return Summary(**fields, verdict=_verdict(log, tuple(tasks)),
-                   warnings_text=_misbehaviour(log, absqd, vel_v, pos_v, penetration))
+                   warnings_text=_misbehaviour(log, absqd, vel_v, pos_v, penetration),
+                   position_violation_ticks=int(pos_bad.any(axis=1).sum()) if T else 0,
+                   velocity_violation_ticks=int(vel_bad.any(axis=1).sum()) if T else 0)
 
 
 def _worst(names: tuple[str, ...], counts: np.ndarray, k: int = 3) -> str:
@@ -262,10 +268,12 @@ def summary_table(summaries: list[Summary], titles: list[str]) -> Table:
     row("max |q̇| [rad/s]", lambda s: _fmt(s.qdot_max) + (f" ({s.qdot_max_joint})"
                                                            if s.qdot_max_joint else ""))
     row("mechanical stops", lambda s: f"{s.stop_events_total} {_nonzero(s.stop_events)}".strip())
-    row("position-limit violations [ticks]",
+    row("position-limit violations [ticks]", lambda s: _fmt(s.position_violation_ticks))
+    row("position-limit violations [joint-ticks]",
         lambda s: f"{s.position_violations_total} {_nonzero(s.position_violations)}".strip())
     row("max measured penetration [rad]", lambda s: _fmt(s.max_penetration))
-    row("velocity-limit violations [ticks]",
+    row("velocity-limit violations [ticks]", lambda s: _fmt(s.velocity_violation_ticks))
+    row("velocity-limit violations [joint-ticks]",
         lambda s: f"{s.velocity_violations_total} {_nonzero(s.velocity_violations)}".strip())
     row("solver failures / fallbacks", lambda s: f"{s.solver_failures} / {s.fallbacks}")
     row("solver status", lambda s: ", ".join(f"{k}: {v}" for k, v in s.status_counts.items()))

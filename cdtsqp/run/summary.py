@@ -14,6 +14,7 @@ import numpy as np
 from rich.table import Table
 from rich.text import Text
 
+from cdtsqp.run.anomalies import anomalies
 from cdtsqp.run.runlog import SUCCESS_STATUSES, RunLog
 
 LIMIT_EPS = 1e-9  # [rad], [rad/s] slack before a sample counts as a limit violation
@@ -79,12 +80,14 @@ class Summary:
     warnings_text: tuple[str, ...] = ()
     position_violation_ticks: int = 0  # [ticks] with at least one joint commanded past its position range
     velocity_violation_ticks: int = 0  # [ticks] with at least one |q̇| above its limit
+    anomalies: tuple[str, ...] = ()  # chattering, velocity bursts, still decaying (cdtsqp/run/anomalies.py)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict (no NaN: missing values are None)."""
         d = asdict(self)
         d["tasks"] = [asdict(t) for t in self.tasks]
         d["warnings_text"] = list(self.warnings_text)
+        d["anomalies"] = list(self.anomalies)
         return d
 
 
@@ -165,7 +168,8 @@ def summarize(log: RunLog) -> Summary:
     return Summary(**fields, verdict=_verdict(log, tuple(tasks)),
                    warnings_text=_misbehaviour(log, absqd, vel_v, pos_v, penetration),
                    position_violation_ticks=int(pos_bad.any(axis=1).sum()) if T else 0,
-                   velocity_violation_ticks=int(vel_bad.any(axis=1).sum()) if T else 0)
+                   velocity_violation_ticks=int(vel_bad.any(axis=1).sum()) if T else 0,
+                   anomalies=anomalies(log))
 
 
 def _worst(names: tuple[str, ...], counts: np.ndarray, k: int = 3) -> str:
@@ -281,4 +285,5 @@ def summary_table(summaries: list[Summary], titles: list[str]) -> Table:
     row("solve µs median / p99", lambda s: f"{_fmt(s.solve_us_median)} / {_fmt(s.solve_us_p99)}")
     row("warnings / errors", lambda s: f"{s.warnings} / {s.errors}")
     row("limit warnings", lambda s: "; ".join(w.split(" (")[0] for w in s.warnings_text) or "none")
+    row("anomaly flags", lambda s: "; ".join(w.split(":")[0] for w in s.anomalies) or "none")
     return table

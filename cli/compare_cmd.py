@@ -104,12 +104,13 @@ def reproduce(out: Out = None, force: Force = False, wide: Wide = False) -> None
         check_output(out, force)  # before the progress bar and the first run (docs/design.md §7)
         with _progress(console, count_runs()) as hook:
             result = run_reproduce(out, force, progress=hook)
-    table = Table(title="the paper's claims in our runs")
-    for col in ("#", "claim", "verdict"):
+    table = Table(title="the paper's claims in our runs (one row per claim sentence)")
+    for col in ("#", "figure", "claim", "outcome", "value", "margin"):
         table.add_column(col)
     for c in result.claims:
-        style = {"holds": "green", "does not hold": "red"}.get(c.verdict, "yellow")
-        table.add_row(c.key, Text(c.claim), Text(c.verdict, style=style))
+        style = {"holds": "green", "does not hold": "red"}.get(c.outcome, "yellow")
+        table.add_row(c.key, c.figure, Text(c.claim), Text(c.outcome, style=style),
+                      "—" if c.value is None else f"{c.value:.3g}", "—" if c.margin is None else f"{c.margin:.3g}")
     Console(width=200 if wide else None).print(table)
     typer.echo(f"report: {result.files['report.html']}  ({time.perf_counter() - t0:.0f} s)")
 

@@ -1,230 +1,319 @@
-"""The paper's claims (§IV) and ours, each a small function that computes a verdict from run logs.
+"""The paper's claims (§IV), one row per claim sentence, each a verdict computed from run logs.
 
-A claim returns a :class:`Verdict`: "holds", "partly holds", "does not hold" or "not evaluated",
-the measured numbers it rests on (a sentence and a dict), and, when it does not hold, the likely
-reason, also derived from the numbers. The thresholds that turn numbers into verdicts are
-module constants, stated in the report.
+A row is a :class:`Verdict`: the sentence, the **metric** measured (with its unit), the
+**threshold** it is compared with, the **margin** below which a difference is noise, and the
+outcome — "holds", "does not hold", "inconclusive" (the difference is within the margin, or the
+scenario cannot test the claim) or "not evaluated" (a run is missing). Noise runs are repeated
+over seeds; their spread (2 standard deviations of the paired difference) is the margin. Kinematic
+runs are deterministic: their margin is one control tick for times and ``REL_MARGIN`` for errors.
+
+Trajectory statistics, not extremes: the error is ``Σ_k ‖e_k‖/tol_k`` over the named tasks, the
+time to 10 % and 1 % of its initial value (the first tick after which it stays below), the median
+σ_min along the run. Every number is a pure function of the logs, so of the recordings.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, Sequence
 
 import numpy as np
 
 from cdtsqp.analysis.metrics import run_metrics, steady_state
 from cdtsqp.limits.velocity_box import velocity_box
+from cdtsqp.run.anomalies import still_decaying
 from cdtsqp.run.runlog import RunLog
 
-SIMILAR_RATIO = 2.0  # steady states are "similar" if both within tolerance or within this ratio  [1]
-JUMP_FACTOR = 10.0  # a jump is a discontinuity if ≥ this × the SRI's largest per-tick jump  [1]
+REL_MARGIN = 0.05  # kinematic runs: relative differences below this are noise  [1]
 SINGULAR_SIGMA = 1e-4  # σ_min below this (= β) counts as a singular configuration  [unit of N]
-UNDISTURBED = 0.05  # main-task error change allowed by a null-space task, share of ‖e(0)‖  [1]
+UNDISTURBED = 0.05  # a null-space task may change the main error by this share of its initial value  [1]
 MATCH_QDOT = 1e-6  # QP and closed form "match" if |Δq̇| stays below this  [rad/s]
 BOUND_TOL = 1e-9  # a QP bound is active where q̇ is this close to it  [rad/s]
 NOISE_SIGMAS = 3.0  # measured q may exceed a limit by this many noise σ ...
 SOFT_STOP = 3e-3  # ... plus MuJoCo's soft-stop penetration before it counts as a violation  [rad]
-AS_WELL = 1.05  # the QP converges "at least as well" if its steady error ≤ this × the closed form's
+LIMIT_NEAR = 0.02  # a joint "reaches its limit" within this distance (or at a stop)  [rad]
+OUTCOMES = ("holds", "does not hold", "inconclusive", "not evaluated")
 
 
 class Verdict(NamedTuple):
-    key: str
-    claim: str
-    verdict: str  # holds | partly holds | does not hold | not evaluated
-    evidence: str  # the measured numbers, one sentence
-    reason: str  # likely reason when it does not (fully) hold, else ""
+    key: str  # "2a", "3b", ...
+    figure: str  # "Fig. 2" or "ours"
+    claim: str  # the claim sentence
+    outcome: str  # one of OUTCOMES
+    metric: str  # what is measured, with its unit
+    value: float | None  # the metric's value (None: not evaluated)
+    threshold: str  # the rule that turns the value into the outcome
+    margin: float | None  # differences within ± margin are noise
+    spec: str  # the spec file that reproduces the row
+    evidence: str  # the numbers, one sentence
     numbers: dict[str, Any]
 
 
-def _verdict(parts: list[bool]) -> str:
-    return "holds" if all(parts) else "partly holds" if any(parts) else "does not hold"
+# ------------------------------------------------------------------------------ statistics
 
 
-def _main(log: RunLog) -> list[int]:
-    """Columns of the tasks with a finite tolerance (the main tasks)."""
-    return [j for j, t in enumerate(log.meta.task_names) if math.isfinite(log.meta.tolerances[t])]
+def _cols(log: RunLog, tasks: Sequence[str]) -> list[int]:
+    return [log.meta.task_names.index(t) for t in tasks if t in log.meta.task_names]
 
 
-def normalized_error(log: RunLog) -> np.ndarray:
-    """Σ over the main tasks of ‖e_k‖ / tol_k at each tick  [1] (1 = one tolerance)."""
-    cols = _main(log)
+def normalized(log: RunLog, tasks: Sequence[str]) -> np.ndarray:
+    """Σ over ``tasks`` of ‖e_k‖ / tol_k at each tick  [1] (1 = one tolerance)."""
+    cols = _cols(log, tasks)
     tol = np.array([log.meta.tolerances[log.meta.task_names[j]] for j in cols])
     return (log.err[:, cols] / tol).sum(axis=1) if cols else np.zeros(log.ticks)
 
 
-def steady_normalized(log: RunLog) -> float:
-    """Steady-state value of the normalized main-task error  [1]."""
-    v = steady_state(normalized_error(log))
+def time_to(log: RunLog, tasks: Sequence[str], frac: float) -> float:
+    """First time after which the normalised error stays ≤ frac × its initial value  [s]; inf = never."""
+    e = normalized(log, tasks)
+    if e.size == 0:
+        return math.inf
+    above = np.flatnonzero(~(e <= frac * e[0]))
+    if above.size == 0:
+        return 0.0
+    return math.inf if above[-1] == e.size - 1 else float((above[-1] + 1) * log.meta.dt)
+
+
+def steady(log: RunLog, tasks: Sequence[str]) -> float:
+    """Median normalised error over the last 10 % of the run  [1]."""
+    v = steady_state(normalized(log, tasks))
     return math.inf if v is None else v
 
 
-def iae(log: RunLog) -> float:
-    """∫ normalized main-task error dt  [s]."""
-    return float(normalized_error(log).sum() * log.meta.dt)
+def iae(log: RunLog, tasks: Sequence[str]) -> float:
+    """∫ normalised error dt  [s]."""
+    return float(normalized(log, tasks).sum() * log.meta.dt)
 
 
-def max_jump(log: RunLog) -> tuple[float, int]:
-    """Largest per-tick change of the command max_j |q̇_j(k+1) − q̇_j(k)| [rad/s] and its tick."""
-    if log.ticks < 2:
-        return 0.0, 0
-    d = np.abs(np.diff(log.qdot, axis=0)).max(axis=1)
-    k = int(np.argmax(d))
-    return float(d[k]), k + 1
+def sigma_median(log: RunLog) -> float:
+    s = np.asarray(log.sigma_min)
+    s = s[np.isfinite(s)]
+    return float(np.median(s)) if s.size else math.nan
 
 
-def conv_time(log: RunLog) -> float:
-    t = run_metrics(log).converge_time
-    return math.inf if t is None else t
+def converged(log: RunLog, tasks: Sequence[str]) -> bool:
+    """Every task within its tolerance at the end, and staying there (summary's converge time)."""
+    m = run_metrics(log)
+    return all(t.converge_time is not None for t in m.tasks if t.name in tasks)
 
 
-def _s(x: float | None, unit: str = "", digits: int = 3) -> str:
-    if x is None:
-        return "—"
-    if isinstance(x, float) and not math.isfinite(x):
-        return "never" if unit == "s" else "∞"
-    return f"{x:.{digits}g}" + (f" {unit}" if unit else "")
+def max_jump(log: RunLog) -> float:
+    """Largest per-tick change of the command max_j |q̇_j(k+1) − q̇_j(k)|  [rad/s]."""
+    return float(np.abs(np.diff(log.qdot, axis=0)).max()) if log.ticks > 1 else 0.0
 
 
-def _missing(key: str, claim: str, runs: dict[str, RunLog], need: list[str]) -> Verdict | None:
-    lost = [n for n in need if n not in runs or runs[n].ticks == 0]
-    if lost:
-        return Verdict(key, claim, "not evaluated", f"missing runs: {', '.join(lost)}", "", {})
-    return None
-
-
-# ------------------------------------------------------------------------------ the paper
-
-
-def sri_faster_than_dls(runs: dict[str, RunLog], dls: str = "cf-dls", sri: str = "cf-sri") -> Verdict:
-    """Claim 1 (Fig. 2): SRI converges faster than DLS; the steady states are similar."""
-    claim = "SRI converges faster than DLS; steady states similar (Fig. 2)"
-    if (m := _missing("1", claim, runs, [dls, sri])):
-        return m
-    td, ts = conv_time(runs[dls]), conv_time(runs[sri])
-    ed, es = steady_normalized(runs[dls]), steady_normalized(runs[sri])
-    faster = ts < td
-    similar = (ed <= 1 and es <= 1) or (max(ed, es) <= SIMILAR_RATIO * min(ed, es))
-    sig = runs[sri].sigma_min
-    damped = float(np.mean(runs[sri].damping > 0)) if runs[sri].ticks else 0.0
-    ev = (f"converged at {_s(ts, 's')} (SRI) vs {_s(td, 's')} (DLS); steady-state Σ‖e‖/tol "
-          f"{_s(es)} (SRI) vs {_s(ed)} (DLS); SRI damped σ_min on {damped:.0%} of its ticks "
-          f"(median σ_min {_s(float(np.median(sig)))})")
-    reason = ""
-    if not faster:
-        cd, cs = runs[dls].meta.controller_config, runs[sri].meta.controller_config
-        lam = _s(cd.get("lambda_", cd.get("lambda")))
-        lmax, mu = _s(cs.get("lambda_max")), _s(cs.get("mu"))
-        dls_sig = float(np.median(runs[dls].sigma_min))
-        reason = (f"with λ_DLS = {lam} below the singular values met (median σ_min {_s(dls_sig)} under DLS) "
-                  f"DLS is almost the pseudo-inverse, while SRI damps the σ_min direction with up to "
-                  f"λ_Max = {lmax} whenever σ_min < μ = {mu}, which is {damped:.0%} of this run: SRI can "
-                  "only be the faster one where σ_min ≈ λ_DLS")
-        if ts == td:
-            reason = "both converge at the same tick: " + reason
-    elif not similar:
-        reason = "the steady states differ by more than a factor 2: the slower law ends near a singular configuration"
-    return Verdict("1", claim, _verdict([faster, similar]), ev, reason,
-                   dict(t_sri=ts, t_dls=td, ss_sri=es, ss_dls=ed, sri_damped_share=damped))
-
-
-def tsvd_worst(runs: dict[str, RunLog], tsvd: str = "cf-tsvd", others: tuple[str, ...] = ("cf-dls", "cf-sri"),
-               threshold: float = 1e-2) -> Verdict:
-    """Claim 2 (Fig. 3): the truncated pseudo-inverse is the worst and discontinuous at singularities."""
-    claim = "Truncated pseudo-inverse is worst and discontinuous at singular configurations (Fig. 3)"
-    if (m := _missing("2", claim, runs, [tsvd, *others])):
-        return m
-    scores = {n: iae(runs[n]) for n in (tsvd, *others, "cf-pinv") if n in runs}
-    worst = max((n for n in (tsvd, *others)), key=lambda n: scores[n])
-    jt, kt = max_jump(runs[tsvd])
-    ref = max(max_jump(runs[n])[0] for n in others if "sri" in n) if any("sri" in n for n in others) else 0.0
-    sig = runs[tsvd].sigma_min
-    crossings = np.flatnonzero(np.diff(np.sign(sig - threshold)) != 0) + 1
-    near = crossings.size > 0 and int(np.min(np.abs(crossings - kt))) <= 2
-    discontinuous = crossings.size > 0 and jt >= JUMP_FACTOR * max(ref, 1e-12)
-    ev = ("∫Σ‖e‖/tol dt of the main task: " + ", ".join(f"{n} {_s(v)} s" for n, v in scores.items())
-          + f"; largest command jump {_s(jt, 'rad/s')} for tsvd (tick {kt}, {'at' if near else 'not at'} a "
-          f"σ_min crossing of {threshold:g}; {crossings.size} crossings) vs {_s(ref, 'rad/s')} for SRI")
-    reasons = []
-    if worst != tsvd:
-        qd = {n: run_metrics(runs[n]).qdot_max for n in (tsvd, worst)}
-        reasons.append(f"{worst}, not tsvd, has the largest main-task error integral: it commands up to "
-                       f"{_s(qd[worst], 'rad/s')} near the singular configuration and drifts off the task, "
-                       f"while tsvd ({_s(qd[tsvd], 'rad/s')} at most) only gives up the σ_min direction "
-                       "and stays at the truncation threshold")
-    if not discontinuous:
-        reasons.append("σ_min never crossed the truncation threshold" if crossings.size == 0 else
-                       "the truncated direction carried little error, so dropping it hardly changed q̇")
-    return Verdict("2", claim, _verdict([worst == tsvd, discontinuous]), ev, "; ".join(reasons),
-                   dict(iae=scores, worst=worst, tsvd_jump=jt, sri_jump=ref, crossings=int(crossings.size)))
-
-
-def sri_physical(runs: dict[str, RunLog], dls: str = "cf-dls", sri: str = "cf-sri") -> Verdict:
-    """Claim 3 (Fig. 4): SRI keeps σ_min higher than DLS, has a smaller steady error, no singularity."""
-    claim = ("On the physical setup SRI keeps σ_min higher than DLS and has a smaller steady-state "
-             "error; no singular configuration is reached (Fig. 4)")
-    if (m := _missing("3", claim, runs, [dls, sri])):
-        return m
-    md, ms = run_metrics(runs[dls]), run_metrics(runs[sri])
-    higher = (ms.sigma_min_min or 0) > (md.sigma_min_min or 0)
-    ed, es = steady_normalized(runs[dls]), steady_normalized(runs[sri])
-    smaller = es < ed
-    regular = (ms.sigma_min_min or 0) >= SINGULAR_SIGMA
-    ev = (f"min σ_min {_s(ms.sigma_min_min)} (SRI) vs {_s(md.sigma_min_min)} (DLS), median "
-          f"{_s(ms.sigma_min_median)} vs {_s(md.sigma_min_median)}; steady Σ‖e‖/tol {_s(es)} (SRI) vs "
-          f"{_s(ed)} (DLS); max |q̇| {_s(ms.qdot_max, 'rad/s')} (SRI) vs {_s(md.qdot_max, 'rad/s')} (DLS)")
-    reason = ""
-    if not (higher and smaller and regular):
-        big = max(ms.qdot_max or 0, md.qdot_max or 0)
-        reason = ("the null-space joint-limit step of law (8), z = (N_s P)⁺ r, is ill-conditioned: on this "
-                  "mirrored task the one free direction is antisymmetric and the joint-limit gradient "
-                  "symmetric, so N_s P → 0 near every mirrored configuration; cdtsqp damps (N_s P)⁺ with "
-                  "the law's own inversion, which bounds its gain by 1/(2λ) (500 for λ_DLS = 1e-3, 50 for "
-                  f"λ_Max = 1e-2), and the measurement noise still turns it into bursts of up to {_s(big, 'rad/s')}"
-                  if big > 10 else "the two damped laws end in similar configurations")
-    return Verdict("3", claim, _verdict([higher, smaller, regular]), ev, reason,
-                   dict(sigma_min_sri=ms.sigma_min_min, sigma_min_dls=md.sigma_min_min, ss_sri=es, ss_dls=ed))
-
-
-def _margin(log: RunLog) -> float:
+def limit_margin(log: RunLog) -> float:
+    """Closest approach of the measured q to a limit over the run  [rad] (< 0: past it)."""
     m = log.meta
     return float(np.min(np.minimum(log.q - m.q_min, m.q_max - log.q))) if log.ticks else math.nan
 
 
-def jla_helps(runs: dict[str, RunLog], with_: str = "cf-sri", without: str = "cf-sri-nojla") -> Verdict:
-    """Claim 4 (Fig. 5–6): null-space joint-limit avoidance lowers the steady error, keeps joints off
-    their limits, and does not disturb the main task."""
-    claim = ("Joint-limit avoidance in the null space reduces the steady-state error and keeps the "
-             "joints off their limits, without disturbing the main task (Fig. 5–6)")
-    if (m := _missing("4", claim, runs, [with_, without])):
+def joints_at_limits(log: RunLog, near: float = LIMIT_NEAR) -> tuple[str, ...]:
+    """Joints that hit a stop or came within ``near`` of a limit."""
+    m = log.meta
+    close = (np.minimum(log.q - m.q_min, m.q_max - log.q) <= near) | log.at_stop
+    return tuple(j for j, c in zip(m.joint_names, close.any(axis=0)) if c)
+
+
+def paired(a: Sequence[float], b: Sequence[float]) -> tuple[float, float]:
+    """Mean of a − b over seeds and its noise margin (2 σ of the differences; 0 for one seed)."""
+    d = np.asarray(a, float) - np.asarray(b, float)
+    d = d[np.isfinite(d)] if np.isfinite(d).any() else d
+    if d.size == 0:
+        return math.nan, math.nan
+    return float(np.mean(d)), float(2.0 * np.std(d, ddof=1)) if d.size > 1 else 0.0
+
+
+# ------------------------------------------------------------------------------ the verdict rule
+
+
+def decide(value: float, margin: float) -> str:
+    """holds if value > margin, does not hold if value < −margin, else inconclusive."""
+    if value is None or not math.isfinite(value):
+        return "inconclusive" if value is None or math.isnan(value) else ("holds" if value > 0 else "does not hold")
+    return "holds" if value > margin else "does not hold" if value < -margin else "inconclusive"
+
+
+def _missing(key: str, fig: str, claim: str, spec: str, runs: dict[str, Any], need: list[str]) -> Verdict | None:
+    lost = [n for n in need if not runs.get(n)]
+    if lost:
+        return Verdict(key, fig, claim, "not evaluated", "", None, "", None, spec,
+                       f"missing runs: {', '.join(lost)}", {})
+    return None
+
+
+def _g(x: float, unit: str = "") -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "—"
+    if isinstance(x, float) and math.isinf(x):
+        return "never" if unit == "s" else "∞"
+    return f"{x:.3g}" + (f" {unit}" if unit else "")
+
+
+def _seeds(runs: dict[str, list[RunLog]], name: str) -> list[RunLog]:
+    return [g for g in runs.get(name, []) if g.ticks]
+
+
+# ------------------------------------------------------------------------------ faster / slower
+
+
+def faster(key: str, fig: str, claim: str, spec: str, runs: dict[str, list[RunLog]], fast: str, slow: str,
+           tasks: Sequence[str], frac: float = 0.01) -> Verdict:
+    """``fast`` reaches ``frac`` of its initial error before ``slow``: value = t_slow − t_fast [s]."""
+    if (m := _missing(key, fig, claim, spec, runs, [fast, slow])):
         return m
-    a, b = runs[with_], runs[without]
-    ma, mb = run_metrics(a), run_metrics(b)
-    ea, eb = steady_normalized(a), steady_normalized(b)
-    first = np.flatnonzero(b.at_stop.any(axis=1))
-    k = int(first[0]) if first.size else min(a.ticks, b.ticks)
-    k = min(k, a.ticks, b.ticks)
-    na, nb = normalized_error(a)[:k], normalized_error(b)[:k]
+    a, b = _seeds(runs, slow), _seeds(runs, fast)
+    ts, tf = [time_to(g, tasks, frac) for g in a], [time_to(g, tasks, frac) for g in b]
+    d, margin = paired(ts, tf)
+    margin = max(margin, 2 * a[0].meta.dt)
+    out = decide(d, margin)
+    t10 = [time_to(g, tasks, 0.1) for g in b], [time_to(g, tasks, 0.1) for g in a]
+    ev = (f"time to {frac:.0%} of the initial error: {fast} {_g(float(np.mean(tf)), 's')}, {slow} "
+          f"{_g(float(np.mean(ts)), 's')} (10 %: {_g(float(np.mean(t10[0])), 's')} vs {_g(float(np.mean(t10[1])), 's')})"
+          f"; median σ_min {_g(sigma_median(b[0]))} vs {_g(sigma_median(a[0]))}; {len(a)} run(s) each")
+    if all(math.isinf(x) for x in ts + tf):
+        out, ev = "inconclusive", ev + "; neither reaches it"
+    return Verdict(key, fig, claim, out, f"t_{frac:.0%}({slow}) − t_{frac:.0%}({fast}) [s]", d,
+                   "> margin: holds; < −margin: does not hold", margin, spec, ev,
+                   dict(t_fast=tf, t_slow=ts, diff=d, margin=margin))
+
+
+def less_noticeable(key: str, fig: str, claim: str, spec: str, runs: dict[str, list[RunLog]], a: str, b: str,
+                    tasks: Sequence[str]) -> Verdict:
+    """The gap between two runs shrinks at steady state: value = |gap at t_10 %| − |gap at the end| (relative)."""
+    if (m := _missing(key, fig, claim, spec, runs, [a, b])):
+        return m
+    A, B = _seeds(runs, a)[0], _seeds(runs, b)[0]
+    ea, eb = normalized(A, tasks), normalized(B, tasks)
+    k = min(ea.size, eb.size)
+    t = time_to(A, tasks, 0.1)
+    i = min(k - 1, int(t / A.meta.dt)) if math.isfinite(t) else k // 2
+    rel = lambda x, y: abs(x - y) / max(x, y, 1e-300)  # noqa: E731
+    mid, end = rel(ea[i], eb[i]), rel(steady(A, tasks), steady(B, tasks))
+    d = mid - end
+    ev = (f"relative gap {_g(mid)} at t = {i * A.meta.dt:.2f} s (when {a} reaches 10 %), {_g(end)} at steady state")
+    return Verdict(key, fig, claim, decide(d, REL_MARGIN), "relative gap mid-run − at steady state [1]", d,
+                   "> margin: holds", REL_MARGIN, spec, ev, dict(mid=mid, end=end))
+
+
+def both_converge(key: str, fig: str, claim: str, spec: str, runs: dict[str, list[RunLog]], names: Sequence[str],
+                  tasks: Sequence[str], expect: bool = True) -> Verdict:
+    """Every seed of every named run converges (``expect``) — or none does (``expect=False``)."""
+    if (m := _missing(key, fig, claim, spec, runs, list(names))):
+        return m
+    rows, decaying, ok = [], [], 0
+    total = 0
+    for n in names:
+        for g in _seeds(runs, n):
+            c = converged(g, tasks)
+            total += 1
+            ok += c == expect
+            if not c and still_decaying(g)[0]:
+                decaying.append(n)
+            rows.append(f"{n}: {'converged' if c else 'not converged'} (steady {_g(steady(g, tasks))})")
+    share = ok / total
+    out = "holds" if share == 1.0 else "does not hold" if share == 0.0 else "inconclusive"
+    if decaying and out != "holds":
+        out = "inconclusive"
+    ev = "; ".join(sorted(set(rows))[:6]) + (f"; still decaying at the end: {', '.join(sorted(set(decaying)))}"
+                                             if decaying else "")
+    return Verdict(key, fig, claim, out, f"share of runs {'converged' if expect else 'not converged'} [1]", share,
+                   "1: holds; 0: does not hold; between, or still decaying: inconclusive", None, spec, ev,
+                   dict(share=share, runs=total, still_decaying=decaying))
+
+
+def lower(key: str, fig: str, claim: str, spec: str, runs: dict[str, list[RunLog]], small: str, big: str,
+          stat, metric: str, unit: str = "") -> Verdict:
+    """``stat(small) < stat(big)`` beyond the margin: value = stat(big) − stat(small)."""
+    if (m := _missing(key, fig, claim, spec, runs, [small, big])):
+        return m
+    s, b = [stat(g) for g in _seeds(runs, small)], [stat(g) for g in _seeds(runs, big)]
+    d, margin = paired(b, s)
+    if len(s) < 2:
+        margin = REL_MARGIN * max(abs(float(np.mean(b))), abs(float(np.mean(s))))
+    ev = (f"{metric}: {small} {_g(float(np.mean(s)), unit)}, {big} {_g(float(np.mean(b)), unit)} "
+          f"({len(s)} run(s) each{', spread 2σ' if len(s) > 1 else ''})")
+    return Verdict(key, fig, claim, decide(d, margin), f"{metric} of {big} − {small} {('[' + unit + ']') if unit else ''}",
+                   d, "> margin: holds; < −margin: does not hold", margin, spec, ev,
+                   dict(small=s, big=b, diff=d, margin=margin))
+
+
+# ------------------------------------------------------------------------------ specific rows
+
+
+def tsvd_discontinuous(key: str, spec: str, runs: dict[str, list[RunLog]], tsvd: str, ref: str,
+                       threshold: float) -> Verdict:
+    """Fig. 3: tsvd's command jumps where σ_min crosses its threshold; value = jump(tsvd)/jump(ref) − 1."""
+    claim = "the truncated pseudo-inverse introduces discontinuities in every singular position (Fig. 3)"
+    if (m := _missing(key, "Fig. 3", claim, spec, runs, [tsvd, ref])):
+        return m
+    T, R = _seeds(runs, tsvd)[0], _seeds(runs, ref)[0]
+    sig = T.sigma_min
+    crossings = int(np.count_nonzero(np.diff(np.sign(sig - threshold)) != 0))
+    jt, jr = max_jump(T), max_jump(R)
+    d = jt / max(jr, 1e-12) - 1.0
+    ev = (f"σ_min crosses the truncation threshold {threshold:g} {crossings} times; largest per-tick command jump "
+          f"{_g(jt, 'rad/s')} (tsvd) vs {_g(jr, 'rad/s')} ({ref}); median σ_min {_g(sigma_median(T))}")
+    out = decide(d, 1.0) if crossings else "inconclusive"
+    if not crossings:
+        ev += ": the run meets no singular position, so the claim is not tested here"
+    return Verdict(key, "Fig. 3", claim, out, f"max jump(tsvd) / max jump({ref}) − 1 [1]", d,
+                   "> margin (a jump at least twice the reference's) with a σ_min crossing: holds", 1.0, spec, ev,
+                   dict(crossings=crossings, tsvd_jump=jt, ref_jump=jr))
+
+
+def worst(key: str, spec: str, runs: dict[str, list[RunLog]], candidate: str, others: Sequence[str],
+          tasks: Sequence[str]) -> Verdict:
+    """Fig. 3: ``candidate`` has the largest main-task ∫error: value = (iae(cand) − max others)/max others."""
+    claim = "comparing the three inversions, the truncated Moore-Penrose yields the worst result (Fig. 3)"
+    if (m := _missing(key, "Fig. 3", claim, spec, runs, [candidate, *others])):
+        return m
+    scores = {n: iae(_seeds(runs, n)[0], tasks) for n in (candidate, *others)}
+    top = max(scores[n] for n in others)
+    d = (scores[candidate] - top) / max(top, 1e-300)
+    ev = "∫Σ‖e‖/tol dt of the main task: " + ", ".join(f"{n} {_g(v, 's')}" for n, v in scores.items())
+    return Verdict(key, "Fig. 3", claim, decide(d, REL_MARGIN), f"(IAE({candidate}) − max IAE(others)) / max [1]", d,
+                   "> margin: holds; < −margin: does not hold", REL_MARGIN, spec, ev, dict(iae=scores))
+
+
+def no_singularity(key: str, spec: str, runs: dict[str, list[RunLog]], names: Sequence[str]) -> Verdict:
+    claim = "no singular configuration was reached (Fig. 4b)"
+    if (m := _missing(key, "Fig. 4", claim, spec, runs, list(names))):
+        return m
+    lows = [float(np.nanmin(g.sigma_min)) for n in names for g in _seeds(runs, n)]
+    v = min(lows)
+    return Verdict(key, "Fig. 4", claim, "holds" if v >= SINGULAR_SIGMA else "does not hold",
+                   "smallest σ_min over all runs [unit of N]", v, f"≥ {SINGULAR_SIGMA:g} (= β): holds", None, spec,
+                   f"min σ_min {_g(v)} over {len(lows)} runs of {', '.join(names)}", dict(sigma_min=lows))
+
+
+def limits_reached(key: str, spec: str, runs: dict[str, list[RunLog]], name: str, count: int = 2) -> Verdict:
+    claim = "without the null-space task two joints reach their limits (Fig. 6b)"
+    if (m := _missing(key, "Fig. 6", claim, spec, runs, [name])):
+        return m
+    hit = [joints_at_limits(g) for g in _seeds(runs, name)]
+    n = float(np.median([len(h) for h in hit]))
+    ev = f"joints at a limit (within {LIMIT_NEAR:g} rad or at a stop): " + "; ".join(", ".join(h) or "none" for h in hit[:3])
+    return Verdict(key, "Fig. 6", claim, "holds" if n >= count else "does not hold",
+                   "joints at a limit, median over seeds [1]", n, f"≥ {count}: holds", None, spec, ev,
+                   dict(joints=[list(h) for h in hit]))
+
+
+def undisturbed(key: str, spec: str, runs: dict[str, list[RunLog]], with_: str, without: str,
+                tasks: Sequence[str]) -> Verdict:
+    """Fig. 5–6: before the run without avoidance meets a limit, the main error differs little."""
+    claim = "the null-space task works without affecting the effector's position (Fig. 5–6)"
+    if (m := _missing(key, "Fig. 5", claim, spec, runs, [with_, without])):
+        return m
+    a, b = _seeds(runs, with_)[0], _seeds(runs, without)[0]
+    hit = np.flatnonzero(b.at_stop.any(axis=1))
+    k = min(int(hit[0]) if hit.size else b.ticks, a.ticks, b.ticks)
+    na, nb = normalized(a, tasks)[:k], normalized(b, tasks)[:k]
     change = float(np.max(np.abs(na - nb)) / max(nb[0], 1e-12)) if k else math.nan
-    lower, off, calm = ea < eb, ma.stop_events == 0 and _margin(a) > _margin(b), change <= UNDISTURBED
-    ev = (f"steady Σ‖e‖/tol {_s(ea)} with vs {_s(eb)} without; stop events {ma.stop_events} with "
-          f"({', '.join(ma.joints_at_stops) or 'none'}) vs {mb.stop_events} without "
-          f"({', '.join(mb.joints_at_stops) or 'none'}); closest approach to a limit {_s(_margin(a), 'rad')} "
-          f"vs {_s(_margin(b), 'rad')}; before the first stop (t = {k * a.meta.dt:.2f} s) the main-task "
-          f"error differs by up to {change:.1%} of its initial value; max |q̇| {_s(ma.qdot_max, 'rad/s')} with")
-    reason = ""
-    if not (lower and off and calm):
-        reason = ("the avoidance step z = (N_s P)⁺ r of law (8) is near-singular where the free direction is "
-                  "orthogonal to the joint-limit gradient (every mirrored configuration of this task): "
-                  "noise-free it does nothing there; with noise its damped inverse still bursts"
-                  if (ma.qdot_max or 0) > 10 or change > UNDISTURBED else
-                  "the free DOF cannot move the joints that reach their stops far enough")
-    return Verdict("4", claim, _verdict([lower, off, calm]), ev, reason,
-                   dict(ss_with=ea, ss_without=eb, stops_with=ma.stop_events, stops_without=mb.stop_events,
-                        disturbance=change))
-
-
-# ------------------------------------------------------------------------------ ours
+    return Verdict(key, "Fig. 5", claim, decide(UNDISTURBED - change, 0.0) if k else "inconclusive",
+                   "max |Δ main error| / initial, before the first stop [1]", change, f"≤ {UNDISTURBED:g}: holds",
+                   None, spec, f"up to t = {k * a.meta.dt:.2f} s the main error differs by {change:.1%} of its initial value",
+                   dict(change=change, window_s=k * a.meta.dt))
 
 
 def _active_from(log: RunLog) -> int:
@@ -237,74 +326,40 @@ def _active_from(log: RunLog) -> int:
     return int(hit[0]) if hit.size else log.ticks
 
 
-def qp_matches_sri(pairs: list[tuple[str, RunLog, RunLog]]) -> Verdict:
-    """Ours (a): QP-SRI computes the closed-form SRI command while no limit is active.
-
-    ``pairs``: (experiment, closed-form SRI run, QP-SRI run) on the same main-task-only scenario.
-    """
-    claim = "QP-SRI matches closed-form SRI while no limit is active (ours)"
-    if not pairs:
-        return Verdict("5", claim, "not evaluated", "no experiment ran both cf-sri and qp-sri on a main task alone", "", {})
-    parts, texts, nums = [], [], {}
-    for label, cf, qp in pairs:
-        stops = [np.flatnonzero(g.at_stop.any(axis=1)) for g in (cf, qp)]
-        k = min([_active_from(qp), cf.ticks, qp.ticks] + [int(s[0]) for s in stops if s.size])
-        dq = float(np.max(np.abs(cf.qdot[:k] - qp.qdot[:k]))) if k else math.nan
-        de = float(np.max(np.abs(cf.err[:k] - qp.err[:k]))) if k else math.nan
-        ok = k > 0 and dq <= MATCH_QDOT
-        parts.append(ok)
-        nums[label] = dict(window_s=k * cf.meta.dt, max_dqdot=dq, max_derr=de)
-        texts.append(f"{label}: over the first {k * cf.meta.dt:.2f} s (until a bound is active or a joint stops) "
-                     f"max |Δq̇| = {_s(dq, 'rad/s')}, max |Δ‖e‖| = {_s(de)}")
-    reason = "" if all(parts) else ("the QP solver's tolerance or a regularisation term separates the two "
-                                    "beyond 1e-6 rad/s, and the closed loop amplifies it near a singularity")
-    return Verdict("5", claim, _verdict(parts), "; ".join(texts), reason, nums)
+def qp_matches(key: str, spec: str, runs: dict[str, list[RunLog]], cf: str, qp: str) -> Verdict:
+    """Ours: the QP solver (shortcut off: solved on every tick) reproduces the closed form while no bound is active."""
+    claim = "QP-SRI, solved on every tick, equals closed-form SRI while no bound is active (ours)"
+    if (m := _missing(key, "ours", claim, spec, runs, [cf, qp])):
+        return m
+    a, b = _seeds(runs, cf)[0], _seeds(runs, qp)[0]
+    shortcut = b.meta.controller_config.get("shortcut", True)
+    solved = int(np.count_nonzero(np.asarray(b.solve_us) > 0))
+    k = min(_active_from(b), a.ticks, b.ticks)
+    dq = float(np.max(np.abs(a.qdot[:k] - b.qdot[:k]))) if k else math.nan
+    ev = (f"over the first {k * a.meta.dt:.2f} s (until a bound is active) max |Δq̇| = {_g(dq, 'rad/s')}; the "
+          f"solver ran on {solved} of {b.ticks} ticks (shortcut {'on' if shortcut else 'off'})")
+    out = decide(MATCH_QDOT - dq, 0.0) if k else "inconclusive"
+    if shortcut or solved < k:
+        out, ev = "inconclusive", ev + ": with the shortcut on, the closed form is compared with itself"
+    return Verdict(key, "ours", claim, out, "max |q̇_QP − q̇_cf| before a bound is active [rad/s]", dq,
+                   f"≤ {MATCH_QDOT:g}: holds", None, spec, ev, dict(window_s=k * a.meta.dt, max_dqdot=dq, solved=solved))
 
 
-def qp_within_limits(groups: dict[str, dict[str, RunLog]], noise: dict[str, float]) -> Verdict:
-    """Ours (b): the QP never violates its hard limits, and converges at least as well where the
-    closed form hits its stops. ``groups``: experiment → {controller: log}; ``noise``: σ [rad]."""
-    claim = ("QP with hard limits never violates them and converges at least as well where the "
-             "closed form hits its stops (ours)")
-    clean, texts, better, nums = [], [], [], {}
-    for label, runs in groups.items():
-        sigma = noise.get(label)  # None: kinematic (rigid stops, exact q)
-        margin = 0.0 if sigma is None else NOISE_SIGMAS * sigma + SOFT_STOP
-        for name, log in runs.items():
-            if log.meta.controller_config.get("type") != "qp" or not log.ticks:
-                continue
-            m = log.meta
-            over = int(((log.q < m.q_min - margin) | (log.q > m.q_max + margin)).sum())
-            met = run_metrics(log)
-            ok = (met.stop_events == 0 and met.velocity_violations == 0 and met.position_violations == 0
-                  and over == 0)
-            clean.append(ok)
-            nums[f"{label}/{name}"] = dict(stops=met.stop_events, velocity=met.velocity_violations,
-                                           position_commands=met.position_violations,
-                                           position_beyond_margin=over, max_penetration=met.max_penetration)
-            if not ok:
-                texts.append(f"{label}/{name}: {met.stop_events} stops, {met.velocity_violations} velocity "
-                             f"violations, {met.position_violations} commands past a limit, {over} measured "
-                             "positions past a limit beyond noise")
-            twin = runs.get(name.replace("qp-", "cf-", 1))
-            if twin is not None and run_metrics(twin).stop_events > 0:
-                eq, ec = steady_normalized(log), steady_normalized(twin)
-                better.append(eq <= AS_WELL * ec)
-                texts.append(f"{label}: {twin.meta.controller} hits {run_metrics(twin).stop_events} stops, steady "
-                             f"Σ‖e‖/tol {_s(ec)}; {name} {_s(eq)}")
-    if not clean:
-        return Verdict("6", claim, "not evaluated", "no QP run", "", {})
-    n_runs = len(clean)
-    head = (f"{sum(clean)} of {n_runs} QP runs without a stop event, a velocity violation, a command past a "
-            f"position limit, or a measured position past one beyond noise (3σ + 3 mrad soft stop in MuJoCo, "
-            f"0 in kinematic runs)")
-    parts = [all(clean)] + ([all(better)] if better else [])
-    reason = ""
-    if not all(clean):
-        reason = "a QP run left its box: its fallback command or a solver tolerance let a joint through"
-    elif better and not all(better):
-        reason = ("the QP stops short of the limit (γ-scaled position bounds) but the target still needs the "
-                  "blocked joints, so part of the error remains")
-    if not better:
-        head += "; no closed-form run hit a stop, so the second half was not tested"
-    return Verdict("6", claim, _verdict(parts), "; ".join([head] + texts), reason, nums)
+def qp_within_limits(key: str, spec: str, runs: dict[str, list[RunLog]], names: Sequence[str],
+                     noise: float | None) -> Verdict:
+    """Ours: QP runs never command past their limits nor leave them beyond noise."""
+    claim = "the QP with hard limits never violates them (ours)"
+    if (m := _missing(key, "ours", claim, spec, runs, list(names))):
+        return m
+    margin = 0.0 if noise is None else NOISE_SIGMAS * noise + SOFT_STOP
+    bad, rows = 0, []
+    for n in names:
+        for g in _seeds(runs, n):
+            mt = run_metrics(g)
+            over = int(((g.q < g.meta.q_min - margin) | (g.q > g.meta.q_max + margin)).any(axis=1).sum())
+            ticks = mt.position_violation_ticks + mt.velocity_violation_ticks + over
+            bad += ticks
+            rows.append(f"{n}: {mt.position_violation_ticks} / {mt.velocity_violation_ticks} ticks commanded past the "
+                        f"position / velocity limits, {over} ticks measured beyond {margin:g} rad")
+    return Verdict(key, "ours", claim, "holds" if bad == 0 else "does not hold", "ticks with a violation [ticks]",
+                   float(bad), "0: holds", None, spec, "; ".join(rows[:4]), dict(violation_ticks=bad))

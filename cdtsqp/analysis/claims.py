@@ -117,7 +117,8 @@ def joints_at_limits(log: RunLog, near: float = LIMIT_NEAR) -> tuple[str, ...]:
 
 def paired(a: Sequence[float], b: Sequence[float]) -> tuple[float, float]:
     """Mean of a − b over seeds and its noise margin (2 σ of the differences; 0 for one seed)."""
-    d = np.asarray(a, float) - np.asarray(b, float)
+    with np.errstate(invalid="ignore"):  # inf − inf (neither run gets there) is NaN: no difference measured
+        d = np.asarray(a, float) - np.asarray(b, float)
     d = d[np.isfinite(d)] if np.isfinite(d).any() else d
     if d.size == 0:
         return math.nan, math.nan

@@ -101,3 +101,27 @@ def test_posture_to_the_centres_is_gradient_projection_for_every_law(inversion):
             qp = QpController("q", QpConfig(damping=inversion, priority="strict", shortcut=False))
             got = qp.compute(ControlProblem([[main], [posture]], -big, big)).qdot
             assert np.allclose(got, expected, rtol=1e-5, atol=1e-7)
+
+
+def test_leverage_vanishes_at_mirrored_configurations_of_the_tray_task():
+    """The first-order null-leverage fact (docs/design.md §5.2) on the physical tray task."""
+    from types import SimpleNamespace
+
+    from cdtsqp.analysis.leverage import leverage_series
+    from cdtsqp.analysis.reproduce import PAPER_DIR
+    from cdtsqp.scenario.scenario import load_scenario
+
+    s = load_scenario(PAPER_DIR / "fig4_physical.yaml")
+    r = s.robot
+    mirror = np.array([1, -1, -1, -1, -1] * 2)  # left ↔ right: pitch equal, roll/yaw opposite
+    qs = []
+    for _ in range(20):
+        left = RNG.uniform(r.q_min[:5] + 0.1, r.q_max[:5] - 0.1)
+        right = left * mirror[:5]
+        qs.append(np.clip(np.r_[left, right], r.q_min, r.q_max))
+    qs.append(load_scenario(PAPER_DIR / "fig5_6_joint_limits.yaml").theta0)  # an uneven start
+    log = SimpleNamespace(q=np.array(qs), ticks=len(qs), meta=SimpleNamespace(dt=1.0))
+    _, lev = leverage_series(s, log, every=1)
+    mirrored = [lv for q, lv in zip(qs[:-1], lev[:-1]) if np.allclose(q[5:], q[:5] * mirror[:5])]
+    assert len(mirrored) >= 10 and max(mirrored) < 1e-6
+    assert lev[-1] > 1e-3

@@ -30,7 +30,7 @@ from cdtsqp.analysis.compare import (
 )
 from cdtsqp.analysis.metrics import scenario_units
 from cdtsqp.analysis.provenance import provenance
-from cdtsqp.analysis.report import Heading, Para, Table, write_report
+from cdtsqp.analysis.report import Figure, Heading, Para, Table, write_report
 from cdtsqp.control.config import ClosedFormConfig, parse_config
 from cdtsqp.data import TASKS_DIR
 from cdtsqp.errors import SpecError
@@ -291,10 +291,13 @@ def reproduce(out: Path | None = None, force: bool = False, progress: Progress |
         sub = target / exp.key
         sub.mkdir(exist_ok=True)
         mu = next((c.mu for c in s0.spec.controllers.values() if getattr(c, "inversion", "") == "sri"), None)
+        lev = _leverage(s0, scs, logs, sub) if exp.without or exp.law8 else None
         comps[exp.key] = write_comparison(
             sub, [r.log for r in results], title=exp.title, intro=intro, units=scenario_units(s0), mu=mu,
             model_path=s0.robot.model_path, stopped=[r.stopped for r in results],
             info={"experiment": exp.key, "spec_path": str(s0.path), "simulator": sim.type})
+        if lev is not None:
+            comps[exp.key].blocks.insert(_body_len(comps[exp.key]), Figure(lev, LEVERAGE_CAPTION))
     verdicts = evaluate(runs, tasks, noise, reach)
     seconds = time.perf_counter() - t0
     seeds = sorted({int(getattr(s.spec.simulator, "seed", 0)) for _, scs in plan for s in scs
@@ -320,6 +323,21 @@ def reproduce(out: Path | None = None, force: bool = False, progress: Progress |
                            encoding="utf-8")
     return Reproduction(target, verdicts, comps, {"report.md": md, "report.html": page, "claims.json": claims_json},
                         seconds)
+
+
+LEVERAGE_CAPTION = ("Null-space leverage |∇s·n|/‖∇s‖ of the joint-limit gradient (s = ½‖Θ − Θ̄‖²) along the SRI "
+                    "runs, recomputed from the logged Θ: 0 means the free direction cannot move the joints toward "
+                    "their centres (docs/design.md §5.2).")
+
+
+def _leverage(s0: Scenario, scs: list[Scenario], logs: dict[str, RunLog], sub: Path) -> Path | None:
+    """leverage.png of the spec-seed SRI runs that have a null space (9-DOF main task)."""
+    from cdtsqp.analysis.leverage import leverage_series, plot_leverage
+
+    picked = {n: g for n, g in logs.items() if n.startswith("cf-sri") and ".s" not in n and g.ticks}
+    if not picked or s0.main_matrix(s0.theta0)[1] >= s0.robot.n:
+        return None
+    return plot_leverage({n: leverage_series(s0, g) for n, g in picked.items()}, sub / "leverage.png")
 
 
 def _body_len(comp: Comparison) -> int:

@@ -203,12 +203,14 @@ def metrics_blocks(metrics: list[RunMetrics], logs: list[RunLog]) -> list[Block]
 def write_comparison(out: Path, logs: list[RunLog], *, title: str, intro: list[Block] | None = None,
                      units: dict[str, str] | None = None, mu: float | None = None,
                      model_path: Path | None = None, stopped: list[str | None] | None = None,
-                     info: dict[str, Any] | None = None) -> Comparison:
-    """Plots, metrics.csv/json, runs.rrd and report.md/html for ``logs`` in ``out``."""
+                     info: dict[str, Any] | None = None, plotted: list[RunLog] | None = None) -> Comparison:
+    """Plots, metrics.csv/json, runs.rrd and report.md/html for ``logs`` in ``out``.
+
+    ``plotted``: the runs drawn in the plots (default: all; reproduce leaves out repeated noise seeds)."""
     out = Path(out)
     stopped = stopped or [None] * len(logs)
     metrics = [run_metrics(log, s, units) for log, s in zip(logs, stopped)]
-    plots = comparison_plots(logs, out, units, mu)
+    plots = comparison_plots(logs if plotted is None else plotted, out, units, mu)
     header = csv_header(metrics)
     with (out / "metrics.csv").open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)

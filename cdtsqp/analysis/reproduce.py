@@ -295,7 +295,8 @@ def reproduce(out: Path | None = None, force: bool = False, progress: Progress |
         comps[exp.key] = write_comparison(
             sub, [r.log for r in results], title=exp.title, intro=intro, units=scenario_units(s0), mu=mu,
             model_path=s0.robot.model_path, stopped=[r.stopped for r in results],
-            info={"experiment": exp.key, "spec_path": str(s0.path), "simulator": sim.type})
+            info={"experiment": exp.key, "spec_path": str(s0.path), "simulator": sim.type},
+            plotted=[g for n, g in logs.items() if ".s" not in n])  # seeds: in the tables, not the plots
         if lev is not None:
             comps[exp.key].blocks.insert(_body_len(comps[exp.key]), Figure(lev, LEVERAGE_CAPTION))
     verdicts = evaluate(runs, tasks, noise, reach)

@@ -79,7 +79,7 @@ def test_twin_variants_and_seeds():
     assert [t.name for t in law8.tasks if t.priority == 2] == ["joint_limits"]
     seeded = next(s for s in scs if "cf-sri.s3" in s.spec.controllers)
     assert seeded.spec.simulator.seed == 3
-    assert sorted(grouped({"a": 1, "a.s2": 2, "b-nojla.s2": 3})) == ["a", "b-nojla"]
+    assert grouped({"a.s3": 3, "b-nojla.s2": 4, "a": 1, "a.s2": 2}) == {"a": [1, 2, 3], "b-nojla": [4]}
     assert count_runs() == sum(len(s.spec.controllers) for e in EXPERIMENTS for s in scenarios(e))
 
 

@@ -4,8 +4,9 @@ A row is a :class:`Verdict`: the sentence, the **metric** measured (with its uni
 **threshold** it is compared with, the **margin** below which a difference is noise, and the
 outcome — "holds", "does not hold", "inconclusive" (the difference is within the margin, or the
 scenario cannot test the claim) or "not evaluated" (a run is missing). Noise runs are repeated
-over seeds; their spread (2 standard deviations of the paired difference) is the margin. Kinematic
-runs are deterministic: their margin is one control tick for times and ``REL_MARGIN`` for errors.
+over seeds; their spread (2 standard deviations of the paired difference) is the margin, but never
+less than ``REL_MARGIN`` of the values compared (nor two control ticks for times): a 0.1 %
+difference is no evidence for a claim, however repeatable.
 
 Trajectory statistics, not extremes: the error is ``Σ_k ‖e_k‖/tol_k`` over the named tasks, the
 time to 10 % and 1 % of its initial value (the first tick after which it stays below), the median
@@ -24,7 +25,7 @@ from cdtsqp.limits.velocity_box import velocity_box
 from cdtsqp.run.anomalies import still_decaying
 from cdtsqp.run.runlog import RunLog
 
-REL_MARGIN = 0.05  # kinematic runs: relative differences below this are noise  [1]
+REL_MARGIN = 0.05  # relative differences below this are too small to carry a claim  [1]
 SINGULAR_SIGMA = 1e-4  # σ_min below this (= β) counts as a singular configuration  [unit of N]
 UNDISTURBED = 0.05  # a null-space task may change the main error by this share of its initial value  [1]
 MATCH_QDOT = 1e-6  # QP and closed form "match" if |Δq̇| stays below this  [rad/s]
@@ -166,7 +167,8 @@ def faster(key: str, fig: str, claim: str, spec: str, runs: dict[str, list[RunLo
     a, b = _seeds(runs, slow), _seeds(runs, fast)
     ts, tf = [time_to(g, tasks, frac) for g in a], [time_to(g, tasks, frac) for g in b]
     d, margin = paired(ts, tf)
-    margin = max(margin, 2 * a[0].meta.dt)
+    finite = [x for x in ts + tf if math.isfinite(x)]
+    margin = max(margin, 2 * a[0].meta.dt, REL_MARGIN * (max(finite) if finite else 0.0))
     out = decide(d, margin)
     t10 = [time_to(g, tasks, 0.1) for g in b], [time_to(g, tasks, 0.1) for g in a]
     ev = (f"time to {frac:.0%} of the initial error: {fast} {_g(float(np.mean(tf)), 's')}, {slow} "
@@ -230,8 +232,7 @@ def lower(key: str, fig: str, claim: str, spec: str, runs: dict[str, list[RunLog
         return m
     s, b = [stat(g) for g in _seeds(runs, small)], [stat(g) for g in _seeds(runs, big)]
     d, margin = paired(b, s)
-    if len(s) < 2:
-        margin = REL_MARGIN * max(abs(float(np.mean(b))), abs(float(np.mean(s))))
+    margin = max(margin, REL_MARGIN * max(abs(float(np.mean(b))), abs(float(np.mean(s)))))
     ev = (f"{metric}: {small} {_g(float(np.mean(s)), unit)}, {big} {_g(float(np.mean(b)), unit)} "
           f"({len(s)} run(s) each{', spread 2σ' if len(s) > 1 else ''})")
     return Verdict(key, fig, claim, decide(d, margin), f"{metric} of {big} − {small} {('[' + unit + ']') if unit else ''}",
@@ -275,6 +276,19 @@ def worst(key: str, spec: str, runs: dict[str, list[RunLog]], candidate: str, ot
     ev = "∫Σ‖e‖/tol dt of the main task: " + ", ".join(f"{n} {_g(v, 's')}" for n, v in scores.items())
     return Verdict(key, "Fig. 3", claim, decide(d, REL_MARGIN), f"(IAE({candidate}) − max IAE(others)) / max [1]", d,
                    "> margin: holds; < −margin: does not hold", REL_MARGIN, spec, ev, dict(iae=scores))
+
+
+def pinv_unbounded(key: str, spec: str, runs: dict[str, list[RunLog]], pinv: str, robust: Sequence[str]) -> Verdict:
+    """Ours: at a true singularity pinv's command exceeds the velocity limits while the robust inverses' do not."""
+    claim = "at a true singularity the pseudo-inverse's command bursts past the velocity limits; tsvd, DLS, SRI stay within"
+    if (m := _missing(key, "ours", claim, spec, runs, [pinv, *robust])):
+        return m
+    ratio = {n: float(np.max(np.abs(g.qdot) / g.meta.v_max)) for n in (pinv, *robust) for g in _seeds(runs, n)[:1]}
+    v = ratio[pinv]
+    ok = v > 1.0 and all(ratio[n] <= 1.0 for n in robust)
+    return Verdict(key, "ours", claim, "holds" if ok else "does not hold", "max_jk |q̇_j| / v_max,j of pinv [1]", v,
+                   "> 1 for pinv and ≤ 1 for the others: holds", None, spec,
+                   "max |q̇|/v_max: " + ", ".join(f"{n} {_g(x)}" for n, x in ratio.items()), dict(ratio=ratio))
 
 
 def no_singularity(key: str, spec: str, runs: dict[str, list[RunLog]], names: Sequence[str]) -> Verdict:

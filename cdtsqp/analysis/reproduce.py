@@ -149,9 +149,13 @@ class Reproduction:
 
 def grouped(logs: dict[str, RunLog]) -> dict[str, list[RunLog]]:
     """Runs by controller, seeds together (``cf-sri``, ``cf-sri.s2`` … → ``cf-sri``), the spec's seed first."""
+    def order(name: str) -> tuple[str, int]:
+        base, _, seed = name.partition(".s")
+        return base, int(seed) if seed.isdigit() else 0
+
     out: dict[str, list[RunLog]] = {}
-    for name, log in logs.items():
-        out.setdefault(name.split(".s")[0], []).append(log)
+    for name in sorted(logs, key=order):  # (a bundle read back lists its runs in its own order)
+        out.setdefault(order(name)[0], []).append(logs[name])
     return out
 
 
@@ -182,9 +186,7 @@ def evaluate(runs: dict[str, dict[str, list[RunLog]]], tasks: dict[str, tuple[li
                         ["cf-dls", "cf-sri"], M("fig2")),
         C.faster("2d", "ours", "where DLS damps more (λ_DLS = 1e-2), SRI converges faster (the claim where it can hold)",
                  f2, R("fig2"), "cf-sri", "cf-dls-l1e-2", M("fig2")),
-        C.lower("S", "ours", "at a true singularity the pseudo-inverse's command is unbounded; SRI's stays bounded",
-                spec("fig2s"), R("fig2s"), "cf-sri", "cf-pinv", lambda g: float(abs(g.qdot).max()), "max |q̇|",
-                "rad/s"),
+        C.pinv_unbounded("S", spec("fig2s"), R("fig2s"), "cf-pinv", ("cf-tsvd", "cf-dls", "cf-sri")),
         _main_vs_secondary(f3, R("fig3"), main3, sec3),
         C.worst("3b", f3, R("fig3"), "cf-tsvd", ("cf-dls", "cf-sri"), main3),
         C.tsvd_discontinuous("3c", f3, R("fig3"), "cf-tsvd", "cf-sri", 1e-2),
@@ -246,8 +248,8 @@ def claims_blocks(verdicts: list[C.Verdict]) -> list:
     rows = [[v.key, v.figure, v.claim, v.outcome.upper() if v.outcome != "holds" else "holds", v.metric,
              C._g(v.value), v.threshold, C._g(v.margin), f"`{v.spec}`", v.evidence] for v in verdicts]
     note = ("One row per claim sentence of the paper (§IV), and ours. Margin: 2σ of the paired difference over the "
-            f"noise seeds, at least two ticks for times, or {C.REL_MARGIN:.0%} of the value for deterministic "
-            "runs; a difference within it is inconclusive. Errors are Σ_k ‖e_k‖/tol_k over the main tasks; steady "
+            f"noise seeds, but at least {C.REL_MARGIN:.0%} of the values compared (and two ticks for times); a "
+            "difference within it is inconclusive. Errors are Σ_k ‖e_k‖/tol_k over the main tasks; steady "
             "state = median over the last 10 % of the run; times to 10 % and 1 % are the first tick after which "
             "the error stays below that share of its initial value. Rerun a row with "
             "`cdtsqp compare tasks/paper/<spec>`.")

@@ -7,7 +7,7 @@ the summary of its recording read back are equal (the recording stores float64 e
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -81,6 +81,9 @@ class Summary:
     position_violation_ticks: int = 0  # [ticks] with at least one joint commanded past its position range
     velocity_violation_ticks: int = 0  # [ticks] with at least one |q̇| above its limit
     anomalies: tuple[str, ...] = ()  # chattering, velocity bursts, still decaying (cdtsqp/run/anomalies.py)
+    # Per task after the spec's settle time: rms/max of ‖e‖, and for a moving pose or translation
+    # position_rms/position_max [m] against the reference (cdtsqp/run/tracking.py).
+    tracking: dict[str, dict[str, float | None]] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-able dict (no NaN: missing values are None)."""
@@ -104,8 +107,9 @@ def _per_joint(names: tuple[str, ...], counts: np.ndarray) -> dict[str, int]:
     return {j: int(c) for j, c in zip(names, counts)}
 
 
-def summarize(log: RunLog) -> Summary:
-    """Compute the run's metrics (see :class:`Summary`)."""
+def summarize(log: RunLog, tracking: dict[str, dict[str, float | None]] | None = None) -> Summary:
+    """Compute the run's metrics (see :class:`Summary`); ``tracking``: the run's tracking metrics
+    (cdtsqp/run/tracking.py), default the ones its metadata holds."""
     m, T = log.meta, log.ticks
     t = log.t
     tasks = []
@@ -169,7 +173,7 @@ def summarize(log: RunLog) -> Summary:
                    warnings_text=_misbehaviour(log, absqd, vel_v, pos_v, penetration),
                    position_violation_ticks=int(pos_bad.any(axis=1).sum()) if T else 0,
                    velocity_violation_ticks=int(vel_bad.any(axis=1).sum()) if T else 0,
-                   anomalies=anomalies(log))
+                   anomalies=anomalies(log), tracking=dict(m.tracking if tracking is None else tracking))
 
 
 def _worst(names: tuple[str, ...], counts: np.ndarray, k: int = 3) -> str:

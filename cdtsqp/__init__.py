@@ -44,8 +44,7 @@ _API: dict[str, str] = {  # public name -> module that defines it
     "make_simulator": "cdtsqp.sim", "run_scenario": "cdtsqp.run.runner", "RunResult": "cdtsqp.run.runner",
     "RunLog": "cdtsqp.run.runlog", "read_recording": "cdtsqp.recording.reader",
     "write_recording": "cdtsqp.recording.recorder",
-    "check_reach": "cdtsqp.scenario.reach", "anomalies": "cdtsqp.run.anomalies",
-    "reproduce": "cdtsqp.analysis.reproduce",
+    "check_reach": "cdtsqp.scenario.reach",
     # errors
     "CdtsqpError": "cdtsqp.errors", "InputError": "cdtsqp.errors",
 }
@@ -82,8 +81,6 @@ if TYPE_CHECKING:  # for type checkers and editors; not executed
     from cdtsqp.limits.velocity_box import VelocityBox  # noqa: F401
     from cdtsqp.recording.reader import read_recording  # noqa: F401
     from cdtsqp.recording.recorder import write_recording  # noqa: F401
-    from cdtsqp.analysis.reproduce import reproduce  # noqa: F401
-    from cdtsqp.run.anomalies import anomalies  # noqa: F401
     from cdtsqp.scenario.reach import check_reach  # noqa: F401
     from cdtsqp.robot.kinematics import ArmPoses, arm_poses  # noqa: F401
     from cdtsqp.robot.model import Robot, load_robot, shipped_robots  # noqa: F401

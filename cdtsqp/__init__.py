@@ -49,6 +49,7 @@ _API: dict[str, str] = {  # public name -> module that defines it
     "write_recording": "cdtsqp.recording.recorder",
     # sweeps: many runs of one spec, locally or on Ray
     "run_sweep": "cdtsqp.sweep.sweep", "sweep_report": "cdtsqp.sweep.report",
+    "check_reach": "cdtsqp.scenario.reach",
     # errors
     "CdtsqpError": "cdtsqp.errors", "InputError": "cdtsqp.errors",
 }
@@ -88,6 +89,7 @@ if TYPE_CHECKING:  # for type checkers and editors; not executed
     from cdtsqp.limits.velocity_box import VelocityBox  # noqa: F401
     from cdtsqp.recording.reader import read_recording  # noqa: F401
     from cdtsqp.recording.recorder import write_recording  # noqa: F401
+    from cdtsqp.scenario.reach import check_reach  # noqa: F401
     from cdtsqp.robot.kinematics import ArmPoses, arm_poses  # noqa: F401
     from cdtsqp.robot.authoring import add_robot, robot_summary  # noqa: F401
     from cdtsqp.robot.model import Robot, load_robot, shipped_robots  # noqa: F401

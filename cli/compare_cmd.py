@@ -80,13 +80,13 @@ def _print_metrics(metrics, wide: bool = False) -> None:
     from cdtsqp.analysis.report import fmt
 
     t = Table(title="comparison")
-    for col in ("controller", "converged at [s]", "min σ_min", "max |q̇| [rad/s]", "stops", "violations",
+    for col in ("controller", "converged at [s]", "min σ_min", "max |q̇| [rad/s]", "stops", "violations [ticks]",
                 "fallbacks", "tick median / p99 [µs]"):
         t.add_column(Text(col), overflow="fold")
     for r in metrics:
         t.add_row(Text(r.controller), Text(fmt(r.converge_time, 3) if r.converged else "never"),
                   Text(fmt(r.sigma_min_min, 3)), Text(fmt(r.qdot_max, 3)), Text(str(r.stop_events)),
-                  Text(f"{r.position_violations} / {r.velocity_violations}"), Text(str(r.fallbacks)),
+                  Text(f"{r.position_violation_ticks} / {r.velocity_violation_ticks}"), Text(str(r.fallbacks)),
                   Text(f"{fmt(r.tick_us_median, 3)} / {fmt(r.tick_us_p99, 3)}"))
     Console(width=200 if wide else None).print(t)
 
@@ -104,12 +104,13 @@ def reproduce(out: Out = None, force: Force = False, wide: Wide = False) -> None
         check_output(out, force)  # before the progress bar and the first run (docs/design.md §7)
         with _progress(console, count_runs()) as hook:
             result = run_reproduce(out, force, progress=hook)
-    table = Table(title="the paper's claims in our runs")
-    for col in ("#", "claim", "verdict"):
+    table = Table(title="the paper's claims in our runs (one row per claim sentence)")
+    for col in ("#", "figure", "claim", "outcome", "value", "margin"):
         table.add_column(col)
     for c in result.claims:
-        style = {"holds": "green", "does not hold": "red"}.get(c.verdict, "yellow")
-        table.add_row(c.key, Text(c.claim), Text(c.verdict, style=style))
+        style = {"holds": "green", "does not hold": "red"}.get(c.outcome, "yellow")
+        table.add_row(c.key, c.figure, Text(c.claim), Text(c.outcome, style=style),
+                      "—" if c.value is None else f"{c.value:.3g}", "—" if c.margin is None else f"{c.margin:.3g}")
     Console(width=200 if wide else None).print(table)
     typer.echo(f"report: {result.files['report.html']}  ({time.perf_counter() - t0:.0f} s)")
 

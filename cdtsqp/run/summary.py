@@ -14,6 +14,7 @@ import numpy as np
 from rich.table import Table
 from rich.text import Text
 
+from cdtsqp.run.anomalies import anomalies
 from cdtsqp.run.constraint_summary import ConstraintSummary, constraint_summaries, constraint_warnings
 from cdtsqp.run.runlog import SUCCESS_STATUSES, RunLog
 
@@ -61,10 +62,10 @@ class Summary:
     stop_events: dict[str, int]  # joint -> number of False→True transitions of at_stop
     stop_events_total: int
     position_violations: dict[str, int]  # joint -> ticks whose command q + q̇ dt leaves [q_min, q_max] (further) by > 1e-9
-    position_violations_total: int
+    position_violations_total: int  # [joint-ticks]: the per-joint counts summed (a tick may count several times)
     max_penetration: float | None  # [rad] farthest the measured q was outside its range
     velocity_violations: dict[str, int]  # joint -> ticks with |q̇| > v_max + 1e-9
-    velocity_violations_total: int
+    velocity_violations_total: int  # [joint-ticks]
     solver_failures: int  # ticks whose status is not in SUCCESS_STATUSES
     fallbacks: int  # ticks that used the safe fallback command
     status_counts: dict[str, int]
@@ -78,6 +79,9 @@ class Summary:
     # One sentence per way the run misbehaved though it ran (velocity bursts above the limits,
     # commands past the position limits); the numbers above stay as measured.
     warnings_text: tuple[str, ...] = ()
+    position_violation_ticks: int = 0  # [ticks] with at least one joint commanded past its position range
+    velocity_violation_ticks: int = 0  # [ticks] with at least one |q̇| above its limit
+    anomalies: tuple[str, ...] = ()  # chattering, velocity bursts, still decaying (cdtsqp/run/anomalies.py)
     # Per task after the spec's settle time: rms/max of ‖e‖, and for a moving pose or translation
     # position_rms/position_max [m] against the reference (cdtsqp/run/tracking.py).
     tracking: dict[str, dict[str, float | None]] = field(default_factory=dict)
@@ -90,6 +94,7 @@ class Summary:
         d["tasks"] = [asdict(t) for t in self.tasks]
         d["constraints"] = [asdict(c) for c in self.constraints]
         d["warnings_text"] = list(self.warnings_text)
+        d["anomalies"] = list(self.anomalies)
         return d
 
 
@@ -136,9 +141,11 @@ def summarize(log: RunLog, tracking: dict[str, dict[str, float | None]] | None =
     out_now = np.maximum(np.maximum(m.q_min - q, q - m.q_max), 0.0)
     q_next = q + qdot * m.dt
     out_next = np.maximum(q_next - m.q_max, m.q_min - q_next)
-    pos_v = (out_next > out_now + LIMIT_EPS).sum(axis=0)
+    pos_bad = out_next > out_now + LIMIT_EPS
+    pos_v = pos_bad.sum(axis=0)
     penetration = _f(out_now.max()) if out_now.size else None
-    vel_v = (absqd > m.v_max + LIMIT_EPS).sum(axis=0)
+    vel_bad = absqd > m.v_max + LIMIT_EPS
+    vel_v = vel_bad.sum(axis=0)
 
     codes = np.bincount(log.status, minlength=len(log.status_names)) if T else []
     status_counts = {log.status_names[c]: int(n) for c, n in enumerate(codes) if n}
@@ -170,7 +177,9 @@ def summarize(log: RunLog, tracking: dict[str, dict[str, float | None]] | None =
     return Summary(**fields, verdict=_verdict(log, tuple(tasks)),
                    warnings_text=_misbehaviour(log, absqd, vel_v, pos_v, penetration)
                    + tuple(constraint_warnings(log, cons, status_counts)), constraints=cons,
-                   tracking=dict(m.tracking if tracking is None else tracking))
+                   position_violation_ticks=int(pos_bad.any(axis=1).sum()) if T else 0,
+                   velocity_violation_ticks=int(vel_bad.any(axis=1).sum()) if T else 0,
+                   anomalies=anomalies(log), tracking=dict(m.tracking if tracking is None else tracking))
 
 
 def _worst(names: tuple[str, ...], counts: np.ndarray, k: int = 3) -> str:
@@ -274,10 +283,12 @@ def summary_table(summaries: list[Summary], titles: list[str]) -> Table:
     row("max |q̇| [rad/s]", lambda s: _fmt(s.qdot_max) + (f" ({s.qdot_max_joint})"
                                                            if s.qdot_max_joint else ""))
     row("mechanical stops", lambda s: f"{s.stop_events_total} {_nonzero(s.stop_events)}".strip())
-    row("position-limit violations [ticks]",
+    row("position-limit violations [ticks]", lambda s: _fmt(s.position_violation_ticks))
+    row("position-limit violations [joint-ticks]",
         lambda s: f"{s.position_violations_total} {_nonzero(s.position_violations)}".strip())
     row("max measured penetration [rad]", lambda s: _fmt(s.max_penetration))
-    row("velocity-limit violations [ticks]",
+    row("velocity-limit violations [ticks]", lambda s: _fmt(s.velocity_violation_ticks))
+    row("velocity-limit violations [joint-ticks]",
         lambda s: f"{s.velocity_violations_total} {_nonzero(s.velocity_violations)}".strip())
     cnames: list[str] = []
     for s in summaries:
@@ -295,4 +306,5 @@ def summary_table(summaries: list[Summary], titles: list[str]) -> Table:
     row("solve µs median / p99", lambda s: f"{_fmt(s.solve_us_median)} / {_fmt(s.solve_us_p99)}")
     row("warnings / errors", lambda s: f"{s.warnings} / {s.errors}")
     row("limit warnings", lambda s: "; ".join(w.split(" (")[0] for w in s.warnings_text) or "none")
+    row("anomaly flags", lambda s: "; ".join(w.split(":")[0] for w in s.anomalies) or "none")
     return table

@@ -175,12 +175,5 @@ def body_poses(cols: rrd_columns.Columns | None, paths: dict[int, str], xpos: np
 
     With ``cols`` None (no ticks) every body gets its static pose at qpos0.
     """
-    statics = []
-    for b, path in paths.items():
-        p, r = xpos[:, b], _xyzw(xquat[:, b])
-        if cols is None or (np.all(p == p[0]) and np.all(r == r[0])):
-            statics.append(rrd_columns.static_chunk(path, rr.Transform3D(translation=p[0], quaternion=r[0])))
-        else:
-            cols.vectors(path, "Transform3D", "translation", p)
-            cols.vectors(path, "Transform3D", "quaternion", r)
-    return statics
+    bodies = list(paths)
+    return rrd_columns.transforms(cols, list(paths.values()), xpos[:, bodies], _xyzw(xquat[:, bodies]))

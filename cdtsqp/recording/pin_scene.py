@@ -180,12 +180,4 @@ def tracks(sc: Scene, joint_names: tuple[str, ...], q: np.ndarray, base: pin.SE3
 
 def poses(cols: rrd_columns.Columns | None, paths: list[str], pos: np.ndarray, quat: np.ndarray) -> list:
     """Add a Transform3D column per moving object to ``cols``; static chunks for the others."""
-    statics = []
-    for k, path in enumerate(paths):
-        p, r = pos[:, k], quat[:, k]
-        if cols is None or (np.all(p == p[0]) and np.all(r == r[0])):
-            statics.append(rrd_columns.static_chunk(path, rr.Transform3D(translation=p[0], quaternion=r[0])))
-        else:
-            cols.vectors(path, "Transform3D", "translation", p)
-            cols.vectors(path, "Transform3D", "quaternion", r)
-    return statics
+    return rrd_columns.transforms(cols, paths, pos, quat)

@@ -121,3 +121,17 @@ def cached(key: Hashable, build: Callable[[], object]) -> object:
             _CACHE.clear()
         hit = _CACHE[key] = build()
     return hit
+
+
+def transforms(cols: Columns | None, paths: list[str], pos: np.ndarray, quat_xyzw: np.ndarray) -> list:
+    """A Transform3D column per moving object (``pos`` (T, k, 3) [m], ``quat_xyzw`` (T, k, 4)) added
+    to ``cols``; a static chunk for each object that never moves (or every object when ``cols`` is None)."""
+    statics = []
+    for k, path in enumerate(paths):
+        p, r = pos[:, k], quat_xyzw[:, k]
+        if cols is None or (np.all(p == p[0]) and np.all(r == r[0])):
+            statics.append(static_chunk(path, rr.Transform3D(translation=p[0], quaternion=r[0])))
+        else:
+            cols.vectors(path, "Transform3D", "translation", p)
+            cols.vectors(path, "Transform3D", "quaternion", r)
+    return statics

@@ -27,6 +27,10 @@ Choices (documented because the paper leaves them open):
   (``secondary_lambda``) in every controller, so runs differ only by their main-task inversion;
   ``null_space: gradient`` replaces z by gradient projection ``−K_s ∇c`` (Liégeois), which needs
   no inverse of ``N_s P`` and so has no algorithmic singularity (docs/design.md §5.2).
+- Laws (8)–(10) run as one compiled call per tick (cdtsqp/control/strict_kernel.py); the Python
+  functions below are the reference it is tested against (``ClosedFormController(reference=True)``
+  runs them) and the path taken whenever the kernel declines (a sweep that does not converge, a
+  non-finite value).
 - The closed form ignores the velocity box and the general rows of ``ControlProblem.constraints``
   (it is the paper's law; an explicit law cannot enforce inequalities): use the QP for those. The
   run loop reports box violations.
@@ -47,10 +51,9 @@ from cdtsqp.control.inversions import (
     apply_inverse,
     invert,
 )
+from cdtsqp.control.inversions import method_code
 from cdtsqp.control.jacobi import WarmSvd
-
-# rank tolerance of (N_s P)⁺: singular values below SECONDARY_RCOND·‖N_s‖_F count as zero  [1]
-SECONDARY_RCOND = 1e-10
+from cdtsqp.control.strict_kernel import SECONDARY_RCOND, strict_law
 _ONE = np.ones((1, 1))  # U of a 1-row matrix's SVD
 
 
@@ -145,11 +148,14 @@ class ClosedFormController:
     uses_constraints = False  # nor the general rows (ControlProblem.constraints are not read)
     weighted = False  # the laws stack tasks as they are (weights are the QP's)
 
-    def __init__(self, name: str, config: ClosedFormConfig):
+    def __init__(self, name: str, config: ClosedFormConfig, reference: bool = False):
         self.name = name
         self.config = config
         self.method: Method = config.method()
         self.secondary: Method = config.secondary_method()  # (N_s P)⁺ of law (8)
+        self.reference = reference  # True: laws (8)–(10) by the Python functions above, never compiled
+        self.compiled_ticks = 0  # ticks laws (8)–(10) took in the compiled kernel
+        self._codes = (method_code(self.method), method_code(self.secondary))
         self._main = LevelStack()
         self._svd = WarmSvd()  # the main level's SVD, seeded by the previous tick's
 
@@ -167,6 +173,9 @@ class ClosedFormController:
         if not sec:  # law (7): N⁺ K e straight from the SVD, no Inversion built
             qdot, sigma_min, damping = self._svd.apply(N, dof, self.method, Ke)
         else:
+            fast = None if self.reference else self._compiled(N, Ke, dof, sec, problem.chi)
+            if fast is not None:
+                return fast
             inv = invert(N, dof, self.method, self._svd(N))
             sigma_min, damping = inv.sigma_min, inv.damping
             if self.config.null_space == "gradient":
@@ -183,3 +192,26 @@ class ClosedFormController:
         if not all_finite(qdot):
             return zero_command(n, "non-finite command")
         return Command(qdot, sigma_min, damping, "ok", False)
+
+    def _compiled(self, N: np.ndarray, Ke: np.ndarray, dof: int, sec: list, chi: float) -> Command | None:
+        """Laws (8)–(10) in one compiled call (cdtsqp/control/strict_kernel.py); None: the kernel
+        declined (or the terms are not plain float64 arrays), the Python path decides."""
+        a = sec[0]
+        b = sec[1] if len(sec) > 1 else a
+        arrays = (a.N, a.e, b.N, b.e)
+        if not all(x.dtype.type is np.float64 for x in arrays) or a.dof < 1 or b.dof < 1 or \
+                a.e.ndim != 1 or b.e.ndim != 1 or a.N.ndim != 2 or b.N.ndim != 2:
+            return None
+        m, n = N.shape
+        N, Vt = self._svd.seed(N)
+        (kind, p0, p1, p2), (sk, s0, s1, s2) = self._codes
+        qdot, ok, sigma_min, damping = strict_law(
+            N, Ke if Ke.dtype.type is np.float64 else Ke.astype(np.float64), Vt, self._svd.reorth,
+            min(int(dof), m, n), kind, p0, p1, p2,
+            a.N, a.e, float(a.gain), int(a.dof), b.N, b.e, float(b.gain), int(b.dof), len(sec), float(chi),
+            self.config.null_space == "gradient", sk, s0, s1, s2)
+        if not ok:
+            return None
+        self._svd.accept(Vt)
+        self.compiled_ticks += 1
+        return Command(qdot, float(sigma_min), float(damping), "ok", False)

@@ -11,7 +11,10 @@ the singular values to high relative accuracy (Demmel & Veselić 1992).
 :class:`WarmSvd` returns the same :class:`~cdtsqp.control.inversions.Svd` as
 :func:`cdtsqp.control.inversions.svd` (singular values descending; vectors equal up to sign, or up to a
 rotation within a cluster of equal σ), and falls back to LAPACK — re-seeding V from it — when N
-is wide (m < n), not finite, has a zero column in B, or the sweeps do not converge. The kernel is
+is not finite, has a zero column in B (tall N), or the sweeps do not converge. A wide N (m < n,
+the NAO tray's priority main level: 5 rows, 10 joints) is swept the same way on its n columns,
+n − m of which converge to round-off null directions: below a floor they are left alone
+(:func:`jacobi_svd`), which gives the full n×n basis the null-space projector needs. The kernel is
 compiled by numba (cached on disk after its first use).
 """
 
@@ -38,6 +41,8 @@ TOL = 1e-14
 MAX_SWEEPS = 12  # a warm start needs 2–4; a cold one (V = I) about 7
 RESEED_EVERY = 4096  # calls between restarts from V = I (bounds the drift of Vᵀ V from I)
 REORTH_EVERY = 8  # calls between Newton–Schulz steps on the seed (drift of VᵀV from I stays < 1e-14)
+# Round-off floor of a column of B = N V, per row/column of N, relative to ‖N‖_F (≈ 4 ε)  [1]
+FLOOR = 1e-15
 
 
 # fastmath: reassociation and FMA only (lets the dot products vectorise); NaN/inf checks still hold.
@@ -45,12 +50,14 @@ _FAST = {"reassoc", "contract"}
 
 
 @njit(cache=True, nogil=True, fastmath=_FAST)
-def _sweeps(Bt: np.ndarray, Vt: np.ndarray, tol: float, max_sweeps: int) -> int:
+def _sweeps(Bt: np.ndarray, Vt: np.ndarray, tol: float, max_sweeps: int, floor2: float = 0.0) -> int:
     """Orthogonalise the rows of ``Bt`` (n×m, in place) by plane rotations, applied to ``Vt``.
 
     The rows are the columns of ``B = N V`` (row layout: the inner loops run over contiguous
-    memory). Returns the number of sweeps (the last one rotates nothing), or −1 when not
-    converged or when a non-finite number appears.
+    memory). A pair with a row of squared norm ≤ ``floor2`` is left alone: that row is a
+    null direction at round-off level (a wide or rank-deficient N), which no rotation can make
+    "orthogonal" relative to its own norm. Returns the number of sweeps (the last one rotates
+    nothing), or −1 when not converged or when a non-finite number appears.
     """
     n, m = Bt.shape
     d = np.empty(n)  # squared row norms, updated by each rotation (recomputed every sweep)
@@ -69,7 +76,7 @@ def _sweeps(Bt: np.ndarray, Vt: np.ndarray, tol: float, max_sweeps: int) -> int:
                 a, b = d[i], d[j]
                 if not np.isfinite(g + a + b):
                     return -1
-                if abs(g) <= tol * np.sqrt(a * b) or g == 0.0:  # (a·b may underflow to 0: no 0/0 below)
+                if abs(g) <= tol * np.sqrt(a * b) or g == 0.0 or min(a, b) <= floor2:  # (a·b may underflow)
                     continue
                 rotated = True
                 zeta = (b - a) / (2.0 * g)  # the rotation that zeroes g (Rutishauser's form)
@@ -98,35 +105,97 @@ def _sweeps(Bt: np.ndarray, Vt: np.ndarray, tol: float, max_sweeps: int) -> int:
 
 @njit(cache=True, nogil=True)
 def _warm_svd(N: np.ndarray, Vt_prev: np.ndarray, tol: float, max_sweeps: int, reorth: bool):
-    """``(U, s, Vt, ok)`` of N (m ≥ n) by Jacobi from the rows of ``Vt_prev``; sorted descending."""
+    """``(U, s, Vt, ok)`` of N by Jacobi from the rows of ``Vt_prev``; sorted descending.
+
+    Tall N (m ≥ n): a zero column of B makes ok False (LAPACK then completes the basis). Wide N
+    (m < n): :func:`jacobi_svd` with the round-off floor (its null directions are expected)."""
+    m, n = N.shape
+    return jacobi_svd(N, Vt_prev, tol, max_sweeps, reorth, m < n)
+
+
+@njit(cache=True, nogil=True)
+def jacobi_svd(N: np.ndarray, Vt_prev: np.ndarray, tol: float, max_sweeps: int, reorth: bool, floored: bool):
+    """``(U, s, Vt, ok)`` of the (m, n) matrix N, any shape, as :func:`cdtsqp.control.inversions.svd`:
+    U (m, k), s (k,) descending, Vt (n, n), k = min(m, n); Jacobi from the rows of ``Vt_prev``.
+
+    ``floored``: columns of B = N V with norm ≤ FLOOR·max(m, n)·‖N‖_F are round-off null
+    directions (a wide N has n − m of them, a rank-deficient one more): rotations leave them
+    alone and their u, where one is due (i < k), completes U to an orthonormal basis (as LAPACK
+    does). Without it (the tall main level's historical path) such a column makes ok False."""
     m, n = N.shape
     # A Newton–Schulz step, V ← V (3I − VᵀV)/2, pulls the seed back to orthogonal: the rounding
     # of each tick's rotations would otherwise add up over ticks (≈1e-12 in σ after 2000 ticks;
     # with a step every REORTH_EVERY ticks it stays below 1e-14).
     Vt = 1.5 * Vt_prev - 0.5 * ((Vt_prev @ Vt_prev.T) @ Vt_prev) if reorth else Vt_prev.copy()
     Bt = Vt @ N.T  # (N V)ᵀ
-    ok = _sweeps(Bt, Vt, tol, max_sweeps) > 0
+    floor = 0.0
+    if floored:
+        fro = 0.0
+        for i in range(m):
+            for j in range(n):
+                fro += N[i, j] * N[i, j]
+        floor = FLOOR * max(m, n) * np.sqrt(fro)
+    ok = _sweeps(Bt, Vt, tol, max_sweeps, floor * floor) > 0
     s = np.empty(n)
     for i in range(n):
         acc = 0.0
         for k in range(m):
             acc += Bt[i, k] * Bt[i, k]
         s[i] = np.sqrt(acc)
-        if not s[i] > 1e-290:  # a zero column: its u is undefined (LAPACK completes the basis)
+        if not floored and not s[i] > 1e-290:  # a zero column: its u is undefined (LAPACK completes the basis)
             ok = False
+    if not np.isfinite(floor):
+        ok = False
     order = np.argsort(-s)
-    U = np.empty((m, n))
+    kk = min(m, n)
+    U = np.zeros((m, kk))
     Vt_sorted = np.empty((n, n))
-    s_sorted = np.empty(n)
+    s_sorted = np.empty(kk)
+    missing = False
     for c in range(n):
         o = order[c]
+        for k in range(n):
+            Vt_sorted[c, k] = Vt[o, k]
+        if c >= kk:
+            continue
         s_sorted[c] = s[o]
+        if floored and not s[o] > max(floor, 1e-290):
+            missing = True  # completed below, once every other u is in place
+            continue
         inv = 1.0 / s[o] if ok else 0.0
         for k in range(m):
             U[k, c] = Bt[o, k] * inv
-        for k in range(n):
-            Vt_sorted[c, k] = Vt[o, k]
+    if missing and ok:
+        _complete(U, s_sorted, max(floor, 1e-290))
     return U, s_sorted, Vt_sorted, ok
+
+
+@njit(cache=True, nogil=True)
+def _complete(U: np.ndarray, s: np.ndarray, floor: float) -> None:
+    """Fill the columns of U whose σ ≤ floor with unit vectors orthogonal to the others
+    (Gram–Schmidt, twice, on the coordinate axes), in place."""
+    m, k = U.shape
+    w = np.empty(m)
+    for c in range(k):
+        if s[c] > floor:
+            continue
+        for axis in range(m):
+            w[:] = 0.0
+            w[axis] = 1.0
+            for _ in range(2):
+                for p in range(k):
+                    if p == c or (s[p] <= floor and p > c):
+                        continue  # (columns still to be completed are zero)
+                    dot = 0.0
+                    for i in range(m):
+                        dot += U[i, p] * w[i]
+                    for i in range(m):
+                        w[i] -= dot * U[i, p]
+            nrm = np.sqrt(np.sum(w * w))
+            if nrm > 0.5:
+                for i in range(m):
+                    U[i, c] = w[i] / nrm
+                break
 
 
 @njit(cache=True, nogil=True)
@@ -179,29 +248,37 @@ class WarmSvd:
 
     def apply(self, N: np.ndarray, dof: int, method: Method, b: np.ndarray) -> Applied:
         """Law (7), ``N⁺ b`` as :func:`cdtsqp.control.inversions.apply_inverse`, on the warm SVD (one
-        compiled call; LAPACK's SVD and the same :func:`~cdtsqp.control.inversions.law7` for a wide
-        N or when the sweeps fail)."""
+        compiled call, tall or wide N; LAPACK's SVD and the same
+        :func:`~cdtsqp.control.inversions.law7` when the sweeps fail)."""
         m, n = N.shape
         d = intrinsic_index(dof, m, n)
-        if m >= n:
-            N, Vt = self._seed(N)
-            if method is not self._method:
-                self._method, self._code = method, method_code(method)
-            x, ok, sigma_min, damping = _warm_apply(N, Vt, self.tol, self.max_sweeps, self._age % REORTH_EVERY == 0,
-                                                    d, *self._code, np.ascontiguousarray(b, dtype=np.float64))
-            if ok:  # (Vt now holds this call's V)
-                self._Vt = Vt
-                self._age += 1
-                return Applied(x, sigma_min, damping)
-            return apply_inverse(N, dof, method, b, self._fallback(N))
-        self.calls += 1
-        return apply_inverse(N, dof, method, b)  # wide: LAPACK
+        N, Vt = self._seed(N)
+        if method is not self._method:
+            self._method, self._code = method, method_code(method)
+        x, ok, sigma_min, damping = _warm_apply(N, Vt, self.tol, self.max_sweeps, self._age % REORTH_EVERY == 0,
+                                                d, *self._code, np.ascontiguousarray(b, dtype=np.float64))
+        if ok:  # (Vt now holds this call's V)
+            self._Vt = Vt
+            self._age += 1
+            return Applied(x, sigma_min, damping)
+        return apply_inverse(N, dof, method, b, self._fallback(N))
+
+    def seed(self, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(N as float64, the seed Vt)`` for a compiled caller that runs :func:`jacobi_svd` itself
+        (cdtsqp/control/strict_kernel.py); it hands the new V back with :meth:`accept`."""
+        return self._seed(N)
+
+    def accept(self, Vt: np.ndarray) -> None:
+        """The compiled caller's converged V (its own array) seeds the next call."""
+        self._Vt = Vt
+        self._age += 1
+
+    @property
+    def reorth(self) -> bool:
+        """Whether the next call's seed gets its Newton–Schulz step."""
+        return self._age % REORTH_EVERY == 0
 
     def __call__(self, N: np.ndarray) -> Svd:
-        m, n = N.shape
-        if m < n:
-            self.calls += 1
-            return svd(N)
         N, Vt = self._seed(N)
         U, s, Vt, ok = _warm_svd(N, Vt, self.tol, self.max_sweeps, self._age % REORTH_EVERY == 0)
         if not ok:

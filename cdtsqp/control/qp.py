@@ -52,6 +52,12 @@ one soft level with the regulariser: the SVD made for D) and ``optimum_from_chol
 soft stack with λ²I or β²I in D). It agrees with the solvers to their own accuracy
 (tests/test_qp_shortcut.py, tests/test_constraints.py).
 
+Strict shortcut: with two levels and no general rows, both levels' unconstrained optima (level 1's
+on its projected ``A₁ Z``, with its damping and regulariser) are one compiled call
+(cdtsqp/control/strict_qp.py); when both lie inside the box by SHORTCUT_MARGIN they are the
+levels' QP solutions and no solver runs; otherwise the levels below go to the solvers as written
+above (``QpController(reference=True)`` always does: the reference the shortcut is tested against).
+
 Per tick, only what changes is computed: buffers are kept per level, and where H is level 0's
 own ``AᵀA + D`` its spectrum is known from the SVD (``_cond``), so daqp may skip its refinement
 step (cdtsqp/solvers.py). Every other operation is the same as written above, bit for bit.
@@ -88,6 +94,7 @@ from cdtsqp.control.optimum import (  # noqa: F401 - SHORTCUT_MARGIN: re-exporte
     optimum_from_svd,
 )
 from cdtsqp.control.solvers import DaqpSolver, QpResult, QpSolver, make_solver
+from cdtsqp.control.strict_qp import strict_shortcut
 from cdtsqp.errors import InputError
 from cdtsqp.limits.constraint import StackedRows, rows_inside, stack_rows, worst_violation
 from cdtsqp.tasks.terms import TaskTerms
@@ -130,9 +137,11 @@ class QpController:
     uses_constraints = True  # enforces ControlProblem.constraints (general rows lower ≤ C q̇ ≤ upper)
     weighted = True  # rows scaled by √w: the least-squares form of Σ w‖N q̇ − K e‖²
 
-    def __init__(self, name: str, config: QpConfig, solver_factory: Callable[[], QpSolver] | None = None):
+    def __init__(self, name: str, config: QpConfig, solver_factory: Callable[[], QpSolver] | None = None,
+                 reference: bool = False):
         self.name = name
         self.config = config
+        self.reference = reference  # True: strict levels always through the Python path below (the reference)
         self.method = config.method()  # None, Dls or Sri
         self._factory = solver_factory or (lambda: make_solver(config.solver, config.tolerance))
         self._fallback = Dls(config.lambda_)
@@ -243,6 +252,10 @@ class QpController:
                 return self._finish_fallback(None, None, lb, ub, n, f"invalid constraint rows: {exc}")
         if self.config.priority == "soft" or len(levels) == 1:
             return self._soft(levels, problem, lb, ub, n, rows)
+        if rows is None and len(levels) == 2 and self.config.shortcut and not self.reference:
+            cmd = strict_shortcut(self, levels, problem.chi, lb, ub)
+            if cmd is not None:
+                return cmd
         return self._strict(levels, problem, lb, ub, n, rows)
 
     def _soft(self, levels, problem, lb, ub, n, rows: StackedRows | None) -> Command:

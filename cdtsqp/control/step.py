@@ -24,7 +24,7 @@ from cdtsqp.limits.velocity_box import VelocityBox
 from cdtsqp.robot.kinematics import arm_poses
 from cdtsqp.robot.model import Robot
 from cdtsqp.tasks.base import BuildContext, Task
-from cdtsqp.tasks.kernel import LevelKernel
+from cdtsqp.tasks.kernel import Grouping, LevelKernel
 from cdtsqp.tasks.target import Target
 from cdtsqp.tasks.trajectory import Held, Shifted
 from cdtsqp.tasks.terms import TaskTerms, stack
@@ -94,6 +94,7 @@ class ControlStep:
         self._level_index = [np.array(idx, dtype=np.intp) for idx in self._levels]
         # the levels' compiled kernels (cdtsqp/tasks/kernel.py) for the task list they hold
         self._kernels: tuple[tuple, list[LevelKernel | None] | None] = ((), None)
+        self._groupings: dict[int, tuple[LevelKernel, Grouping]] = {}  # per grouped level: its kernel's regrouping
         self._weighted = bool(self.controller.weighted)  # how the kernels merge the main level
         self._last: np.ndarray | None = None  # Θ of the last tick [rad] (relative targets refer to it)
         self.time = 0.0  # [s] of the next tick: moving targets are evaluated at it (docs/design.md §4.1)
@@ -195,6 +196,16 @@ class ControlStep:
             self._kernels = (key, kernels)
         return kernels
 
+    def _group(self, lv: int, kern: LevelKernel, out) -> list[TaskTerms]:
+        """Level ``lv``'s secondary groups from its kernel's output: one compiled regrouping
+        (tasks/kernel.py ``Grouping``), or ``_grouped`` of the split tasks when a feed-forward is on."""
+        if kern._ff:
+            return self._grouped(kern.split(out))
+        cached = self._groupings.get(lv)
+        if cached is None or cached[0] is not kern:
+            cached = self._groupings[lv] = (kern, Grouping(kern, [self.groups[self.tasks[i].name] for i in self._levels[lv]]))
+        return cached[1](out)
+
     def _python_level(self, lv: int, terms: list[TaskTerms]) -> list[TaskTerms]:
         idx = self._levels[lv]
         level = [terms[i] for i in idx]
@@ -233,9 +244,10 @@ class ControlStep:
                     err[self._level_index[lv]] = o.err
                     if lv == 0:
                         levels.append([o.merged])
+                    elif self._grouping[lv]:
+                        levels.append(self._group(lv, kern, o))
                     else:
-                        split = kern.split(o)
-                        levels.append(self._grouped(split) if self._grouping[lv] else split)
+                        levels.append(kern.split(o))
                 return ControlProblem(levels, lb, ub, chi, rows), err
         terms, err = self._moving.terms(tasks, c, theta, self.time)
         ordered = [terms] if self._flat else [self._python_level(lv, terms) for lv in range(len(self._levels))]

@@ -17,6 +17,7 @@ from cdtsqp.cdts.space import Cdts, cdts
 from cdtsqp.control.factory import make_controller
 from cdtsqp.control.step import ControlStep
 from cdtsqp.errors import InputError, RobotError, SpecError
+from cdtsqp.limits.proximity import proximity_chi
 from cdtsqp.robot.kinematics import arm_poses
 from cdtsqp.robot.model import Robot, load_robot
 from cdtsqp.scenario.constraints import build_constraints
@@ -51,9 +52,7 @@ class Scenario:
         if not isinstance(c, ChiSpec):
             return float(c)
         r = self.robot
-        frac = np.minimum(theta - r.q_min, r.q_max - theta) / (r.q_max - r.q_min)
-        u = np.clip((c.far - float(frac.min())) / (c.far - c.near), 0.0, 1.0)
-        return float(u * u * (3.0 - 2.0 * u))
+        return proximity_chi(np.asarray(theta, dtype=np.float64), r.q_min, r.q_max, c.near, c.far)
 
     def control_step(self, controller: str) -> ControlStep:
         """A :class:`ControlStep` for the spec's controller ``controller`` over this scenario's robot,

@@ -1,0 +1,228 @@
+"""The strict closed-form laws (8)–(10) in one compiled call per tick (docs/design.md §5).
+
+The same computation as :class:`cdtsqp.control.closed_form.ClosedFormController`'s Python path
+(``invert`` + ``law8`` / ``law9`` / ``gradient_step``), which stays the reference
+(``tests/test_strict_kernel.py`` checks them equal to 1e-10 on random configurations):
+
+    q̇ = N⁺ K e + Σ_j c_j V_null (N_j V_null)⁺ (K_j e_j − N_j N⁺ K e),    c = (1) or (χ, 1 − χ)
+
+with N⁺ by the main method on the warm Jacobi SVD of N (:func:`cdtsqp.control.jacobi.jacobi_svd`,
+tall or wide N, seeded by the previous tick's V), ``P = V_null V_nullᵀ`` the orthogonal
+projector of cdtsqp/control/inversions.py, and ``(N_j V_null)⁺`` by the secondary method on a
+cold Jacobi SVD of the small ``N_j V_null`` (or σ = ‖b‖ for one row). ``gradient`` replaces the
+step by ``V_null V_nullᵀ K_j N_jᵀ r_j`` (Liégeois; r_j = sign(e_j) for one row, e_j otherwise).
+
+Anything the kernel cannot do as the reference would (a sweep that does not converge, a
+non-finite value anywhere) returns ok = False: the controller then runs the Python path, which
+reports it (fallbacks, zero commands) exactly as before.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from cdtsqp.control.inversions import PINV, RCOND, TSVD, filter_code, filtered_product
+from cdtsqp.control.jacobi import MAX_SWEEPS, TOL, jacobi_svd
+
+# rank tolerance of (N_s P)⁺: N_s V_null counts as zero when max|N_s V_null| ≤ SECONDARY_RCOND·max|N_s|  [1]
+SECONDARY_RCOND = 1e-10
+
+
+@njit(cache=True, nogil=True)
+def _finite(x: np.ndarray) -> bool:
+    acc = 0.0
+    for v in x.ravel():
+        acc += v * 0.0
+    return acc == 0.0
+
+
+@njit(cache=True, nogil=True)
+def null_step(Vn: np.ndarray, Ns: np.ndarray, rs: np.ndarray, dof: int,
+              kind: int, p0: float, p1: float, p2: float):
+    """``(P z, ok)`` with ``z = (N_s P)⁺ r_s`` = ``V_null (N_s V_null)⁺ r_s`` (closed_form.null_space_step).
+
+    ``Vn`` (k, n) holds the rows of V_nullᵀ; the inverse is the method ``(kind, p0, p1, p2)`` on
+    the ``min(dof, m_s, k)`` intrinsic triplets of ``B = N_s V_null``  [rad/s]."""
+    k, n = Vn.shape
+    ms = Ns.shape[0]
+    out = np.zeros(n)
+    if k == 0:
+        return out, True
+    B = Ns @ Vn.T  # (m_s, k)
+    if np.abs(B).max() <= SECONDARY_RCOND * np.abs(Ns).max():
+        return out, True  # no component in the free directions
+    d = min(dof, ms, k)
+    if ms == 1:  # σ = ‖b‖, u = 1, v = b/‖b‖: no sweeps
+        sigma = np.sqrt(np.sum(B[0] * B[0]))
+        U = np.ones((1, 1))
+        s = np.array([sigma])
+        Vt = (B / sigma).copy()
+    else:
+        U, s, Vt, ok = jacobi_svd(B, np.eye(k), TOL, MAX_SWEEPS, False, True)
+        if not ok:
+            return out, False
+    gains, r, _ = filter_code(s, d, kind, p0, p1, p2)
+    y = filtered_product(U, gains, Vt, rs)
+    for c in range(k):
+        for i in range(n):
+            out[i] += y[c] * Vn[c, i]
+    return out, True
+
+
+@njit(cache=True, nogil=True)
+def gradient(Vn: np.ndarray, Ns: np.ndarray, e: np.ndarray, gain: float) -> np.ndarray:
+    """``P z`` with ``z = K_s N_sᵀ r``, r = sign(e) for one row, e otherwise (closed_form.gradient_step)  [rad/s]."""
+    k, n = Vn.shape
+    r = np.sign(e) if Ns.shape[0] == 1 else e
+    z = gain * (Ns.T @ r)
+    out = np.zeros(n)
+    if k == 0:
+        return out
+    return Vn.T @ (Vn @ z)
+
+
+@njit(cache=True, nogil=True)
+def strict_law(N, Ke, Vt_state, reorth, d, kind, p0, p1, p2,
+               N1, e1, g1, d1, N2, e2, g2, d2, nsec, chi, grad, skind, sp0, sp1, sp2):
+    """Laws (8), (9–10) or gradient projection on the main level ``N q̇ = K e`` (intrinsic rank d)
+    and ``nsec`` (1 or 2) secondary tasks ``(N_j, e_j, K_j, dof_j)``, χ of eq. (9), in one call.
+
+    Returns ``(q̇, ok, σ_min, λ on v_min)`` [rad/s], [1], [unit of N], [unit of N]; on ok the
+    warm seed ``Vt_state`` is overwritten by this tick's V (else left as it was)."""
+    n = N.shape[1]
+    zero = np.zeros(n)
+    U, s, Vt, ok = jacobi_svd(N, Vt_state, TOL, MAX_SWEEPS, reorth, True)
+    if not ok:
+        return zero, False, 0.0, 0.0
+    gm, r, damping = filter_code(s, d, kind, p0, p1, p2)
+    q1 = filtered_product(U, gm, Vt, Ke)
+    if kind == PINV or kind == TSVD:
+        rp = r  # the projector leaves free exactly what the inverse does not act on
+    else:  # numerical rank of the undamped intrinsic part (inversions.invert)
+        rp = 0
+        if s[0] > 0.0:
+            for i in range(d):
+                rp += s[i] > RCOND * s[0]
+    Vn = Vt[rp:]
+    steps = np.zeros((2, n))
+    for j in range(nsec):
+        Nj, ej, gj, dj = (N1, e1, g1, d1) if j == 0 else (N2, e2, g2, d2)
+        if grad:
+            steps[j] = gradient(Vn, Nj, ej, gj)
+        else:
+            rs = gj * ej - Nj @ q1  # K_s e_s − N_s N⁺ K e
+            step, good = null_step(Vn, Nj, rs, dj, skind, sp0, sp1, sp2)
+            if not good:
+                return zero, False, 0.0, 0.0
+            steps[j] = step
+    if nsec == 1:
+        q = q1 + steps[0]
+    else:
+        q = q1 + chi * steps[0] + (1.0 - chi) * steps[1]
+    if not _finite(q):
+        return zero, False, 0.0, 0.0
+    Vt_state[:, :] = Vt
+    return q, True, s[d - 1], damping
+
+
+# ---------------------------------------------------------------------------- the strict QP
+NONE, QP_DLS, QP_SRI = 0, 1, 2  # the QP's damping (QpController.method: None, Dls, Sri)
+
+
+@njit(cache=True, nogil=True)
+def level_optimum(U, s, Vt, r, d, damping, lam, lam_max, mu, beta, zq, eps_reg, eps_null):
+    """``(y, λ on v_min)``: the unconstrained optimum of one strict level's QP (cdtsqp/control/qp.py),
+    ``min ½‖M y − r‖² + ½ yᵀ D y`` plus, where D leaves H singular (none, sri with β = 0), the
+    regulariser ``½ (q̇_prev + Z y)ᵀ Z R Zᵀ (q̇_prev + Z y)``, ``R = ε₁ I + ε₂ W Wᵀ`` with
+    ``zq = Zᵀ q̇_prev`` (0 on level 0), from M's SVD ``U diag(s) Vt`` (Vt: all k rows).
+
+    In the basis V, ``H = diag(h_i)``, ``h_i = σ_i² + floor + λ_SRI² [i = d] + ε₂ [i > d]`` and
+    ``−g = V (σ_i u_iᵀ r − ε₁ v_iᵀ zq − ε₂ [i > d] v_iᵀ zq)``: optimum.optimum_from_svd with the
+    regulariser's linear term of a lower level (the same D, ε₁ and ε₂ as QpController._damping)."""
+    k = Vt.shape[0]
+    p = s.shape[0]
+    lam_v = 0.0  # extra λ² on v_d (sri)
+    eps1 = eps2 = 0.0
+    if damping == QP_DLS:
+        floor, lam_out = lam * lam, lam
+    else:
+        floor = 0.0
+        lam_out = 0.0
+        if damping == QP_SRI:
+            if s[d - 1] < mu:
+                lam_out = (1.0 - (s[d - 1] / mu) ** 2) * lam_max
+            lam_v = lam_out * lam_out
+            floor = beta * beta
+        if floor == 0.0:
+            eps1 = eps_reg * max((np.sum(s * s) + lam_v) / k, 1e-300)
+            floor = eps1
+            if d < k:
+                eps2 = eps_null * s[0] * s[0]
+    y = np.zeros(k)
+    for i in range(k):
+        h = floor + (s[i] * s[i] if i < p else 0.0)
+        if i == d - 1:
+            h += lam_v
+        if i >= d:
+            h += eps2
+        c = 0.0
+        if i < p:
+            for j in range(U.shape[0]):
+                c += U[j, i] * r[j]
+            c *= s[i]
+        if eps1 > 0.0:
+            vz = 0.0
+            for j in range(k):
+                vz += Vt[i, j] * zq[j]
+            c -= (eps1 + (eps2 if i >= d else 0.0)) * vz
+        c /= h
+        for j in range(k):
+            y[j] += c * Vt[i, j]
+    return y, lam_out
+
+
+@njit(cache=True, nogil=True)
+def _inside(x, lb, ub, margin):
+    for i in range(x.shape[0]):
+        if not (x[i] - lb[i] >= margin and ub[i] - x[i] >= margin):
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def strict_qp(A0, b0, d0, Vt_state, reorth, A1, b1, dof1, lb, ub,
+              damping, lam, lam_max, mu, beta, eps_reg, eps_null, margin):
+    """The strict QP of two levels (cdtsqp/control/qp.py) when no inequality is active, in one call.
+
+    Level 0: its optimum from the warm SVD of A0; level 1 (``dof1`` > 0, skipped if 0): the
+    projected ``M = A1 Z`` (Z = level 0's V past its rank d0), ``r = b1 − A1 q̇``, its optimum from
+    a Jacobi SVD of M with the level's own damping, ``q̇ += Z y``. Every level's optimum must lie
+    inside the box by ``margin`` (then it is that level's QP solution). Returns
+    ``(q̇, ok, σ_min, λ)`` of level 0; ok False: a bound would be active (or a sweep failed, or
+    a value is not finite), the solver path decides. On ok ``Vt_state`` holds A0's new V."""
+    n = A0.shape[1]
+    zero = np.zeros(n)
+    U, s, Vt, ok = jacobi_svd(A0, Vt_state, TOL, MAX_SWEEPS, reorth, True)
+    if not ok:
+        return zero, False, 0.0, 0.0
+    q, lam0 = level_optimum(U, s, Vt, b0, d0, damping, lam, lam_max, mu, beta, np.zeros(n), eps_reg, eps_null)
+    if not (_finite(q) and _inside(q, lb, ub, margin)):
+        return zero, False, 0.0, 0.0
+    sigma0 = s[d0 - 1]
+    if dof1 > 0 and d0 < n:
+        Zt = Vt[d0:]  # (k, n): rows = the null-space basis Z of level 0
+        k = Zt.shape[0]
+        M = A1 @ Zt.T  # (m1, k)
+        r = b1 - A1 @ q
+        d1 = min(dof1, M.shape[0], k)
+        U1, s1, V1, ok1 = jacobi_svd(M, np.eye(k), TOL, MAX_SWEEPS, False, True)
+        if not ok1:
+            return zero, False, 0.0, 0.0
+        zq = Zt @ q
+        y, _ = level_optimum(U1, s1, V1, r, d1, damping, lam, lam_max, mu, beta, zq, eps_reg, eps_null)
+        q = q + Zt.T @ y
+        if not (_finite(q) and _inside(q, lb, ub, margin)):
+            return zero, False, 0.0, 0.0
+    Vt_state[:, :] = Vt
+    return q, True, sigma0, lam0

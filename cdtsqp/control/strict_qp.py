@@ -1,0 +1,53 @@
+"""The strict QP's two levels without a solver when no inequality is active (cdtsqp/control/qp.py).
+
+Level ℓ's QP is ``min ½‖A_ℓ q̇ − b_ℓ‖² + ½ q̇ᵀD q̇`` (level 1 on ``q̇ = q̇₀ + Z y``); H is positive
+definite, so when the unconstrained optimum of each level lies inside the box (by
+SHORTCUT_MARGIN) it is that level's solution (the argument of cdtsqp/control/optimum.py, level
+by level). :func:`cdtsqp.control.strict_kernel.strict_qp` computes both in one compiled call: the
+warm SVD of A₀, Z, ``A₁ Z``, its SVD, both optima. Tested against the solver path to the
+solver's tolerance (tests/test_strict_kernel.py).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from cdtsqp.control.base import Command
+from cdtsqp.control.inversions import Dls, Sri, intrinsic_index
+from cdtsqp.control.optimum import EPS_NULL, EPS_REG, SHORTCUT_MARGIN
+from cdtsqp.control.strict_kernel import NONE, QP_DLS, QP_SRI, strict_qp
+
+if TYPE_CHECKING:  # pragma: no cover
+    from cdtsqp.control.qp import QpController
+
+
+def damping_code(method: Dls | Sri | None) -> tuple[int, float, float, float, float]:
+    """``(kind, λ_DLS, λ_Max, μ, β)`` of the QP's damping for :func:`strict_qp`."""
+    if isinstance(method, Dls):
+        return QP_DLS, method.lam, 0.0, 0.0, 0.0
+    if isinstance(method, Sri):
+        return QP_SRI, 0.0, method.lambda_max, method.mu, method.beta
+    return NONE, 0.0, 0.0, 0.0, 0.0
+
+
+def strict_shortcut(ctrl: QpController, levels: list, chi: float, lb: np.ndarray, ub: np.ndarray) -> Command | None:
+    """The strict command of two levels when no bound is active at either, else None (the solver
+    path then runs). ``ctrl``'s stacks and its level-0 warm SVD are used as its own path does."""
+    s0, s1 = ctrl._stack(0), ctrl._stack(1)
+    A0, b0, dof0 = s0.fill(levels[0], weighted=True, scale=ctrl._scales(0, levels[0], chi))
+    if not s0.finite():
+        return None
+    A1, b1, dof1 = s1.fill(levels[1], weighted=True, scale=ctrl._scales(1, levels[1], chi))
+    if dof1 > 0 and not s1.finite():
+        return None
+    m, n = A0.shape
+    d0 = intrinsic_index(dof0, m, n)
+    A0, Vt = ctrl._svd.seed(A0)
+    q, ok, sigma, lam = strict_qp(A0, b0, d0, Vt, ctrl._svd.reorth, A1, b1, int(dof1), lb, ub,
+                                  *damping_code(ctrl.method), EPS_REG, EPS_NULL, SHORTCUT_MARGIN)
+    if not ok:
+        return None
+    ctrl._svd.accept(Vt)
+    return Command(q, float(sigma), float(lam), "ok", False, 0.0, 0)

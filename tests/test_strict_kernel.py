@@ -1,0 +1,103 @@
+"""The compiled strict path (cdtsqp/control/strict_kernel.py) against the Python reference.
+
+Laws (8)–(10) and gradient projection, every inversion, own or fixed secondary inverse, one and
+two secondary tasks, on the shipped scenarios' own task levels at random configurations within
+the joint limits (each one a jump, then a few small steps so the warm seeds are exercised): the
+compiled command equals the reference's to 1e-10 (relative to the command's size).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cdtsqp.control.closed_form import ClosedFormController
+from cdtsqp.control.config import ClosedFormConfig
+from cdtsqp.control.step import ControlStep
+from cdtsqp.scenario.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+INVERSIONS = {
+    "pinv": {"inversion": "pinv"},
+    "tsvd": {"inversion": "tsvd", "threshold": 1e-2},
+    "dls": {"inversion": "dls", "lambda": 1e-3},
+    "sri": {"inversion": "sri", "lambda_max": 1e-2, "mu": 1e-2, "beta": 1e-4},
+}
+CONFIGS = 12  # random configurations per case (each followed by STEPS small moves)
+STEPS = 3
+
+
+def _pair(sc, tasks, cfg: dict) -> tuple[ControlStep, ControlStep]:
+    """Two steps on the same tasks: the compiled controller and the reference."""
+    config = ClosedFormConfig.model_validate({"type": "closed_form", **cfg})
+    fast = ClosedFormController("fast", config)
+    ref = ClosedFormController("ref", config, reference=True)
+    mk = lambda c: ControlStep(sc.robot, list(tasks), c, sc.dt, chi=sc.chi, groups=sc.groups)  # noqa: E731
+    return mk(fast), mk(ref)
+
+
+def _compare(sc, tasks, cfg: dict, seed: int) -> int:
+    """Max relative difference over the episode; returns how many ticks were compared."""
+    fast, ref = _pair(sc, tasks, cfg)
+    rng = np.random.default_rng(seed)
+    lo, hi = sc.robot.q_min, sc.robot.q_max
+    ticks = 0
+    for _ in range(CONFIGS):
+        theta = lo + (hi - lo) * rng.uniform(0.05, 0.95, lo.shape[0])
+        for _ in range(STEPS):
+            a, b = fast(theta).command, ref(theta).command
+            assert a.status == b.status == "ok" and not a.fallback
+            scale = max(1.0, float(np.abs(b.qdot).max()))
+            assert float(np.abs(a.qdot - b.qdot).max()) <= 1e-10 * scale
+            assert a.sigma_min == pytest.approx(b.sigma_min, rel=1e-10, abs=1e-14)
+            assert a.damping == pytest.approx(b.damping, rel=1e-8, abs=1e-14)
+            theta = np.clip(theta + 1e-3 * rng.standard_normal(theta.shape[0]), lo, hi)
+            ticks += 1
+    # the kernel answered (no silent use of the reference on the fast side)
+    assert fast.controller._svd.fallbacks == 0 and fast.controller.compiled_ticks == ticks
+    return ticks
+
+
+@pytest.fixture(scope="module")
+def nao():
+    return load_scenario(ROOT / "tasks" / "nao_tray_priority.yaml")
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return load_scenario(ROOT / "tasks" / "panda_box.yaml")
+
+
+@pytest.mark.parametrize("inversion", list(INVERSIONS))
+@pytest.mark.parametrize("null_space", ["law8", "gradient"])
+def test_two_secondary_tasks_blended_by_chi(nao, inversion, null_space):
+    """nao_tray_priority: joint limits and the orientation group, χ of eq. (9) from Θ; wide main level."""
+    _compare(nao, nao.tasks, {**INVERSIONS[inversion], "null_space": null_space}, seed=1)
+
+
+@pytest.mark.parametrize("inversion", list(INVERSIONS))
+def test_fixed_secondary_inverse(nao, inversion):
+    _compare(nao, nao.tasks, {**INVERSIONS[inversion], "secondary_inversion": "dls", "secondary_lambda": 1e-2}, seed=2)
+
+
+@pytest.mark.parametrize("inversion", list(INVERSIONS))
+def test_one_secondary_task_law8(nao, inversion):
+    """Only the orientation group below the main task: law (8) with an 8-row secondary task."""
+    tasks = [t for t in nao.tasks if t.name != "joint_limits"]
+    _compare(nao, tasks, INVERSIONS[inversion], seed=3)
+
+
+@pytest.mark.parametrize("inversion", list(INVERSIONS))
+@pytest.mark.parametrize("null_space", ["law8", "gradient"])
+def test_panda_posture_secondary(panda, inversion, null_space):
+    """panda_box: a tall main level (16×14) and the 14-row posture in its 2 free directions."""
+    _compare(panda, panda.tasks, {**INVERSIONS[inversion], "null_space": null_space}, seed=4)
+
+
+def test_fig4_style_posture_gradient():
+    """fig4_physical's tasks (tsvd main level, posture toward the centres by gradient projection)."""
+    sc = load_scenario(ROOT / "tasks" / "paper" / "fig4_physical.yaml")
+    for name, cfg in sc.spec.controllers.items():
+        _compare(sc, sc.tasks, {**cfg.model_dump(by_alias=True), "null_space": "gradient"}, seed=5)

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from cdtsqp.control.closed_form import ClosedFormController
-from cdtsqp.control.config import ClosedFormConfig
+from cdtsqp.control.config import ClosedFormConfig, QpConfig
+from cdtsqp.control.qp import QpController
 from cdtsqp.control.step import ControlStep
 from cdtsqp.scenario.scenario import load_scenario
 
@@ -101,3 +102,79 @@ def test_fig4_style_posture_gradient():
     sc = load_scenario(ROOT / "tasks" / "paper" / "fig4_physical.yaml")
     for name, cfg in sc.spec.controllers.items():
         _compare(sc, sc.tasks, {**cfg.model_dump(by_alias=True), "null_space": "gradient"}, seed=5)
+
+
+# ---------------------------------------------------------------------------- the strict QP
+QP = {
+    "sri": {"damping": "sri", "lambda_max": 1e-2, "mu": 1e-2, "beta": 1e-4},
+    "sri-beta0": {"damping": "sri", "lambda_max": 1e-2, "mu": 1e-2, "beta": 0.0},
+    "dls": {"damping": "dls", "lambda": 1e-3},
+    "none": {"damping": "none"},
+}
+
+
+def _compare_qp(sc, cfg: dict, seed: int, tol: float) -> tuple[int, int]:
+    """Strict QP, shortcut on both levels vs the solver path, at random Θ (small steps after
+    each jump). Returns (ticks, ticks the shortcut took)."""
+    config = QpConfig.model_validate({"type": "qp", "priority": "strict", **cfg})
+    fast, ref = QpController("fast", config), QpController("ref", config, reference=True)
+    mk = lambda c: ControlStep(sc.robot, list(sc.tasks), c, sc.dt, chi=sc.chi, groups=sc.groups)  # noqa: E731
+    a_step, b_step = mk(fast), mk(ref)
+    rng = np.random.default_rng(seed)
+    lo, hi = sc.robot.q_min, sc.robot.q_max
+    ticks = 0
+    for _ in range(CONFIGS):
+        theta = lo + (hi - lo) * rng.uniform(0.05, 0.95, lo.shape[0])
+        for _ in range(STEPS):
+            before = fast.shortcut_ticks
+            a, b = a_step(theta).command, b_step(theta).command
+            assert a.fallback == b.fallback
+            scale = max(1.0, float(np.abs(b.qdot).max()))
+            if fast.shortcut_ticks > before:  # the solver's answer to its tolerance
+                assert float(np.abs(a.qdot - b.qdot).max()) <= tol * scale
+                assert a.sigma_min == pytest.approx(b.sigma_min, rel=1e-10, abs=1e-14)
+                assert a.damping == pytest.approx(b.damping, rel=1e-8, abs=1e-14)
+            else:  # a bound is active: the same Python path
+                assert np.array_equal(a.qdot, b.qdot)
+            theta = np.clip(theta + 1e-3 * rng.standard_normal(theta.shape[0]), lo, hi)
+            ticks += 1
+    return ticks, fast.shortcut_ticks
+
+
+@pytest.mark.parametrize("damping", list(QP))
+def test_strict_qp_shortcut_is_the_solvers_answer(nao, panda, damping):
+    total = taken = 0
+    for sc, seed in ((nao, 6), (panda, 7)):
+        t, k = _compare_qp(sc, QP[damping], seed, tol=1e-7)
+        total, taken = total + t, taken + k
+    assert taken >= 5 and total - taken >= 1 or taken == total  # both branches seen (random Θ: big errors hit the box)
+
+
+# ------------------------------------------------------------------ grouping and χ, compiled
+def test_compiled_grouping_is_terms_stack(nao):
+    """The orientation group merged by the level kernel (tasks/kernel.py Grouping) is bit for bit
+    ``ControlStep._grouped`` of the split tasks (terms.stack, weighted)."""
+    step = nao.control_step("cf-sri")
+    rng = np.random.default_rng(8)
+    lo, hi = nao.robot.q_min, nao.robot.q_max
+    for _ in range(20):
+        theta = lo + (hi - lo) * rng.uniform(0.05, 0.95, lo.shape[0])
+        c = step.tracker.track(step.robot, theta)
+        kern = step._level_kernels(step.tasks)[1]
+        out = kern(c.tick, theta, 0.0)
+        got, want = step._group(1, kern, out), step._grouped(kern.split(out))
+        assert [t.name for t in got] == [t.name for t in want] == ["joint_limits", "orientation"]
+        for a, b in zip(got, want):
+            assert np.array_equal(a.e, b.e) and np.array_equal(a.N, b.N)
+            assert (a.gain, a.weight, a.dof) == (b.gain, b.weight, b.dof)
+
+
+def test_proximity_chi_is_the_smoothstep(nao):
+    rng = np.random.default_rng(9)
+    r, c = nao.robot, nao.spec.chi
+    for _ in range(200):
+        theta = r.q_min + (r.q_max - r.q_min) * rng.uniform(-0.05, 1.05, r.n)
+        frac = np.minimum(theta - r.q_min, r.q_max - theta) / (r.q_max - r.q_min)
+        u = np.clip((c.far - frac.min()) / (c.far - c.near), 0.0, 1.0)
+        assert nao.chi(theta) == pytest.approx(u * u * (3 - 2 * u), abs=1e-15)
+    assert np.isnan(nao.chi(np.full(r.n, np.nan)))

@@ -50,6 +50,7 @@ from cdtsqp.control.inversions import (
     Svd,
     apply_inverse,
     invert,
+    svd,
 )
 from cdtsqp.control.inversions import method_code
 from cdtsqp.control.jacobi import WarmSvd
@@ -176,7 +177,7 @@ class ClosedFormController:
             fast = None if self.reference else self._compiled(N, Ke, dof, sec, problem.chi)
             if fast is not None:
                 return fast
-            inv = invert(N, dof, self.method, self._svd(N))
+            inv = invert(N, dof, self.method, svd(N) if self.reference else self._svd(N))
             sigma_min, damping = inv.sigma_min, inv.damping
             if self.config.null_space == "gradient":
                 steps = [gradient_step(inv.V_null, t.N, t.e, t.gain) for t in sec]

@@ -104,6 +104,20 @@ def _sweeps(Bt: np.ndarray, Vt: np.ndarray, tol: float, max_sweeps: int, floor2:
 
 
 @njit(cache=True, nogil=True)
+def abt(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``A Bᵀ`` by loops (for the small matrices here a BLAS call costs more than the product)."""
+    p, q, r = A.shape[0], B.shape[0], A.shape[1]
+    C = np.empty((p, q))
+    for i in range(p):
+        for j in range(q):
+            acc = 0.0
+            for k in range(r):
+                acc += A[i, k] * B[j, k]
+            C[i, j] = acc
+    return C
+
+
+@njit(cache=True, nogil=True)
 def _warm_svd(N: np.ndarray, Vt_prev: np.ndarray, tol: float, max_sweeps: int, reorth: bool):
     """``(U, s, Vt, ok)`` of N by Jacobi from the rows of ``Vt_prev``; sorted descending.
 
@@ -126,8 +140,8 @@ def jacobi_svd(N: np.ndarray, Vt_prev: np.ndarray, tol: float, max_sweeps: int, 
     # A Newton–Schulz step, V ← V (3I − VᵀV)/2, pulls the seed back to orthogonal: the rounding
     # of each tick's rotations would otherwise add up over ticks (≈1e-12 in σ after 2000 ticks;
     # with a step every REORTH_EVERY ticks it stays below 1e-14).
-    Vt = 1.5 * Vt_prev - 0.5 * ((Vt_prev @ Vt_prev.T) @ Vt_prev) if reorth else Vt_prev.copy()
-    Bt = Vt @ N.T  # (N V)ᵀ
+    Vt = 1.5 * Vt_prev - 0.5 * (abt(Vt_prev, Vt_prev) @ Vt_prev) if reorth else Vt_prev.copy()
+    Bt = abt(Vt, N)  # (N V)ᵀ
     floor = 0.0
     if floored:
         fro = 0.0

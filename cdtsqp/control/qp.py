@@ -142,6 +142,7 @@ class QpController:
         self.name = name
         self.config = config
         self.reference = reference  # True: strict levels always through the Python path below (the reference)
+        self.shortcut_ticks = 0  # strict ticks solved without a solver (cdtsqp/control/strict_qp.py)
         self.method = config.method()  # None, Dls or Sri
         self._factory = solver_factory or (lambda: make_solver(config.solver, config.tolerance))
         self._fallback = Dls(config.lambda_)

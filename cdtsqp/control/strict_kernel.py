@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from cdtsqp.control.inversions import PINV, RCOND, TSVD, filter_code, filtered_product
-from cdtsqp.control.jacobi import MAX_SWEEPS, TOL, jacobi_svd
+from cdtsqp.control.jacobi import MAX_SWEEPS, TOL, abt, jacobi_svd
 
 # rank tolerance of (N_s P)⁺: N_s V_null counts as zero when max|N_s V_null| ≤ SECONDARY_RCOND·max|N_s|  [1]
 SECONDARY_RCOND = 1e-10
@@ -38,6 +38,28 @@ def _finite(x: np.ndarray) -> bool:
 
 
 @njit(cache=True, nogil=True)
+def _av(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``A x`` by loops."""
+    y = np.zeros(A.shape[0])
+    for i in range(A.shape[0]):
+        acc = 0.0
+        for k in range(A.shape[1]):
+            acc += A[i, k] * x[k]
+        y[i] = acc
+    return y
+
+
+@njit(cache=True, nogil=True)
+def _atv(A: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``Aᵀ x`` by loops."""
+    y = np.zeros(A.shape[1])
+    for i in range(A.shape[0]):
+        for k in range(A.shape[1]):
+            y[k] += A[i, k] * x[i]
+    return y
+
+
+@njit(cache=True, nogil=True)
 def null_step(Vn: np.ndarray, Ns: np.ndarray, rs: np.ndarray, dof: int,
               kind: int, p0: float, p1: float, p2: float):
     """``(P z, ok)`` with ``z = (N_s P)⁺ r_s`` = ``V_null (N_s V_null)⁺ r_s`` (closed_form.null_space_step).
@@ -49,7 +71,7 @@ def null_step(Vn: np.ndarray, Ns: np.ndarray, rs: np.ndarray, dof: int,
     out = np.zeros(n)
     if k == 0:
         return out, True
-    B = Ns @ Vn.T  # (m_s, k)
+    B = abt(Ns, Vn)  # (m_s, k)
     if np.abs(B).max() <= SECONDARY_RCOND * np.abs(Ns).max():
         return out, True  # no component in the free directions
     d = min(dof, ms, k)
@@ -75,11 +97,11 @@ def gradient(Vn: np.ndarray, Ns: np.ndarray, e: np.ndarray, gain: float) -> np.n
     """``P z`` with ``z = K_s N_sᵀ r``, r = sign(e) for one row, e otherwise (closed_form.gradient_step)  [rad/s]."""
     k, n = Vn.shape
     r = np.sign(e) if Ns.shape[0] == 1 else e
-    z = gain * (Ns.T @ r)
+    z = gain * _atv(Ns, r)
     out = np.zeros(n)
     if k == 0:
         return out
-    return Vn.T @ (Vn @ z)
+    return _atv(Vn, _av(Vn, z))
 
 
 @njit(cache=True, nogil=True)
@@ -111,7 +133,7 @@ def strict_law(N, Ke, Vt_state, reorth, d, kind, p0, p1, p2,
         if grad:
             steps[j] = gradient(Vn, Nj, ej, gj)
         else:
-            rs = gj * ej - Nj @ q1  # K_s e_s − N_s N⁺ K e
+            rs = gj * ej - _av(Nj, q1)  # K_s e_s − N_s N⁺ K e
             step, good = null_step(Vn, Nj, rs, dj, skind, sp0, sp1, sp2)
             if not good:
                 return zero, False, 0.0, 0.0
@@ -213,15 +235,15 @@ def strict_qp(A0, b0, d0, Vt_state, reorth, A1, b1, dof1, lb, ub,
     if dof1 > 0 and d0 < n:
         Zt = Vt[d0:]  # (k, n): rows = the null-space basis Z of level 0
         k = Zt.shape[0]
-        M = A1 @ Zt.T  # (m1, k)
-        r = b1 - A1 @ q
+        M = abt(A1, Zt)  # (m1, k)
+        r = b1 - _av(A1, q)
         d1 = min(dof1, M.shape[0], k)
         U1, s1, V1, ok1 = jacobi_svd(M, np.eye(k), TOL, MAX_SWEEPS, False, True)
         if not ok1:
             return zero, False, 0.0, 0.0
-        zq = Zt @ q
+        zq = _av(Zt, q)
         y, _ = level_optimum(U1, s1, V1, r, d1, damping, lam, lam_max, mu, beta, zq, eps_reg, eps_null)
-        q = q + Zt.T @ y
+        q = q + _atv(Zt, y)
         if not (_finite(q) and _inside(q, lb, ub, margin)):
             return zero, False, 0.0, 0.0
     Vt_state[:, :] = Vt

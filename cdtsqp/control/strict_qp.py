@@ -50,4 +50,5 @@ def strict_shortcut(ctrl: QpController, levels: list, chi: float, lb: np.ndarray
     if not ok:
         return None
     ctrl._svd.accept(Vt)
+    ctrl.shortcut_ticks += 1
     return Command(q, float(sigma), float(lam), "ok", False, 0.0, 0)

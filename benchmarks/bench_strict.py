@@ -1,0 +1,88 @@
+"""The strict path compiled against its Python reference, interleaved in one process.
+
+Run: ``python benchmarks/bench_strict.py [--ticks 1500] [--block 50]``.
+
+Per case (a shipped scenario and one of its strict controllers), two closed-loop kinematic
+episodes from the spec's start, ``Θ ← Θ + dt q̇``: one with the controller as shipped (laws
+(8)–(10) in one compiled call, cdtsqp/control/strict_kernel.py; the strict QP's solver skipped
+when no bound is active, cdtsqp/control/strict_qp.py) and one with ``reference=True`` (the
+Python path). They alternate in blocks of ``--block`` ticks so both see the same phases of a
+noisy machine; the table gives the median tick [µs] (``ControlStep`` call: tasks, law) and the
+ratio compiled ÷ reference of this run, plus the largest difference of their commands over the
+first block (the same start, so the same ticks).
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+from rich.table import Table
+
+from cdtsqp.control.step import ControlStep
+from cdtsqp.scenario.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+CASES = [("nao_tray_priority", "cf-sri"), ("nao_tray_priority", "cf-dls"), ("nao_tray_priority", "cf-pinv"),
+         ("nao_tray_priority", "qp-sri"), ("panda_box", "qp-sri"), ("panda_box", "cf-sri"),
+         ("nao_tray", "cf-sri")]
+
+
+class Episode:
+    def __init__(self, spec: str, controller: str, reference: bool):
+        sc = load_scenario(ROOT / "tasks" / f"{spec}.yaml")
+        self.step: ControlStep = sc.control_step(controller)
+        self.step.controller.reference = reference
+        self.theta = sc.theta0.copy()
+        self.dt = sc.dt
+        self.q: list[np.ndarray] = []
+
+    def tick(self, keep: bool) -> float:
+        t0 = time.perf_counter()
+        qdot = self.step(self.theta).command.qdot
+        us = (time.perf_counter() - t0) * 1e6
+        self.theta = self.theta + self.dt * qdot
+        if keep:
+            self.q.append(qdot)
+        return us
+
+
+def run_case(spec: str, controller: str, ticks: int, block: int, warmup: int = 100) -> dict:
+    fast, ref = Episode(spec, controller, False), Episode(spec, controller, True)
+    for _ in range(warmup):  # (compiles; the first block is compared below)
+        fast.tick(False), ref.tick(False)
+    fast = Episode(spec, controller, False)
+    ref = Episode(spec, controller, True)
+    times = {"fast": [], "ref": []}
+    gc.disable()
+    try:
+        for b in range(0, ticks, block):
+            for name, ep in (("fast", fast), ("ref", ref)):
+                times[name].extend(ep.tick(b == 0) for _ in range(block))
+    finally:
+        gc.enable()
+    diff = max(float(np.abs(a - r).max()) / max(1.0, float(np.abs(r).max())) for a, r in zip(fast.q, ref.q))
+    mf, mr = statistics.median(times["fast"]), statistics.median(times["ref"])
+    return {"case": f"{spec} {controller}", "compiled_us": mf, "reference_us": mr, "ratio": mf / mr, "diff": diff}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ticks", type=int, default=1500)
+    ap.add_argument("--block", type=int, default=50)
+    args = ap.parse_args()
+    t = Table("case", "compiled [µs]", "reference [µs]", "ratio", "max |Δq̇| (first block, relative)")
+    for spec, ctrl in CASES:
+        r = run_case(spec, ctrl, args.ticks, args.block)
+        t.add_row(r["case"], f"{r['compiled_us']:.1f}", f"{r['reference_us']:.1f}", f"{r['ratio']:.2f}",
+                  f"{r['diff']:.1e}")
+    Console(width=160).print(t)
+
+
+if __name__ == "__main__":
+    main()

@@ -8,8 +8,9 @@ episodes from the spec's start, ``Θ ← Θ + dt q̇``: one with the controller 
 when no bound is active, cdtsqp/control/strict_qp.py) and one with ``reference=True`` (the
 Python path). They alternate in blocks of ``--block`` ticks so both see the same phases of a
 noisy machine; the table gives the median tick [µs] (``ControlStep`` call: tasks, law) and the
-ratio compiled ÷ reference of this run, plus the largest difference of their commands over the
-first block (the same start, so the same ticks).
+ratio compiled ÷ reference of this run, plus the largest difference of the compiled command
+from the reference's at the same Θ over the first block (a third, untimed reference step fed
+the compiled episode's Θ: the two episodes themselves drift apart where the law is sensitive).
 """
 
 from __future__ import annotations
@@ -40,33 +41,35 @@ class Episode:
         self.step.controller.reference = reference
         self.theta = sc.theta0.copy()
         self.dt = sc.dt
-        self.q: list[np.ndarray] = []
+        self.q: list[float] = []
 
-    def tick(self, keep: bool) -> float:
+    def tick(self, shadow: ControlStep | None = None) -> float:
         t0 = time.perf_counter()
         qdot = self.step(self.theta).command.qdot
         us = (time.perf_counter() - t0) * 1e6
+        if shadow is not None:
+            ref = shadow(self.theta).command.qdot
+            self.q.append(float(np.abs(qdot - ref).max()) / max(1.0, float(np.abs(ref).max())))
         self.theta = self.theta + self.dt * qdot
-        if keep:
-            self.q.append(qdot)
         return us
 
 
 def run_case(spec: str, controller: str, ticks: int, block: int, warmup: int = 100) -> dict:
     fast, ref = Episode(spec, controller, False), Episode(spec, controller, True)
-    for _ in range(warmup):  # (compiles; the first block is compared below)
-        fast.tick(False), ref.tick(False)
+    for _ in range(warmup):  # (compiles)
+        fast.tick(), ref.tick()
     fast = Episode(spec, controller, False)
     ref = Episode(spec, controller, True)
+    shadow = Episode(spec, controller, True).step
     times = {"fast": [], "ref": []}
     gc.disable()
     try:
         for b in range(0, ticks, block):
             for name, ep in (("fast", fast), ("ref", ref)):
-                times[name].extend(ep.tick(b == 0) for _ in range(block))
+                times[name].extend(ep.tick(shadow if b == 0 and ep is fast else None) for _ in range(block))
     finally:
         gc.enable()
-    diff = max(float(np.abs(a - r).max()) / max(1.0, float(np.abs(r).max())) for a, r in zip(fast.q, ref.q))
+    diff = max(fast.q)
     mf, mr = statistics.median(times["fast"]), statistics.median(times["ref"])
     return {"case": f"{spec} {controller}", "compiled_us": mf, "reference_us": mr, "ratio": mf / mr, "diff": diff}
 

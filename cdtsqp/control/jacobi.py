@@ -43,6 +43,7 @@ RESEED_EVERY = 4096  # calls between restarts from V = I (bounds the drift of V�
 REORTH_EVERY = 8  # calls between Newton–Schulz steps on the seed (drift of VᵀV from I stays < 1e-14)
 # Round-off floor of a column of B = N V, per row/column of N, relative to ‖N‖_F (≈ 4 ε)  [1]
 FLOOR = 1e-15
+ANGLE = 1e-16  # a rotation by less than this is not made (wide or rank-deficient N, jacobi_svd)  [rad]
 
 
 # fastmath: reassociation and FMA only (lets the dot products vectorise); NaN/inf checks still hold.
@@ -50,13 +51,17 @@ _FAST = {"reassoc", "contract"}
 
 
 @njit(cache=True, nogil=True, fastmath=_FAST)
-def _sweeps(Bt: np.ndarray, Vt: np.ndarray, tol: float, max_sweeps: int, floor2: float = 0.0) -> int:
+def _sweeps(Bt: np.ndarray, Vt: np.ndarray, tol: float, max_sweeps: int, floor2: float = 0.0,
+            angle: float = 0.0) -> int:
     """Orthogonalise the rows of ``Bt`` (n×m, in place) by plane rotations, applied to ``Vt``.
 
     The rows are the columns of ``B = N V`` (row layout: the inner loops run over contiguous
-    memory). A pair with a row of squared norm ≤ ``floor2`` is left alone: that row is a
-    null direction at round-off level (a wide or rank-deficient N), which no rotation can make
-    "orthogonal" relative to its own norm. Returns the number of sweeps (the last one rotates
+    memory). A pair of rows both of squared norm ≤ ``floor2`` is left alone: two null
+    directions at round-off level (a wide or rank-deficient N) that no rotation makes
+    "orthogonal" relative to their own norms (and any basis of the null space will do). A
+    pair is also done when its rotation angle would be ≤ ``angle`` (``|g| ≤ angle·max(a, b)``):
+    a null row of a wide N can never be orthogonal to the real ones relative to its own norm
+    (m real columns span all of Rᵐ), only negligible to them (LAPACK's normwise accuracy). Returns the number of sweeps (the last one rotates
     nothing), or −1 when not converged or when a non-finite number appears.
     """
     n, m = Bt.shape
@@ -76,7 +81,7 @@ def _sweeps(Bt: np.ndarray, Vt: np.ndarray, tol: float, max_sweeps: int, floor2:
                 a, b = d[i], d[j]
                 if not np.isfinite(g + a + b):
                     return -1
-                if abs(g) <= tol * np.sqrt(a * b) or g == 0.0 or min(a, b) <= floor2:  # (a·b may underflow)
+                if abs(g) <= tol * np.sqrt(a * b) or g == 0.0 or max(a, b) <= floor2 or abs(g) <= angle * max(a, b):
                     continue
                 rotated = True
                 zeta = (b - a) / (2.0 * g)  # the rotation that zeroes g (Rutishauser's form)
@@ -133,8 +138,8 @@ def jacobi_svd(N: np.ndarray, Vt_prev: np.ndarray, tol: float, max_sweeps: int, 
     U (m, k), s (k,) descending, Vt (n, n), k = min(m, n); Jacobi from the rows of ``Vt_prev``.
 
     ``floored``: columns of B = N V with norm ≤ FLOOR·max(m, n)·‖N‖_F are round-off null
-    directions (a wide N has n − m of them, a rank-deficient one more): rotations leave them
-    alone and their u, where one is due (i < k), completes U to an orthonormal basis (as LAPACK
+    directions (a wide N has n − m of them, a rank-deficient one more): rotations leave their
+    pairs alone and their u, where one is due (i < k), completes U to an orthonormal basis (as LAPACK
     does). Without it (the tall main level's historical path) such a column makes ok False."""
     m, n = N.shape
     # A Newton–Schulz step, V ← V (3I − VᵀV)/2, pulls the seed back to orthogonal: the rounding
@@ -149,7 +154,7 @@ def jacobi_svd(N: np.ndarray, Vt_prev: np.ndarray, tol: float, max_sweeps: int, 
             for j in range(n):
                 fro += N[i, j] * N[i, j]
         floor = FLOOR * max(m, n) * np.sqrt(fro)
-    ok = _sweeps(Bt, Vt, tol, max_sweeps, floor * floor) > 0
+    ok = _sweeps(Bt, Vt, tol, max_sweeps, floor * floor, ANGLE if floored else 0.0) > 0
     s = np.empty(n)
     for i in range(n):
         acc = 0.0

@@ -10,7 +10,7 @@ solver's tolerance (tests/test_strict_kernel.py).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
@@ -18,9 +18,6 @@ from cdtsqp.control.base import Command
 from cdtsqp.control.inversions import Dls, Sri, intrinsic_index
 from cdtsqp.control.optimum import EPS_NULL, EPS_REG, SHORTCUT_MARGIN
 from cdtsqp.control.strict_kernel import NONE, QP_DLS, QP_SRI, strict_qp
-
-if TYPE_CHECKING:  # pragma: no cover
-    from cdtsqp.control.qp import QpController
 
 
 def damping_code(method: Dls | Sri | None) -> tuple[int, float, float, float, float]:
@@ -32,9 +29,10 @@ def damping_code(method: Dls | Sri | None) -> tuple[int, float, float, float, fl
     return NONE, 0.0, 0.0, 0.0, 0.0
 
 
-def strict_shortcut(ctrl: QpController, levels: list, chi: float, lb: np.ndarray, ub: np.ndarray) -> Command | None:
+def strict_shortcut(ctrl: Any, levels: list, chi: float, lb: np.ndarray, ub: np.ndarray) -> Command | None:
     """The strict command of two levels when no bound is active at either, else None (the solver
-    path then runs). ``ctrl``'s stacks and its level-0 warm SVD are used as its own path does."""
+    path then runs). ``ctrl`` is the calling QpController (cdtsqp/control/qp.py, not imported
+    here: it imports this module); its stacks and level-0 warm SVD are used as its own path does."""
     s0, s1 = ctrl._stack(0), ctrl._stack(1)
     A0, b0, dof0 = s0.fill(levels[0], weighted=True, scale=ctrl._scales(0, levels[0], chi))
     if not s0.finite():

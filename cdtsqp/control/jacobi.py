@@ -123,6 +123,36 @@ def abt(A: np.ndarray, B: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
+def _newton_schulz(Vt: np.ndarray) -> np.ndarray:
+    """``1.5 Vt − 0.5 (Vt Vtᵀ) Vt`` by loops (the seed pulled back to orthogonal)."""
+    G = abt(Vt, Vt)
+    n, p = Vt.shape
+    out = np.empty((n, p))
+    for i in range(n):
+        for j in range(p):
+            acc = 0.0
+            for k in range(n):
+                acc += G[i, k] * Vt[k, j]
+            out[i, j] = 1.5 * Vt[i, j] - 0.5 * acc
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _descending(s: np.ndarray) -> np.ndarray:
+    """Indices that sort s descending (insertion sort, stable: n is a few tens at most)."""
+    n = s.shape[0]
+    order = np.arange(n)
+    for i in range(1, n):
+        o = order[i]
+        j = i - 1
+        while j >= 0 and s[order[j]] < s[o]:
+            order[j + 1] = order[j]
+            j -= 1
+        order[j + 1] = o
+    return order
+
+
+@njit(cache=True, nogil=True)
 def _warm_svd(N: np.ndarray, Vt_prev: np.ndarray, tol: float, max_sweeps: int, reorth: bool):
     """``(U, s, Vt, ok)`` of N by Jacobi from the rows of ``Vt_prev``; sorted descending.
 
@@ -145,7 +175,7 @@ def jacobi_svd(N: np.ndarray, Vt_prev: np.ndarray, tol: float, max_sweeps: int, 
     # A Newton–Schulz step, V ← V (3I − VᵀV)/2, pulls the seed back to orthogonal: the rounding
     # of each tick's rotations would otherwise add up over ticks (≈1e-12 in σ after 2000 ticks;
     # with a step every REORTH_EVERY ticks it stays below 1e-14).
-    Vt = 1.5 * Vt_prev - 0.5 * (abt(Vt_prev, Vt_prev) @ Vt_prev) if reorth else Vt_prev.copy()
+    Vt = _newton_schulz(Vt_prev) if reorth else Vt_prev.copy()
     Bt = abt(Vt, N)  # (N V)ᵀ
     floor = 0.0
     if floored:
@@ -165,7 +195,7 @@ def jacobi_svd(N: np.ndarray, Vt_prev: np.ndarray, tol: float, max_sweeps: int, 
             ok = False
     if not np.isfinite(floor):
         ok = False
-    order = np.argsort(-s)
+    order = _descending(s)
     kk = min(m, n)
     U = np.zeros((m, kk))
     Vt_sorted = np.empty((n, n))
@@ -210,7 +240,10 @@ def _complete(U: np.ndarray, s: np.ndarray, floor: float) -> None:
                         dot += U[i, p] * w[i]
                     for i in range(m):
                         w[i] -= dot * U[i, p]
-            nrm = np.sqrt(np.sum(w * w))
+            nrm = 0.0
+            for i in range(m):
+                nrm += w[i] * w[i]
+            nrm = np.sqrt(nrm)
             if nrm > 0.5:
                 for i in range(m):
                     U[i, c] = w[i] / nrm

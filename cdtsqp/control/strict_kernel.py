@@ -32,9 +32,18 @@ SECONDARY_RCOND = 1e-10
 @njit(cache=True, nogil=True)
 def _finite(x: np.ndarray) -> bool:
     acc = 0.0
-    for v in x.ravel():
-        acc += v * 0.0
+    for i in range(x.shape[0]):
+        acc += x[i] * 0.0
     return acc == 0.0
+
+
+@njit(cache=True, nogil=True)
+def _absmax(A: np.ndarray) -> float:
+    acc = 0.0
+    for i in range(A.shape[0]):
+        for j in range(A.shape[1]):
+            acc = max(acc, abs(A[i, j]))
+    return acc
 
 
 @njit(cache=True, nogil=True)
@@ -72,14 +81,17 @@ def null_step(Vn: np.ndarray, Ns: np.ndarray, rs: np.ndarray, dof: int,
     if k == 0:
         return out, True
     B = abt(Ns, Vn)  # (m_s, k)
-    if np.abs(B).max() <= SECONDARY_RCOND * np.abs(Ns).max():
+    if _absmax(B) <= SECONDARY_RCOND * _absmax(Ns):
         return out, True  # no component in the free directions
     d = min(dof, ms, k)
     if ms == 1:  # σ = ‖b‖, u = 1, v = b/‖b‖: no sweeps
-        sigma = np.sqrt(np.sum(B[0] * B[0]))
+        acc = 0.0
+        for c in range(k):
+            acc += B[0, c] * B[0, c]
+        sigma = np.sqrt(acc)
         U = np.ones((1, 1))
-        s = np.array([sigma])
-        Vt = (B / sigma).copy()
+        s = np.full(1, sigma)
+        Vt = B / sigma
     else:
         U, s, Vt, ok = jacobi_svd(B, np.eye(k), TOL, MAX_SWEEPS, False, True)
         if not ok:
@@ -96,12 +108,23 @@ def null_step(Vn: np.ndarray, Ns: np.ndarray, rs: np.ndarray, dof: int,
 def gradient(Vn: np.ndarray, Ns: np.ndarray, e: np.ndarray, gain: float) -> np.ndarray:
     """``P z`` with ``z = K_s N_sᵀ r``, r = sign(e) for one row, e otherwise (closed_form.gradient_step)  [rad/s]."""
     k, n = Vn.shape
-    r = np.sign(e) if Ns.shape[0] == 1 else e
+    r = e.copy()
+    if Ns.shape[0] == 1:
+        r[0] = 1.0 if e[0] > 0.0 else (-1.0 if e[0] < 0.0 else 0.0 * e[0])  # np.sign (NaN stays NaN)
     z = gain * _atv(Ns, r)
     out = np.zeros(n)
     if k == 0:
         return out
     return _atv(Vn, _av(Vn, z))
+
+
+@njit(cache=True, nogil=True)
+def _secondary(Vn, q1, Nj, ej, gj, dj, grad, skind, sp0, sp1, sp2):
+    """One secondary task's ``P z``: gradient projection, or law (8)'s step on the residual
+    ``K_s e_s − N_s N⁺ K e``; ``(P z, ok)``."""
+    if grad:
+        return gradient(Vn, Nj, ej, gj), True
+    return null_step(Vn, Nj, gj * ej - _av(Nj, q1), dj, skind, sp0, sp1, sp2)
 
 
 @njit(cache=True, nogil=True)
@@ -127,21 +150,15 @@ def strict_law(N, Ke, Vt_state, reorth, d, kind, p0, p1, p2,
             for i in range(d):
                 rp += s[i] > RCOND * s[0]
     Vn = Vt[rp:]
-    steps = np.zeros((2, n))
-    for j in range(nsec):
-        Nj, ej, gj, dj = (N1, e1, g1, d1) if j == 0 else (N2, e2, g2, d2)
-        if grad:
-            steps[j] = gradient(Vn, Nj, ej, gj)
-        else:
-            rs = gj * ej - _av(Nj, q1)  # K_s e_s − N_s N⁺ K e
-            step, good = null_step(Vn, Nj, rs, dj, skind, sp0, sp1, sp2)
-            if not good:
-                return zero, False, 0.0, 0.0
-            steps[j] = step
+    step1, good1 = _secondary(Vn, q1, N1, e1, g1, d1, grad, skind, sp0, sp1, sp2)
     if nsec == 1:
-        q = q1 + steps[0]
+        q = q1 + step1
     else:
-        q = q1 + chi * steps[0] + (1.0 - chi) * steps[1]
+        step2, good2 = _secondary(Vn, q1, N2, e2, g2, d2, grad, skind, sp0, sp1, sp2)
+        good1 = good1 and good2
+        q = q1 + chi * step1 + (1.0 - chi) * step2
+    if not good1:
+        return zero, False, 0.0, 0.0
     if not _finite(q):
         return zero, False, 0.0, 0.0
     Vt_state[:, :] = Vt
@@ -177,7 +194,10 @@ def level_optimum(U, s, Vt, r, d, damping, lam, lam_max, mu, beta, zq, eps_reg, 
             lam_v = lam_out * lam_out
             floor = beta * beta
         if floor == 0.0:
-            eps1 = eps_reg * max((np.sum(s * s) + lam_v) / k, 1e-300)
+            ss = 0.0
+            for i in range(p):
+                ss += s[i] * s[i]
+            eps1 = eps_reg * max((ss + lam_v) / k, 1e-300)
             floor = eps1
             if d < k:
                 eps2 = eps_null * s[0] * s[0]

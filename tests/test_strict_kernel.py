@@ -126,16 +126,14 @@ def _compare_qp(sc, cfg: dict, seed: int, tol: float) -> tuple[int, int]:
     for _ in range(CONFIGS):
         theta = lo + (hi - lo) * rng.uniform(0.05, 0.95, lo.shape[0])
         for _ in range(STEPS):
-            before = fast.shortcut_ticks
             a, b = a_step(theta).command, b_step(theta).command
             assert a.fallback == b.fallback
             scale = max(1.0, float(np.abs(b.qdot).max()))
-            if fast.shortcut_ticks > before:  # the solver's answer to its tolerance
-                assert float(np.abs(a.qdot - b.qdot).max()) <= tol * scale
-                assert a.sigma_min == pytest.approx(b.sigma_min, rel=1e-10, abs=1e-14)
-                assert a.damping == pytest.approx(b.damping, rel=1e-8, abs=1e-14)
-            else:  # a bound is active: the same Python path
-                assert np.array_equal(a.qdot, b.qdot)
+            # shortcut on both levels, level 0 by the kernel and level 1 by the solver, or both by
+            # the solver: the solver path's answer to its tolerance
+            assert float(np.abs(a.qdot - b.qdot).max()) <= tol * scale
+            assert a.sigma_min == pytest.approx(b.sigma_min, rel=1e-10, abs=1e-14)
+            assert a.damping == pytest.approx(b.damping, rel=1e-8, abs=1e-14)
             theta = np.clip(theta + 1e-3 * rng.standard_normal(theta.shape[0]), lo, hi)
             ticks += 1
     return ticks, fast.shortcut_ticks

@@ -253,11 +253,13 @@ class QpController:
                 return self._finish_fallback(None, None, lb, ub, n, f"invalid constraint rows: {exc}")
         if self.config.priority == "soft" or len(levels) == 1:
             return self._soft(levels, problem, lb, ub, n, rows)
+        first = None
         if rows is None and len(levels) == 2 and self.config.shortcut and not self.reference:
             cmd = strict_shortcut(self, levels, problem.chi, lb, ub)
-            if cmd is not None:
+            if isinstance(cmd, Command):
                 return cmd
-        return self._strict(levels, problem, lb, ub, n, rows)
+            first = cmd  # level 0 solved by the kernel (or None): the solver path goes on from there
+        return self._strict(levels, problem, lb, ub, n, rows, first)
 
     def _soft(self, levels, problem, lb, ub, n, rows: StackedRows | None) -> Command:
         if len(levels) == 1:
@@ -318,7 +320,9 @@ class QpController:
         cmd = self._finish(res.x, A0, b0, lb, ub, sigma_min, lam, res.status, res.solve_us, res.iterations, d0, rows)
         return _marked(cmd, res.status)
 
-    def _strict(self, levels, problem, lb, ub, n, rows: StackedRows | None) -> Command:
+    def _strict(self, levels, problem, lb, ub, n, rows: StackedRows | None, first: tuple | None = None) -> Command:
+        """The strict levels in sequence; ``first = (q̇₀, Z, σ_min, λ, d₀)`` is level 0 already
+        solved without the solver (cdtsqp/control/strict_qp.py), else level 0 is solved here."""
         solve_us, iters = 0.0, 0
         qdot = None
         Z = None  # orthonormal basis of the null space of the levels above (n, k)
@@ -337,6 +341,9 @@ class QpController:
             if ell == 0:
                 A0, b0 = A, b
                 M, r = A, b
+                if first is not None:
+                    qdot, Z, sigma0, lam0, d0 = first
+                    continue
             else:
                 if Z.shape[1] == 0:
                     break  # no freedom left for the lower levels

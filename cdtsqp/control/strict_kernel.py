@@ -167,6 +167,7 @@ def strict_law(N, Ke, Vt_state, reorth, d, kind, p0, p1, p2,
 
 # ---------------------------------------------------------------------------- the strict QP
 NONE, QP_DLS, QP_SRI = 0, 1, 2  # the QP's damping (QpController.method: None, Dls, Sri)
+DONE, LEVEL0, DECLINED = 0, 1, 2  # strict_qp: both levels solved; level 0 only; neither
 
 
 @njit(cache=True, nogil=True)
@@ -241,17 +242,20 @@ def strict_qp(A0, b0, d0, Vt_state, reorth, A1, b1, dof1, lb, ub,
     projected ``M = A1 Z`` (Z = level 0's V past its rank d0), ``r = b1 − A1 q̇``, its optimum from
     a Jacobi SVD of M with the level's own damping, ``q̇ += Z y``. Every level's optimum must lie
     inside the box by ``margin`` (then it is that level's QP solution). Returns
-    ``(q̇, ok, σ_min, λ)`` of level 0; ok False: a bound would be active (or a sweep failed, or
-    a value is not finite), the solver path decides. On ok ``Vt_state`` holds A0's new V."""
+    ``(q̇, code, σ_min, λ, V)``: code DONE (q̇ the command), LEVEL0 (q̇ level 0's solution, V its
+    right singular vectors: level 1 has an active bound, the solver goes on from there) or
+    DECLINED (level 0 has an active bound, a sweep failed or a value is not finite). Unless
+    DECLINED, ``Vt_state`` holds A0's new V."""
     n = A0.shape[1]
     zero = np.zeros(n)
     U, s, Vt, ok = jacobi_svd(A0, Vt_state, TOL, MAX_SWEEPS, reorth, True)
     if not ok:
-        return zero, False, 0.0, 0.0
+        return zero, DECLINED, 0.0, 0.0, Vt
     q, lam0 = level_optimum(U, s, Vt, b0, d0, damping, lam, lam_max, mu, beta, np.zeros(n), eps_reg, eps_null)
     if not (_finite(q) and _inside(q, lb, ub, margin)):
-        return zero, False, 0.0, 0.0
+        return zero, DECLINED, 0.0, 0.0, Vt
     sigma0 = s[d0 - 1]
+    Vt_state[:, :] = Vt
     if dof1 > 0 and d0 < n:
         Zt = Vt[d0:]  # (k, n): rows = the null-space basis Z of level 0
         k = Zt.shape[0]
@@ -260,11 +264,11 @@ def strict_qp(A0, b0, d0, Vt_state, reorth, A1, b1, dof1, lb, ub,
         d1 = min(dof1, M.shape[0], k)
         U1, s1, V1, ok1 = jacobi_svd(M, np.eye(k), TOL, MAX_SWEEPS, False, True)
         if not ok1:
-            return zero, False, 0.0, 0.0
+            return q, LEVEL0, sigma0, lam0, Vt
         zq = _av(Zt, q)
         y, _ = level_optimum(U1, s1, V1, r, d1, damping, lam, lam_max, mu, beta, zq, eps_reg, eps_null)
-        q = q + _atv(Zt, y)
-        if not (_finite(q) and _inside(q, lb, ub, margin)):
-            return zero, False, 0.0, 0.0
-    Vt_state[:, :] = Vt
-    return q, True, sigma0, lam0
+        q1 = q + _atv(Zt, y)
+        if not (_finite(q1) and _inside(q1, lb, ub, margin)):
+            return q, LEVEL0, sigma0, lam0, Vt
+        q = q1
+    return q, DONE, sigma0, lam0, Vt

@@ -17,7 +17,7 @@ import numpy as np
 from cdtsqp.control.base import Command
 from cdtsqp.control.inversions import Dls, Sri, intrinsic_index
 from cdtsqp.control.optimum import EPS_NULL, EPS_REG, SHORTCUT_MARGIN
-from cdtsqp.control.strict_kernel import NONE, QP_DLS, QP_SRI, strict_qp
+from cdtsqp.control.strict_kernel import DONE, LEVEL0, NONE, QP_DLS, QP_SRI, strict_qp
 
 
 def damping_code(method: Dls | Sri | None) -> tuple[int, float, float, float, float]:
@@ -29,9 +29,10 @@ def damping_code(method: Dls | Sri | None) -> tuple[int, float, float, float, fl
     return NONE, 0.0, 0.0, 0.0, 0.0
 
 
-def strict_shortcut(ctrl: Any, levels: list, chi: float, lb: np.ndarray, ub: np.ndarray) -> Command | None:
-    """The strict command of two levels when no bound is active at either, else None (the solver
-    path then runs). ``ctrl`` is the calling QpController (cdtsqp/control/qp.py, not imported
+def strict_shortcut(ctrl: Any, levels: list, chi: float, lb: np.ndarray, ub: np.ndarray) -> Command | tuple | None:
+    """The strict command of two levels when no bound is active at either; when only level 1
+    has an active bound, level 0's ``(q̇₀, Z, σ_min, λ, d₀)`` for the solver path to go on
+    from; else None (the solver path runs from level 0). ``ctrl`` is the calling QpController (cdtsqp/control/qp.py, not imported
     here: it imports this module); its stacks and level-0 warm SVD are used as its own path does."""
     s0, s1 = ctrl._stack(0), ctrl._stack(1)
     A0, b0, dof0 = s0.fill(levels[0], weighted=True, scale=ctrl._scales(0, levels[0], chi))
@@ -43,9 +44,12 @@ def strict_shortcut(ctrl: Any, levels: list, chi: float, lb: np.ndarray, ub: np.
     m, n = A0.shape
     d0 = intrinsic_index(dof0, m, n)
     A0, Vt = ctrl._svd.seed(A0)
-    q, ok, sigma, lam = strict_qp(A0, b0, d0, Vt, ctrl._svd.reorth, A1, b1, int(dof1), lb, ub,
-                                  *damping_code(ctrl.method), EPS_REG, EPS_NULL, SHORTCUT_MARGIN)
-    if not ok:
+    q, code, sigma, lam, V = strict_qp(A0, b0, d0, Vt, ctrl._svd.reorth, A1, b1, int(dof1), lb, ub,
+                                       *damping_code(ctrl.method), EPS_REG, EPS_NULL, SHORTCUT_MARGIN)
+    if code == LEVEL0:
+        ctrl._svd.accept(Vt)
+        return q, V[d0:].T, float(sigma), float(lam), d0
+    if code != DONE:
         return None
     ctrl._svd.accept(Vt)
     ctrl.shortcut_ticks += 1

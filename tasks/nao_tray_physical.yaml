@@ -1,10 +1,16 @@
 # The paper's physical setup (§IV, Fig. 4–6): the tray's absolute position and the relative and
 # absolute orientations (3 + 3 + 3 = 9 of 10 DOF) as the main task; the one DOF left drives
-# joint-limit avoidance in the null space (law (8)). λ_DLS = 1e-3 as on the real robot.
-# Simulated in MuJoCo: position servos, gravity, a 0.1 kg tray welded between the hands and
-# 0.5 mrad of joint-encoder noise stand in for the paper's "real-world disturbances".
-# The welded tray fixes the hands' relative pose, so the relative orientation is held at its start
-# value and the tray is moved relative to where it starts: 3 cm up, 2 cm forward, pitched -0.1 rad.
+# joint-limit avoidance in the null space, by gradient projection P(−k∇s), s = ½‖Θ − Θ̄‖² (a
+# posture task to the range centres at priority 2, docs/design.md §5.2; the paper's law (8) as
+# written bursts at these mirrored configurations, see tasks/paper/fig4_physical.yaml).
+# λ_DLS = 1e-3 as on the real robot.
+# Simulated in MuJoCo: position servos, gravity, 0.5 mrad of joint-encoder noise and a 0.1 kg tray
+# carried by the hands (`grasp: carried`: half its mass and inertia fixed to each hand at the
+# tray's centre; a rigid weld to both hands would fix the hands' relative translation, which this
+# task's null space moves: docs/design.md §6).
+# The tray is moved relative to where it starts: 3 cm up and pitched -0.1 rad; the relative
+# orientation is held at its start value. (3 cm up and 2 cm forward, the earlier target, is out of
+# reach within the joint limits: bounded-IK residual 1.05 with σ_min 1e-9, the arms stretched.)
 name: nao_tray_physical
 description: NAO tray on the physical setup, 9-DOF main task + joint-limit avoidance (paper Fig. 4)
 robot: nao_h25
@@ -14,7 +20,7 @@ initial: {LShoulderPitch: 0.8, LShoulderRoll: 0.1, LElbowRoll: -0.9, RShoulderPi
 tasks:
   - name: tray_position
     primitive: absolute_translation
-    target: {position: [0.02, 0.0, 0.03], relative: true}
+    target: {position: [0.0, 0.0, 0.03], relative: true}
     gain: 0.4
     tolerance: 2.0e-3    # [m]
   - name: tray_level
@@ -27,8 +33,9 @@ tasks:
     target: {quaternion: [1.0, 0.0, 0.0, 0.0], relative: true}
     gain: 0.4
     tolerance: 5.0e-3
-  - name: joint_limits
-    primitive: joint_limits
+  - name: joint_centre      # gradient projection P(−0.2 ∇s), s = ½‖Θ − Θ̄‖²
+    primitive: posture
+    target: {joints: center}
     gain: 0.2
     priority: 2
 controllers:
@@ -43,4 +50,5 @@ simulator:
   timestep: 0.001
   noise: {std: 5.0e-4}
   seed: 1
-  disturbance: {payload: {mass: 0.1}}
+  disturbance: {payload: {mass: 0.1, grasp: carried}}    # [kg]; half sizes (0.06, 0.12, 0.005) m
+reach: {residual: 5.07e-14, sigma_min: 0.0255, limit_margin: 0.177, reachable: true}   # cdtsqp.scenario.reach

@@ -84,8 +84,10 @@ class RunMeta:
     # "influence"}; ``constraints_enforced`` is False for a controller that ignores them.
     constraints: dict[str, dict[str, Any]] = field(default_factory=dict)
     constraints_enforced: bool = False
-    # The object carried in the simulator (MuJoCo's payload): half sizes [m]; the recording draws it.
+    # The object carried in the simulator (MuJoCo's payload): half sizes [m]; the recording draws it,
+    # rigid with hand 1 (``payload_grasp`` "rigid") or at the absolute pose x_a ("carried").
     payload: list[float] | None = None
+    payload_grasp: str = "rigid"
 
     def __post_init__(self) -> None:
         self.spec_path, self.descriptor_path, self.model_path = (
@@ -112,6 +114,7 @@ class RunMeta:
         self.reference_paths = {str(k): [[float(x) for x in p] for p in v] for k, v in self.reference_paths.items()}
         self.constraints = {str(k): _plain(dict(v)) for k, v in self.constraints.items()}
         self.constraints_enforced = bool(self.constraints_enforced)
+        self.payload_grasp = str(self.payload_grasp)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-able dict (arrays as lists of floats; floats round-trip exactly in JSON)."""

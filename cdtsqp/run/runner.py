@@ -65,7 +65,8 @@ def run_meta(scenario: Scenario, controller: str, simulator: str) -> RunMeta:
         q_min=r.q_min, q_max=r.q_max, v_max=r.v_max, targets=targets, task_primitives=prims,
         task_units={t.name: t.unit for t in tasks},
         constraints={k.name: constraint_info(k) for k in scenario.constraints},
-        constraints_enforced=spec.controllers[controller].type == "qp", payload=_payload(spec, simulator))
+        constraints_enforced=spec.controllers[controller].type == "qp", payload=_payload(spec, simulator),
+        payload_grasp=spec.simulator.disturbance.payload.grasp if _payload(spec, simulator) else "rigid")
 
 
 def constraint_info(k) -> dict:

@@ -74,10 +74,19 @@ class PushConfig(_Strict):
 
 
 class PayloadConfig(_Strict):
-    """A box tray welded between the two hand frames at reset."""
+    """A box tray carried between the two hand frames, grasped at reset (mujoco_sim.py, docs/design.md §6).
+
+    grasp: ``rigid`` welds a free box to both hands: a closed chain that fixes the hands' relative
+        pose, so only a task that holds it can move the tray (a box squeezed between grippers).
+        ``carried``: the hands carry the tray's weight and inertia (half each, rigidly at the
+        tray's centre) without the closed chain, so a task that moves the hands' relative
+        translation (the paper's 9-DOF tray task, whose null space spreads the hands) can carry
+        it; the force the tray would transmit between the hands is not modelled.
+    """
 
     mass: PositiveFloat  # [kg]
     size: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = (0.06, 0.12, 0.005)  # half sizes [m]
+    grasp: Literal["rigid", "carried"] = "rigid"
 
 
 class DisturbanceConfig(_Strict):

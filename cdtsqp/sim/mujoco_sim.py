@@ -57,6 +57,10 @@ except RuntimeError as _err:  # mujoco rejects an invalid MUJOCO_GL at import
 
 STOP_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
 TRAY = "cdtsqp_tray"
+# A carried tray's halves sit this share of the way from each hand to the tray's centre [1]: a uniform
+# tray of weight m g and span L clamped in both hands loads each with m g / 2 and the end moment
+# m g L / 12; a half (m/2) at L/6 from its hand gives both (at the hand: no moment; at the centre: 3×).
+CARRIED_LEVER = 1.0 / 3.0
 _TRUE = mujoco.mjtLimited.mjLIMITED_TRUE
 _JOINT = mujoco.mjtTrn.mjTRN_JOINT
 
@@ -183,17 +187,29 @@ class MujocoSim(StopState):
                 spec.add_actuator(name=f"cdtsqp_ff_{name}", target=name, trntype=_JOINT).set_to_motor()
 
     def _add_tray(self, spec, payload) -> None:
-        """A free box of the payload's mass, welded at reset to both hand sites (no contacts)."""
+        """The payload (no contacts), grasped at reset by :meth:`_grasp_tray` (see PayloadConfig).
+
+        ``rigid``: a free box of the payload's mass welded to both hand sites. ``carried``: two
+        bodies of half its mass and half its inertia, one fixed to each hand body a third of the
+        way from the hand to the tray's centre (:data:`CARRIED_LEVER`); hand 1's draws the box."""
         hx, hy, hz = payload.size  # [m] half sizes
         m = payload.mass  # [kg]
+        inertia = [m / 3 * (hy**2 + hz**2), m / 3 * (hx**2 + hz**2), m / 3 * (hx**2 + hy**2)]  # [kg m²]
+        self._hand_sites = [self._hand_site(spec, k) for k in range(2)]
+        self._carried = payload.grasp == "carried"
+        if self._carried:
+            for k, site in enumerate(self._hand_sites):
+                half = spec.site(site).parent.add_body(name=f"{TRAY}_half{k + 1}")
+                half.explicitinertial = True
+                half.mass, half.inertia = m / 2, [i / 2 for i in inertia]
+                if k == 0:
+                    half.add_geom(**_tray_geom(payload.size))
+            return
         tray = spec.worldbody.add_body(name=TRAY)
         tray.add_freejoint()
         tray.explicitinertial = True
-        tray.mass = m
-        tray.inertia = [m / 3 * (hy**2 + hz**2), m / 3 * (hx**2 + hz**2), m / 3 * (hx**2 + hy**2)]
-        tray.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, hz], contype=0, conaffinity=0,
-                      rgba=[0.55, 0.35, 0.2, 1.0], mass=0.0)
-        self._hand_sites = [self._hand_site(spec, k) for k in range(2)]
+        tray.mass, tray.inertia = m, inertia
+        tray.add_geom(**_tray_geom(payload.size))
         for k, hand in enumerate(self._hand_sites):
             tray.add_site(name=f"{TRAY}_grip{k + 1}")
             spec.add_equality(type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_SITE,
@@ -301,10 +317,22 @@ class MujocoSim(StopState):
         self.data.xfrc_applied[self._push_body, :3] = push.force if on else 0.0
 
     def _grasp_tray(self) -> None:
-        """Place the tray midway between the hands, world-aligned, and weld it where the hands are."""
+        """Place the tray midway between the hands, world-aligned, and grasp it where the hands are
+        (``rigid``: weld frames at the hands' poses; ``carried``: each half fixed to its hand)."""
         m, d = self.model, self.data
         hands = [m.site(s).id for s in self._hand_sites]
         centre = 0.5 * (d.site_xpos[hands[0]] + d.site_xpos[hands[1]])
+        if self._carried:
+            for k, h in enumerate(hands):
+                half, body = m.body(f"{TRAY}_half{k + 1}").id, m.site_bodyid[h]
+                R = d.xmat[body].reshape(3, 3)
+                at = d.site_xpos[h] + CARRIED_LEVER * (centre - d.site_xpos[h])  # [m] world
+                m.body_pos[half] = R.T @ (at - d.xpos[body])  # [m] in the hand body's frame
+                mujoco.mju_mat2Quat(m.body_quat[half], R.T.reshape(-1))  # world-aligned now
+                if k == 0:  # hand 1's half draws the whole box, at the tray's centre
+                    m.geom_pos[m.body_geomadr[half]] = centre - at
+            mujoco.mj_forward(m, d)
+            return
         adr = m.jnt_qposadr[m.body(TRAY).jntadr[0]]
         d.qpos[adr : adr + 7] = [*centre, 1.0, 0.0, 0.0, 0.0]
         for k, h in enumerate(hands):
@@ -343,6 +371,12 @@ def _place_base(m, base) -> None:
             continue
         m.body_pos[b] = R @ m.body_pos[b] + p
         mujoco.mju_mulQuat(m.body_quat[b], qb, m.body_quat[b].copy())
+
+
+def _tray_geom(size) -> dict:
+    """The tray's box geom (half sizes [m]): drawn, massless (the body holds the mass), no contacts."""
+    return dict(type=mujoco.mjtGeom.mjGEOM_BOX, size=list(size), contype=0, conaffinity=0,
+                rgba=[0.55, 0.35, 0.2, 1.0], mass=0.0)
 
 
 def _end_effectors(robot) -> list[str]:

@@ -10,16 +10,21 @@
 #   the paper's law (8) as written (a joint_limits task, z = (N_s P)⁺ r with one fixed DLS) and
 #   reports it as measured: at mirrored configurations N_s P → 0 and that step bursts.
 # - "physical": MuJoCo with NAO's position servos, gravity, soft joint stops, 0.5 mrad of
-#   Gaussian encoder noise (seeds 1–5) and a 1 N downward push on the left wrist from 3 s to 3.5 s.
-# - no welded payload: a rigid tray welded to both hands closes the chain (10 − 6 = 4 DOF left)
-#   and fixes the hands' relative pose, which this 9-DOF task and its null space move; measured,
-#   no controller converges with it (tasks/nao_tray_physical.yaml keeps a payload).
+#   Gaussian encoder noise (seeds 1–5), a 1 N downward push on the left wrist from 3 s to 3.5 s and
+#   a 0.1 kg tray (12 × 24 × 1 cm) carried by the hands: `grasp: carried`, half of its mass and
+#   inertia fixed to each hand at the tray's centre, so the wrists carry its weight and inertia.
+# - not a rigid weld to both hands (`grasp: rigid`): that closes the chain (10 − 6 = 4 DOF left)
+#   and fixes the hands' relative pose, which this 9-DOF task and its null space move (the
+#   joint-centre step spreads the hands from 23.7 to 30 cm). Measured: nothing converges rigid;
+#   a soft weld at hand 2 (MuJoCo solref time constant 0.1 / 0.2 s) leaves the relative
+#   orientation at 12.7 / 3.9× its tolerance; a palm sliding along the hands' line fails (7.3×)
+#   because the start's relative orientation is 0.17 rad from the target's (docs/design.md §6).
 # - start and targets: the paper's mirrored grasp and mirrored target pose; reachable, σ_min 0.02
 #   at the bounded-IK solution (`reach:`).
 # - duration 12 s.
 # `cdtsqp reproduce` adds qp-sri (strict priorities).
 name: fig4_physical
-description: "Paper Fig. 4: the physical setup in MuJoCo (servos, gravity, noise, a push), tsvd vs DLS vs SRI, gradient-projection joint-limit avoidance"
+description: "Paper Fig. 4: the physical setup in MuJoCo (servos, gravity, noise, a push, a 0.1 kg tray), tsvd vs DLS vs SRI, gradient-projection joint-limit avoidance"
 robot: nao_h25
 dt: 0.005
 duration: 12.0
@@ -54,5 +59,7 @@ simulator:
   timestep: 0.001
   noise: {std: 5.0e-4}
   seed: 1
-  disturbance: {push: {body: l_wrist, force: [0.0, 0.0, -1.0], start: 3.0, duration: 0.5}}
+  disturbance:
+    push: {body: l_wrist, force: [0.0, 0.0, -1.0], start: 3.0, duration: 0.5}
+    payload: {mass: 0.1, grasp: carried}    # [kg]; half sizes (0.06, 0.12, 0.005) m
 reach: {residual: 5.13e-14, sigma_min: 0.0205, limit_margin: 0.0767, reachable: true}   # cdtsqp.scenario.reach

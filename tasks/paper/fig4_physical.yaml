@@ -12,7 +12,8 @@
 # - "physical": MuJoCo with NAO's position servos, gravity, soft joint stops, 0.5 mrad of
 #   Gaussian encoder noise (seeds 1–5), a 1 N downward push on the left wrist from 3 s to 3.5 s and
 #   a 0.1 kg tray (12 × 24 × 1 cm) carried by the hands: `grasp: carried`, half of its mass and
-#   inertia fixed to each hand at the tray's centre, so the wrists carry its weight and inertia.
+#   inertia fixed to each hand a third of the way to the tray's centre (the end force m g / 2 and
+#   moment m g L / 12 of a tray clamped in both hands), so the wrists carry its weight and inertia.
 # - not a rigid weld to both hands (`grasp: rigid`): that closes the chain (10 − 6 = 4 DOF left)
 #   and fixes the hands' relative pose, which this 9-DOF task and its null space move (the
 #   joint-centre step spreads the hands from 23.7 to 30 cm). Measured: nothing converges rigid;

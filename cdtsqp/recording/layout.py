@@ -15,7 +15,9 @@ grows with the number of chunks (about 0.3 ms each for 2000 ticks) more than wit
     /plots/status             Scalars [status code, fallback 0/1, χ]
     /plots/constraints        Scalars (c): each constraint's margin d − d_safe (recording/closest.py)
     /world/constraints/<name> the closest pair of a collision constraint per tick (Arrows3D)
-    /log                      TextLog of the run's events
+    /log                      TextLog of the run's events (stops, fallbacks, NaN stops, contacts)
+    /log/analysis             TextLog derived at writing: convergence, constraint violations,
+                              anomaly flags (recording/events.py; not read back)
     /world/robot/<body>[/<geom>]  MJCF geometry (static) and body world poses (at the first and
                               last tick and wherever the joints travelled 1 mrad since the last)
     /world/hands/x1, x2       hand frames;  /world/cdts/x_a  absolute frame;
@@ -41,6 +43,7 @@ PLOT_QDOT = "/plots/qdot"
 PLOT_TIMING = "/plots/timing"
 PLOT_STATUS = "/plots/status"
 LOG = "/log"
+LOG_ANALYSIS = "/log/analysis"  # events derived from the log when written (recording/events.py)
 WORLD = "/world"
 ROBOT = "/world/robot"
 HANDS = ("/world/hands/x1", "/world/hands/x2")
@@ -62,6 +65,39 @@ def parts(names: tuple[str, ...] | list[str]) -> list[str]:
         p = part(n)
         out.append(p if p not in out else f"{p}_{i}")
     return out
+
+
+_WORDS = {"shoulder": "Sh", "elbow": "El", "wrist": "Wr", "forearm": "Fa", "joint": "J"}
+SHORT = 10  # [characters] a joint panel's title that fits a grid cell of 10 panels
+
+
+def short_names(names: tuple[str, ...] | list[str], width: int = SHORT) -> list[str]:
+    """Joint-panel titles of at most about ``width`` characters, unique, in order: the prefix all
+    names share is dropped (``panda_``), then long names lose their vowels word by word, with the
+    usual arm words abbreviated (LShoulderPitch → LShPitch, LElbowRoll → LElRoll); a clash falls
+    back to the full name."""
+    names = [str(n) for n in names]
+    cut = len(_common_prefix(names)) if len(names) > 1 else 0
+    cut = cut if all(len(n) > cut for n in names) else 0
+    out = []
+    for n in names:
+        short = n[cut:].lstrip("_")
+        if len(short) > width:
+            words = re.findall(r"[A-Z]?[a-z]+|[A-Z]+(?![a-z])|\d+|[^A-Za-z\d]+", short)
+            short = "".join(_WORDS.get(w.lower(), w) for w in words)
+        if len(short) > width:
+            short = re.sub(r"(?<=[A-Za-z])[aeiou]", "", short)
+        out.append(short)
+    return out if len(set(out)) == len(out) else names
+
+
+def _common_prefix(names: list[str]) -> str:
+    """The longest prefix of every name that ends at a ``_`` (a whole word)."""
+    p = names[0]
+    for n in names[1:]:
+        while not n.startswith(p):
+            p = p[:-1]
+    return p[: p.rfind("_") + 1] if "_" in p else ""
 
 
 def plot_q(joint_part: str) -> str:

@@ -20,17 +20,15 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 import uuid
 from pathlib import Path
 
 import numpy as np
 import rerun as rr
-import rerun.blueprint as rrb
 import rerun_bindings
 from rerun.chunk import Chunk
 
-from cdtsqp.recording import closest
+from cdtsqp.recording import closest, events, view
 from cdtsqp.recording import layout as L
 from cdtsqp.recording import mjcf_scene, pin_scene
 from cdtsqp.recording.paths import atomic_path
@@ -40,6 +38,7 @@ from cdtsqp.run.runlog import RunLog, RunMeta
 _PRIM_SIZE = {"pose": 8, "orientation": 4, "translation": 4, "distance": 1}
 _GREY = (150, 150, 150, 255)
 _BLUE = (31, 119, 180, 255)
+_ORANGE = (255, 127, 14, 255)
 _TARGET = (220, 40, 200, 255)
 _PAYLOAD = (140, 90, 50, 255)  # the MuJoCo tray's colour
 _HAND_AXIS = 0.05  # [m]
@@ -82,44 +81,6 @@ def _rotate(r: np.ndarray, v: np.ndarray) -> np.ndarray:
     """r v r* for rows of quaternions r (…, 4) and vectors v (…, 3)."""
     pv = np.concatenate([np.zeros(v.shape[:-1] + (1,)), v], axis=-1)
     return _qmul(_qmul(r, pv), _conj(r))[..., 1:]
-
-
-def eye(target: np.ndarray) -> rrb.EyeControls3D:
-    """A camera on the robot: looking at ``target`` (the start's x_a position) [m] from the front
-    right, at four times the target's distance from the model root (so NAO and Panda both fill it)."""
-    d = 4.0 * max(float(np.linalg.norm(target)), 0.15)
-    return rrb.EyeControls3D(position=(target + d * np.array([0.75, -0.55, 0.37])).tolist(),
-                             look_target=target.tolist())
-
-
-def blueprint(meta: RunMeta, target: np.ndarray | None = None) -> rrb.Blueprint:
-    """3D view and events on the left; task errors, σ_min/damping and tabbed plots on the right.
-
-    ``target`` [m]: where the 3D camera looks (default: the world origin)."""
-    joints = [rrb.TimeSeriesView(origin=L.plot_q(p), name=j)
-              for j, p in zip(meta.joint_names, L.parts(meta.joint_names))]
-    return rrb.Blueprint(
-        rrb.Horizontal(
-            rrb.Vertical(
-                rrb.Spatial3DView(origin=L.WORLD, name="robot and CDTS frames",
-                                  eye_controls=eye(np.zeros(3) if target is None else target)),
-                rrb.TextLogView(origin=L.LOG, name="events"),
-                row_shares=[4, 1]),
-            rrb.Vertical(
-                rrb.TimeSeriesView(origin=L.PLOT_TASKS, name="task error norms ‖e‖ and tolerances"),
-                rrb.TimeSeriesView(origin=L.PLOT_SIGMA, name="σ_min and damping"),
-                rrb.Tabs(
-                    rrb.Grid(*joints, name="joint positions and limits [rad]"),
-                    rrb.TimeSeriesView(origin=L.PLOT_QDOT, name="q̇ [rad/s]"),
-                    rrb.TimeSeriesView(origin=L.PLOT_TIMING, name="tick and solve time [µs]"),
-                    rrb.TimeSeriesView(origin=L.PLOT_STATUS, name="solver status, fallback and χ"),
-                    *([rrb.TimeSeriesView(origin=closest.PLOT_CONSTRAINTS, name="constraint margins d − d_safe")]
-                      if meta.constraints else []),
-                    rrb.TextDocumentView(origin=L.META, name="run metadata"),
-                    active_tab=0),
-                row_shares=[1, 1, 2]),
-            column_shares=[3, 2]),
-        collapse_panels=True)
 
 
 def meta_document(log: RunLog) -> str:
@@ -172,7 +133,7 @@ def _plots(w: _Writer) -> None:
         w.scalars(L.PLOT_TASKS, np.hstack([log.err, tol]), widths=[2.0] * k + [1.0] * k,
                   names=[f"‖e‖ {name}" for name in m.task_names] + [f"tol {name}" for name in m.task_names])
     w.scalars(L.PLOT_SIGMA, np.column_stack([log.sigma_min, log.damping]),
-              names=["σ_min", "damping λ"])
+              names=["σ_min", "damping λ"], colors=[_BLUE, _ORANGE])
     for j, (name, p) in enumerate(zip(m.joint_names, L.parts(m.joint_names))):
         lim = np.column_stack([log.q[:, j], np.full(T, m.q_min[j]), np.full(T, m.q_max[j])])
         w.scalars(L.plot_q(p), lim, names=[name, "q_min", "q_max"],
@@ -205,18 +166,23 @@ def _frames(w: _Writer) -> None:
     w.cols.vectors(L.X_R, "Arrows3D", "vectors", _rotate(r2, p_r))
     _targets(w, p1, r2, p2, pa)
     if log.meta.payload is not None:
-        _payload(w, p1, r1, p2)
+        _payload(w, p1, r1, p2, pa, ra)
     _paths(w, pa)
 
 
-def _payload(w: _Writer, p1: np.ndarray, r1: np.ndarray, p2: np.ndarray) -> None:
-    """The carried box as the simulator holds it: world-aligned between the hands at the start,
-    then moving rigidly with hand 1 (it is welded to both): pose(t) = X1(t) X1(0)⁻¹ (I, mid₀)."""
-    mid0 = 0.5 * (p1[0] + p2[0])
-    dr = _qmul(r1, _conj(r1[0]))  # R1(t) R1(0)ᵀ
-    pos = p1 + _rotate(dr, np.broadcast_to(mid0 - p1[0], p1.shape))
+def _payload(w: _Writer, p1: np.ndarray, r1: np.ndarray, p2: np.ndarray, pa: np.ndarray, ra: np.ndarray) -> None:
+    """The carried box at its real size, as the simulator holds it (mujoco_sim.py): world-aligned
+    between the hands at the start; then welded (``rigid``) it moves with hand 1, pose(t) =
+    X1(t) X1(0)⁻¹ (I, mid₀); carried by both hands (``carried``) it is the tray of the CDTS, drawn
+    at the absolute pose, pose(t) = (R_a(t) R_a(0)ᵀ, p_a(t))."""
+    if w.log.meta.payload_grasp == "carried":
+        pos, dr = pa, _qmul(ra, _conj(ra[0]))
+    else:
+        mid0 = 0.5 * (p1[0] + p2[0])
+        dr = _qmul(r1, _conj(r1[0]))  # R1(t) R1(0)ᵀ
+        pos = p1 + _rotate(dr, np.broadcast_to(mid0 - p1[0], p1.shape))
     w.static.append(static_chunk(L.PAYLOAD, rr.Boxes3D(half_sizes=[w.log.meta.payload], colors=[_PAYLOAD],
-                                                     fill_mode="solid")))
+                                                     fill_mode="solid", labels=["payload"])))
     _frame(w, L.PAYLOAD, pos, dr)
 
 
@@ -279,22 +245,6 @@ def _targets(w: _Writer, p1: np.ndarray | None, r2: np.ndarray | None, p2: np.nd
                 _frame(w, path, p1, _qmul(r2, np.broadcast_to(c, r2.shape)))
 
 
-def _events(log: RunLog) -> list[Chunk]:
-    ev = log.events
-    if not ev:
-        return []
-    levels = {"info": rr.TextLogLevel.INFO, "warn": rr.TextLogLevel.WARN,
-              "error": rr.TextLogLevel.ERROR}
-    ticks = np.array([e.tick for e in ev])
-    inside = (ticks >= 0) & (ticks < log.ticks)  # at a logged tick: the same sim_time as its data
-    sim = np.where(inside, log.t[np.clip(ticks, 0, max(log.ticks - 1, 0))] if log.ticks else 0.0,
-                   ticks * log.meta.dt)
-    return [Chunk.from_columns(L.LOG, [rr.TimeColumn(L.TICK, sequence=ticks),
-                                       rr.TimeColumn(L.SIM_TIME, duration=sim)],
-                               rr.TextLog.columns(text=[e.text for e in ev],
-                                                  level=[levels[e.level] for e in ev]))]
-
-
 def _scene(model_path: Path):
     """The MJCF model and its geometry chunks, loaded once per process per file version."""
     model_path = Path(model_path)
@@ -331,32 +281,6 @@ def _start_target(log: RunLog) -> np.ndarray:
     return 2.0 * _qmul(x[4:], _conj(x[:4]))[1:]
 
 
-def _blueprint_chunks(meta: RunMeta, target: np.ndarray) -> list[Chunk]:
-    """The blueprint of :func:`blueprint` as chunks, built once per process per joint list and view."""
-    def build() -> list[Chunk]:
-        from rerun.blueprint.api import create_in_memory_blueprint
-
-        data = create_in_memory_blueprint(application_id=L.APPLICATION_ID,
-                                          blueprint=blueprint(meta, target)).storage.drain_as_bytes()
-        with tempfile.TemporaryDirectory(prefix="cdtsqp_bp_") as tmp:
-            f = Path(tmp) / "blueprint.rrd"
-            f.write_bytes(data)
-            reader = rr.chunk.RrdReader(f)
-            return list(reader.stream(store=reader.blueprints()[0]).collect().stream().to_chunks())
-    return cached(("blueprint", tuple(meta.joint_names), tuple(np.round(target, 2))), build)
-
-
-def _blueprint_storage(meta: RunMeta, target: np.ndarray):
-    """A fresh in-memory blueprint stream holding the cached blueprint chunks (≈0.7 ms, not 5)."""
-    from rerun.recording_stream import RecordingStream
-
-    stream = RecordingStream._from_native(rerun_bindings.new_blueprint(
-        application_id=L.APPLICATION_ID, make_default=False, make_thread_default=False,
-        default_enabled=True))
-    stream.send_chunks(_blueprint_chunks(meta, target))
-    return stream.memory_recording().storage
-
-
 def _chunks(log: RunLog, model_path: Path | None) -> list[Chunk]:
     """Every chunk of the recording of ``log`` (geometry first, then plots, frames, events)."""
     w = _Writer(log)
@@ -385,7 +309,7 @@ def _chunks(log: RunLog, model_path: Path | None) -> list[Chunk]:
     else:
         _targets(w, None, None, None, None)
     temporal = (w.cols.chunks() if w.cols is not None else []) + (robot.chunks() if robot else [])
-    return w.static + temporal + _events(log)
+    return w.static + temporal + events.event_chunks(log)
 
 
 def write_recording(log: RunLog, path: Path, *, model_path: Path | None = None) -> Path:
@@ -403,7 +327,7 @@ def write_recording(log: RunLog, path: Path, *, model_path: Path | None = None) 
         rec = rr.RecordingStream(L.APPLICATION_ID, recording_id=str(uuid.uuid4()))
         rec.set_log_time_enabled(False)
         try:
-            rerun_bindings.save(path=str(part), default_blueprint=_blueprint_storage(log.meta, _start_target(log)),
+            rerun_bindings.save(path=str(part), default_blueprint=view.blueprint_storage(log.meta, _start_target(log)),
                                 recording=rec.to_native())
             rec.send_chunks(chunks)
             rec.flush()

@@ -1,0 +1,132 @@
+"""The view a reviewer opens (recording/view.py, events.py): read back from the .rrd, the seconds
+timeline, the blueprint's legends, time panel and joint titles, the payload box, and the events."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rerun as rr
+
+from cdtsqp.recording import layout as L
+from cdtsqp.recording.reader import read_recording
+from cdtsqp.recording.recorder import _pose, write_recording
+from runlog_factory import make_log, make_meta
+
+NAO = ("LShoulderPitch", "LShoulderRoll", "LElbowYaw", "LElbowRoll", "LWristYaw",
+       "RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll", "RWristYaw")
+TRAY = [0.06, 0.12, 0.005]  # [m] half sizes
+
+
+def _columns(store, entity: str, index: str = L.TICK) -> dict:
+    tbl = store.reader(index=index, contents=entity).to_arrow_table().sort_by(index)
+    return {name.split(":", 1)[-1] if name.startswith(entity) else name: tbl[name].to_pylist()
+            for name in tbl.column_names}
+
+
+def _blueprint(path: Path) -> dict[str, dict]:
+    """Blueprint entity path -> {component: first value} (views, their legends, the time panel)."""
+    rd = rr.chunk.RrdReader(path)
+    out: dict[str, dict] = {}
+    for c in rd.stream(store=rd.blueprints()[0]).collect().stream().to_chunks():
+        b = c.to_record_batch()
+        for name in b.schema.names:
+            if ":" in name:
+                v = b.column(name).to_pylist()[-1]
+                out.setdefault(c.entity_path, {})[name.split(":", 1)[1]] = v[0] if isinstance(v, list) and v else v
+    return out
+
+
+def _texts(store, entity: str) -> list[tuple[int, float, str, str]]:
+    """(tick, sim_time [s], text, level) of every TextLog row of ``entity``, in logging order."""
+    rows = []
+    for c in store.stream().to_chunks():
+        if c.entity_path == entity:
+            b = c.to_record_batch()
+            sim = [x.total_seconds() if hasattr(x, "total_seconds") else x / 1e9 for x in b.column(L.SIM_TIME).to_pylist()]
+            rows += list(zip(b.column(L.TICK).to_pylist(), sim, [t[0] for t in b.column("TextLog:text").to_pylist()],
+                             [lv[0] for lv in b.column("TextLog:level").to_pylist()]))
+    return rows
+
+
+@pytest.fixture(scope="module")
+def nao_log():
+    meta = make_meta(n=10, k=2, joint_names=NAO, payload=TRAY, payload_grasp="carried",
+                     v_max=np.full(10, 0.75),  # the factory's q̇ peaks at 0.8 rad/s: a velocity burst
+                     constraints={"table": {"kind": "arm_scene", "unit": "m", "influence": 0.05}})
+    log = make_log(T=400, meta=meta)
+    margin = np.full(400, 0.02)  # [m]
+    margin[250:262] = -0.003  # one violation of 12 ticks
+    log._margin[:400, 0] = margin
+    return log
+
+
+@pytest.fixture(scope="module")
+def rrd(nao_log, tmp_path_factory):
+    return write_recording(nao_log, tmp_path_factory.mktemp("view") / "nao.rrd")
+
+
+def test_every_plot_has_a_seconds_timeline_beside_the_tick(nao_log, rrd):
+    store = rr.chunk.RrdReader(rrd).stream().collect()
+    for entity in (L.PLOT_TASKS, L.PLOT_SIGMA, L.plot_q("LShoulderPitch"), L.PAYLOAD):
+        cols = _columns(store, entity)
+        np.testing.assert_array_equal(cols[L.TICK], np.arange(400))
+        sim = np.array([x.total_seconds() if hasattr(x, "total_seconds") else x / 1e9 for x in cols[L.SIM_TIME]])
+        np.testing.assert_allclose(sim, nao_log.t, atol=1e-6)  # [s]
+    bp = _blueprint(rrd)
+    assert bp["/time_panel"]["timeline"] == L.SIM_TIME  # the viewer opens on seconds
+
+
+def test_joint_panels_have_short_titles_and_no_legend_legends_stay_in_a_corner(rrd):
+    bp = _blueprint(rrd)
+    views = {v["space_origin"]: (p, v["display_name"]) for p, v in bp.items() if "space_origin" in v}
+    short = ["LShPitch", "LShRoll", "LElbowYaw", "LElbowRoll", "LWristYaw",
+             "RShPitch", "RShRoll", "RElbowYaw", "RElbowRoll", "RWristYaw"]
+    for joint, title in zip(NAO, short):
+        path, name = views[L.plot_q(joint)]
+        assert name == title and len(name) <= L.SHORT
+        assert bp[f"{path}/PlotLegend"]["visible"] is False  # the title names the joint
+    for origin in (L.PLOT_TASKS, L.PLOT_QDOT):
+        path, _ = views[origin]
+        assert "corner" in bp[f"{path}/PlotLegend"] and "visible" not in bp[f"{path}/PlotLegend"]
+    path, name = views[L.PLOT_SIGMA]
+    assert bp[f"{path}/PlotLegend"]["visible"] is False and "(blue)" in name and "(orange)" in name
+    path, _ = views[L.WORLD]
+    eye = bp[f"{path}/EyeControls3D"]
+    assert 0.5 < np.linalg.norm(np.subtract(eye["position"], eye["look_target"])) < 1.5  # [m] NAO-sized
+
+
+def test_the_carried_payload_is_a_box_of_its_real_size_at_the_absolute_pose(nao_log, rrd):
+    store = rr.chunk.RrdReader(rrd).stream().collect()
+    boxes = [c.to_record_batch() for c in store.stream().to_chunks() if c.entity_path == L.PAYLOAD]
+    sizes = [b.column("Boxes3D:half_sizes").to_pylist() for b in boxes if "Boxes3D:half_sizes" in b.schema.names]
+    assert len(sizes) == 1 and np.allclose(sizes[0][0][0], TRAY)
+    cols = _columns(store, L.PAYLOAD)
+    p = np.array([v[0] for v in cols["Transform3D:translation"]])
+    pa, ra = _pose(nao_log.x_a)
+    np.testing.assert_allclose(p, pa, atol=1e-6)  # [m] (float32) at x_a on every tick
+    q = np.array([v[0] for v in cols["Transform3D:quaternion"]])  # x, y, z, w
+    np.testing.assert_allclose(q[0], [0, 0, 0, 1], atol=1e-6)  # world-aligned at the start
+    assert read_recording(rrd).meta.payload_grasp == "carried"
+
+
+def test_the_events_panel_holds_stops_fallbacks_convergence_violations_and_anomalies(nao_log, rrd):
+    store = rr.chunk.RrdReader(rrd).stream().collect()
+    run_ev = _texts(store, L.LOG)
+    assert [(r[0], r[2]) for r in run_ev] == [(e.tick, e.text) for e in nao_log.events]  # the stop, the fallback
+    rows = _texts(store, L.LOG_ANALYSIS)
+    for tick, sim, _, _ in run_ev + rows:
+        assert sim == pytest.approx(nao_log.t[tick], abs=1e-6)  # [s] beside the tick
+    for j, task in enumerate(nao_log.meta.task_names):  # each task: the start of its final stay within tolerance
+        tol = nao_log.meta.tolerances[task]
+        k = max(i for i in range(400) if nao_log.err[i, j] > tol) + 1
+        hits = [r for r in rows if r[2].startswith(f"{task} converged")]
+        assert [r[0] for r in hits] == [k] and hits[0][3] == "INFO"
+        assert f"t = {nao_log.t[k]:.3f} s" in hits[0][2]
+    viol = [r for r in rows if r[2].startswith("constraint table violated")]
+    assert [(r[0], r[3]) for r in viol] == [(250, "WARN")] and "12 tick(s)" in viol[0][2] and "-0.003 m" in viol[0][2]
+    burst = [r for r in rows if r[2].startswith("anomaly: velocity burst")]
+    k, j = np.unravel_index(np.argmax(np.abs(nao_log.qdot)), nao_log.qdot.shape)
+    assert [r[0] for r in burst] == [k] and NAO[j] in burst[0][2]
+    assert read_recording(rrd).events == nao_log.events  # the derived events are not read back as the run's

@@ -70,6 +70,7 @@ def test_manipulability_secondary_task_raises_manipulability(tmp_path):
     """Law (8) with the manipulability task in the null space of a 9-DOF main task."""
     data = yaml.safe_load((TASKS / "nao_tray_physical.yaml").read_text())
     data["tasks"] = [t for t in data["tasks"] if t.get("priority", 1) == 1]  # the main task alone
+    data["tasks"][0]["target"]["position"] = [0.02, 0.0, 0.03]  # [m] the target this test was written for
     data["tasks"].append({"name": "manip", "primitive": "manipulability", "gain": 1.0, "priority": 2,
                           "target": {"value": 1.0}})
     # an uneven start: at mirrored configurations the one free direction is antisymmetric and the

@@ -7,7 +7,7 @@
 # Simulated in MuJoCo: position servos, gravity, 0.5 mrad of joint-encoder noise and a 0.1 kg tray
 # carried by the hands (`grasp: carried`: half its mass and inertia fixed to each hand, a third of
 # the way to the tray's centre; a rigid weld to both hands would fix the hands' relative translation, which this
-# task's null space moves: docs/design.md §6).
+# task's null space moves: docs/design.md §6.1).
 # The tray is moved relative to where it starts: 3 cm up and pitched -0.1 rad; the relative
 # orientation is held at its start value. (3 cm up and 2 cm forward, the earlier target, is out of
 # reach within the joint limits: bounded-IK residual 1.05 with σ_min 1e-9, the arms stretched.)

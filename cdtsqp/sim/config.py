@@ -74,7 +74,7 @@ class PushConfig(_Strict):
 
 
 class PayloadConfig(_Strict):
-    """A box tray carried between the two hand frames, grasped at reset (mujoco_sim.py, docs/design.md §6).
+    """A box tray carried between the two hand frames, grasped at reset (mujoco_sim.py, docs/design.md §6.1).
 
     grasp: ``rigid`` welds a free box to both hands: a closed chain that fixes the hands' relative
         pose, so only a task that holds it can move the tray (a box squeezed between grippers).

@@ -19,7 +19,7 @@
 #   joint-centre step spreads the hands from 23.7 to 30 cm). Measured: nothing converges rigid;
 #   a soft weld at hand 2 (MuJoCo solref time constant 0.1 / 0.2 s) leaves the relative
 #   orientation at 12.7 / 3.9× its tolerance; a palm sliding along the hands' line fails (7.3×)
-#   because the start's relative orientation is 0.17 rad from the target's (docs/design.md §6).
+#   because the start's relative orientation is 0.17 rad from the target's (docs/design.md §6.1).
 # - start and targets: the paper's mirrored grasp and mirrored target pose; reachable, σ_min 0.02
 #   at the bounded-IK solution (`reach:`).
 # - duration 12 s.

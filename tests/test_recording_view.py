@@ -130,3 +130,26 @@ def test_the_events_panel_holds_stops_fallbacks_convergence_violations_and_anoma
     k, j = np.unravel_index(np.argmax(np.abs(nao_log.qdot)), nao_log.qdot.shape)
     assert [r[0] for r in burst] == [k] and NAO[j] in burst[0][2]
     assert read_recording(rrd).events == nao_log.events  # the derived events are not read back as the run's
+
+
+def test_the_comparison_overlay_has_one_legend_and_one_colour_per_run(tmp_path):
+    from cdtsqp.recording.bundle import OVERLAY, write_overlay
+
+    logs = [make_log(T=20, meta=make_meta(controller=c)) for c in ("cf-dls", "cf-sri", "qp-sri")]
+    path = write_overlay(logs, tmp_path / "o.rrd", "fig")
+    store = rr.chunk.RrdReader(path).stream().collect()
+    colours: dict[str, dict[str, int]] = {}
+    for c in store.stream().to_chunks():
+        b = c.to_record_batch()
+        if "SeriesLines:colors" in b.schema.names:
+            run = c.entity_path.rsplit("/", 1)[-1]
+            colours.setdefault(run, {})[c.entity_path] = b.column("SeriesLines:colors").to_pylist()[0][0]
+    assert set(colours) == {"cf-dls", "cf-sri", "qp-sri"}
+    per_run = {run: set(v.values()) for run, v in colours.items()}
+    assert all(len(v) == 1 and len(colours[r]) == 6 for r, v in per_run.items())  # 2 tasks + 4 panels
+    assert len(set.union(*per_run.values())) == 3  # three runs, three colours
+    bp = _blueprint(path)
+    legends = [v for p, v in bp.items() if p.endswith("/PlotLegend")]
+    assert sum("corner" in v for v in legends) == 1 and sum(v.get("visible") is False for v in legends) == 5
+    assert bp["/time_panel"]["timeline"] == L.SIM_TIME
+    assert OVERLAY == "/compare"

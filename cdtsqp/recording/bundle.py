@@ -33,19 +33,34 @@ OVERLAY_APP = "cdtsqp-compare"
 OVERLAY = "/compare"
 
 
+# One colour per run, the same in every overlay panel, so the one legend names them all [RGBA].
+PALETTE = [(31, 119, 180, 255), (255, 127, 14, 255), (44, 160, 44, 255), (214, 39, 40, 255),
+           (148, 103, 189, 255), (140, 86, 75, 255), (227, 119, 194, 255), (127, 127, 127, 255),
+           (188, 189, 34, 255), (23, 190, 207, 255), (174, 199, 232, 255), (255, 187, 120, 255),
+           (152, 223, 138, 255), (255, 152, 150, 255), (197, 176, 213, 255), (196, 156, 148, 255),
+           (247, 182, 210, 255), (199, 199, 199, 255), (219, 219, 141, 255), (158, 218, 229, 255)]
+
+
 def _overlay_blueprint(task_names: list[str]) -> rrb.Blueprint:
+    """Task errors in a grid, σ_min, damping, max |q̇| and tick time below; one legend (the first
+    task panel's top-right corner, where the errors have decayed), the others hidden: every run
+    has one colour in every panel. The time panel is on seconds."""
     tp = L.parts(task_names)
+    hidden = rrb.PlotLegend(visible=False)
     return rrb.Blueprint(
         rrb.Vertical(
-            rrb.Grid(*[rrb.TimeSeriesView(origin=f"{OVERLAY}/tasks/{p}", name=f"‖e‖ {n}")
-                       for n, p in zip(task_names, tp)], name="task error norms"),
+            rrb.Grid(*[rrb.TimeSeriesView(origin=f"{OVERLAY}/tasks/{p}", name=f"‖e‖ {n}",
+                                          plot_legend=rrb.PlotLegend(corner="RightTop") if i == 0 else hidden)
+                       for i, (n, p) in enumerate(zip(task_names, tp))], name="task error norms"),
             rrb.Horizontal(
-                rrb.TimeSeriesView(origin=f"{OVERLAY}/sigma_min", name="σ_min [1]"),
-                rrb.TimeSeriesView(origin=f"{OVERLAY}/damping", name="damping λ [1]"),
-                rrb.TimeSeriesView(origin=f"{OVERLAY}/qdot_max", name="max |q̇| [rad/s]"),
-                rrb.TimeSeriesView(origin=f"{OVERLAY}/tick_us", name="tick time [µs]")),
+                rrb.TimeSeriesView(origin=f"{OVERLAY}/sigma_min", name="σ_min [1]", plot_legend=hidden),
+                rrb.TimeSeriesView(origin=f"{OVERLAY}/damping", name="damping λ [1]", plot_legend=hidden),
+                rrb.TimeSeriesView(origin=f"{OVERLAY}/qdot_max", name="max |q̇| [rad/s]", plot_legend=hidden),
+                rrb.TimeSeriesView(origin=f"{OVERLAY}/tick_us", name="tick time [µs]", plot_legend=hidden)),
             row_shares=[3, 2]),
-        collapse_panels=True)
+        rrb.TimePanel(timeline=L.SIM_TIME, state="collapsed"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"))
 
 
 def write_overlay(logs: list[RunLog], path: Path, title: str) -> Path:
@@ -60,14 +75,14 @@ def write_overlay(logs: list[RunLog], path: Path, title: str) -> Path:
         rec.send_recording_name(title)
         tparts = dict(zip(tasks, L.parts(tasks)))
         cparts = L.parts([log.meta.controller for log in logs])
-        for log, cp in zip(logs, cparts):
+        for i, (log, cp) in enumerate(zip(logs, cparts)):
             if not log.ticks:
                 continue
             idx = [rr.TimeColumn(L.TICK, sequence=np.arange(log.ticks)),
                    rr.TimeColumn(L.SIM_TIME, duration=log.t)]
 
-            def send(entity: str, values: np.ndarray, log=log, idx=idx) -> None:
-                rec.log(entity, rr.SeriesLines(names=[log.meta.controller]), static=True)
+            def send(entity: str, values: np.ndarray, log=log, idx=idx, color=PALETTE[i % len(PALETTE)]) -> None:
+                rec.log(entity, rr.SeriesLines(names=[log.meta.controller], colors=[color]), static=True)
                 rec.send_columns(entity, indexes=idx, columns=rr.Scalars.columns(
                     scalars=np.ascontiguousarray(values, np.float64)))
 

@@ -327,7 +327,8 @@ def write_recording(log: RunLog, path: Path, *, model_path: Path | None = None) 
         rec = rr.RecordingStream(L.APPLICATION_ID, recording_id=str(uuid.uuid4()))
         rec.set_log_time_enabled(False)
         try:
-            rerun_bindings.save(path=str(part), default_blueprint=view.blueprint_storage(log.meta, _start_target(log)),
+            rerun_bindings.save(path=str(part), default_blueprint=view.blueprint_storage(
+                log.meta, _start_target(log), view.legend_corners(log)),
                                 recording=rec.to_native())
             rec.send_chunks(chunks)
             rec.flush()

@@ -34,7 +34,9 @@ def _blueprint(path: Path) -> dict[str, dict]:
         for name in b.schema.names:
             if ":" in name:
                 v = b.column(name).to_pylist()[-1]
-                out.setdefault(c.entity_path, {})[name.split(":", 1)[1]] = v[0] if isinstance(v, list) and v else v
+                key = name.split(":", 1)[1]
+                keep = key == "visible_series"  # a list per view
+                out.setdefault(c.entity_path, {})[key] = v[0] if isinstance(v, list) and v and not keep else v
     return out
 
 
@@ -153,3 +155,31 @@ def test_the_comparison_overlay_has_one_legend_and_one_colour_per_run(tmp_path):
     assert sum("corner" in v for v in legends) == 1 and sum(v.get("visible") is False for v in legends) == 5
     assert bp["/time_panel"]["timeline"] == L.SIM_TIME
     assert OVERLAY == "/compare"
+
+
+def test_legends_go_to_the_corner_the_curves_cross_least():
+    from cdtsqp.recording.view import legend_corner
+
+    t = np.linspace(0.0, 5.0, 500)[:, None]
+    assert legend_corner(np.exp(-t)) == "RightTop"  # decayed: the top right is empty
+    assert legend_corner(1.0 - np.exp(-t)) == "RightBottom"  # risen: the bottom right is empty
+    assert legend_corner(np.hstack([np.exp(-t), -np.exp(-t)])) == "RightTop"  # q̇ → 0 from both sides: a tie
+    assert legend_corner(np.exp(t - 5.0)) == "LeftTop"  # a growing error leaves the top left
+    assert legend_corner(np.full((10, 2), np.nan)) == "RightTop"
+
+
+def test_secondary_task_errors_get_their_own_view(tmp_path):
+    meta = make_meta(n=4, k=2)
+    meta.tolerances[meta.task_names[1]] = float("inf")  # a secondary task: not judged
+    log = make_log(T=50, meta=meta)
+    bp = _blueprint(write_recording(log, tmp_path / "s.rrd"))
+    views = {p: v for p, v in bp.items() if v.get("space_origin") == L.PLOT_TASKS}
+    assert sorted(v["display_name"] for v in views.values()) == ["main tasks: ‖e‖ and tolerances",
+                                                                  "secondary tasks: ‖e‖"]
+    masks = {}
+    for p, v in views.items():
+        masks[v["display_name"]] = next(c["visible_series"] for q, c in bp.items()
+                                        if q.startswith(f"{p}/ViewContents/overrides") and "visible_series" in c)
+    # the series of /plots/tasks: ‖e‖ of task 0, of task 1, then the tolerance of task 0, of task 1
+    assert masks["main tasks: ‖e‖ and tolerances"] == [True, False, True, False]
+    assert masks["secondary tasks: ‖e‖"] == [False, True, False, False]

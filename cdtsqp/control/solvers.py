@@ -22,76 +22,17 @@ import functools
 import math
 import time
 import warnings
-from typing import NamedTuple, Protocol
 
 import numpy as np
 
 from cdtsqp.control.assembly import all_finite
+from cdtsqp.control.solver_base import QpResult, QpSolver, _key, _Stateful
+from cdtsqp.control.sparse_solvers import ClarabelSolver, OsqpSolver
 from cdtsqp.errors import InputError
 
 BIG = 1e20  # stand-in for ±inf where a solver needs finite bounds  [rad/s]
-BIG_IPM = 1e9  # the same for clarabel, whose interior point scaling dislikes 1e20  [rad/s]
 EXACT = ("daqp", "quadprog")  # active-set solvers: exact once the active set is right
 REFINE_COND = 1e6  # daqp refines unless cond(H) ≤ this is known (its error ≈ cond·eps·10 ≤ 2e-9)  [1]
-
-
-class QpResult(NamedTuple):
-    """One solve: x is only meaningful when ok."""
-
-    x: np.ndarray
-    ok: bool  # solved, and x finite
-    status: str  # the solver's own status string
-    solve_us: float  # wall time of update + solve (setup on the first call)  [µs]
-    iterations: int
-
-
-class QpSolver(Protocol):
-    name: str
-
-    def solve(
-        self,
-        H: np.ndarray,
-        g: np.ndarray,
-        lb: np.ndarray | None,
-        ub: np.ndarray | None,
-        C: np.ndarray | None = None,
-        cl: np.ndarray | None = None,
-        cu: np.ndarray | None = None,
-    ) -> QpResult: ...
-
-    def reset(self) -> None: ...
-
-
-def _finite(x: np.ndarray) -> bool:
-    return all_finite(x) if x.ndim == 1 else bool(np.isfinite(x).all())
-
-
-def _key(g, lb, C) -> tuple:
-    return (g.shape[0], lb is not None, 0 if C is None else C.shape[0])
-
-
-class _Stateful:
-    """Common part: remembers the problem structure and re-sets-up when it changes."""
-
-    name = "?"
-
-    def __init__(self, tolerance: float = 1e-9):
-        self.tolerance = tolerance
-        self._key: tuple | None = None
-
-    def reset(self) -> None:
-        self._key = None
-
-    def _done(self, x, ok: bool, status: str, t0: int, it: int, fresh: bool = False) -> QpResult:
-        """The result; x is copied unless ``fresh`` (a new float64 array nobody else holds):
-        some solvers return views of their workspace, which the next solve overwrites."""
-        us = (time.perf_counter_ns() - t0) * 1e-3
-        if x is not None and not fresh:
-            x = np.array(x, dtype=float)
-        ok = bool(ok) and x is not None and _finite(x)
-        if not ok:
-            self._key = None  # a failed workspace is not reused
-        return QpResult(x if x is not None else np.zeros(0), ok, status, us, int(it))
 
 
 class DaqpSolver(_Stateful):
@@ -182,117 +123,6 @@ class ProxqpSolver(_Stateful):
         info = self._qp.results.info
         ok = info.status == proxqp.QPSolverOutput.PROXQP_SOLVED
         return self._done(self._qp.results.x, ok, str(info.status).split(".")[-1], t0, info.iter)
-
-
-def _triu_pattern(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Dense upper triangle in CSC order: (rows, cols, indptr)."""
-    cols = np.concatenate([np.full(j + 1, j) for j in range(n)])
-    rows = np.concatenate([np.arange(j + 1) for j in range(n)])
-    indptr = np.concatenate([[0], np.cumsum(np.arange(1, n + 1))])
-    return rows, cols, indptr
-
-
-def _stack_pattern(n: int, box: bool, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """CSC pattern of [I (if box); C (dense m×n)]: (rows, cols, indptr)."""
-    rows, cols = [], []
-    for j in range(n):
-        if box:
-            rows.append([j])
-            cols.append([j])
-        rows.append(np.arange(m) + (n if box else 0))
-        cols.append(np.full(m, j))
-    per = (1 if box else 0) + m
-    return np.concatenate(rows), np.concatenate(cols), np.arange(n + 1) * per
-
-
-class _Sparse(_Stateful):
-    """Shared data layout of the sparse-input solvers (osqp, clarabel): dense patterns in CSC."""
-
-    def _patterns(self, n: int, box: bool, m: int):
-        import scipy.sparse as spa
-
-        self._pr, self._pc, pp = _triu_pattern(n)
-        self._ar, self._ac, ap = _stack_pattern(n, box, m)
-        self._Afull = np.zeros(((n if box else 0) + m, n))
-        if box:
-            self._Afull[:n] = np.eye(n)
-        P = spa.csc_matrix((np.zeros(self._pr.size), self._pr, pp), shape=(n, n))
-        A = spa.csc_matrix((np.zeros(self._ar.size), self._ar, ap), shape=self._Afull.shape)
-        return P, A
-
-    def _data(self, H, C, box: bool):
-        n = H.shape[0]
-        if C is not None:
-            self._Afull[(n if box else 0):] = C
-        return H[self._pr, self._pc], self._Afull[self._ar, self._ac]
-
-
-class OsqpSolver(_Sparse):
-    """osqp.OSQP: setup once with dense CSC patterns, then update(q, l, u, Px, Ax) + solve."""
-
-    name = "osqp"
-
-    def solve(self, H, g, lb, ub, C=None, cl=None, cu=None) -> QpResult:
-        import osqp
-
-        key = _key(g, lb, C)
-        box = lb is not None
-        l = np.concatenate([p for p in (lb, cl) if p is not None])
-        u = np.concatenate([p for p in (ub, cu) if p is not None])
-        t0 = time.perf_counter_ns()
-        if key != self._key:
-            P, A = self._patterns(g.shape[0], box, key[2])
-            P.data[:], A.data[:] = self._data(H, C, box)
-            s = osqp.OSQP()
-            s.setup(P, g, A, l, u, eps_abs=self.tolerance, eps_rel=self.tolerance, warm_starting=True,
-                    polishing=False, verbose=False, max_iter=20000, adaptive_rho=True)
-            self._s, self._key = s, key
-        else:
-            Px, Ax = self._data(H, C, box)
-            self._s.update(q=g, l=l, u=u, Px=Px, Ax=Ax if C is not None else None)
-        res = self._s.solve(raise_error=False)
-        ok = res.info.status_val == osqp.SolverStatus.OSQP_SOLVED
-        return self._done(res.x, ok, str(res.info.status), t0, res.info.iter)
-
-
-CLARABEL_MIN_TOL = 1e-9  # below it clarabel stalls (InsufficientProgress) on ~1 % of tray QPs  [1]
-
-
-class ClarabelSolver(_Sparse):
-    """clarabel.DefaultSolver: built once (presolve off so data may be updated), then update + solve.
-
-    Constraints as ``[I; −I; C; −C] x + s = [ub; −lb; cu; −cl]``, s ≥ 0.
-    """
-
-    name = "clarabel"
-
-    def solve(self, H, g, lb, ub, C=None, cl=None, cu=None) -> QpResult:
-        import clarabel
-
-        key = _key(g, lb, C)
-        box = lb is not None
-        Ct = None if C is None else np.vstack([C, -C])
-        b = np.clip(np.concatenate([p for p in (ub, None if lb is None else -lb, cu, None if cl is None else -cl)
-                                    if p is not None]), -BIG_IPM, BIG_IPM)
-        if box:  # [I; −I] as the "C" of a box-free pattern keeps one layout for both cases
-            Ct = np.vstack([np.eye(g.shape[0]), -np.eye(g.shape[0])] + ([] if Ct is None else [Ct]))
-        t0 = time.perf_counter_ns()
-        if key != self._key:
-            P, A = self._patterns(g.shape[0], False, Ct.shape[0])
-            P.data[:], A.data[:] = self._data(H, Ct, False)
-            st = clarabel.DefaultSettings()
-            st.verbose, st.presolve_enable, st.input_sparse_dropzeros = False, False, False
-            tol = max(self.tolerance, CLARABEL_MIN_TOL)
-            st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = tol
-            st.tol_ktratio = max(tol, 1e-10)
-            self._s = clarabel.DefaultSolver(P, g, A, b, [clarabel.NonnegativeConeT(b.shape[0])], st)
-            self._key = key
-        else:
-            Px, Ax = self._data(H, Ct, False)
-            self._s.update(P=Px, q=g, A=Ax, b=b)
-        sol = self._s.solve()
-        ok = sol.status in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved)
-        return self._done(np.asarray(sol.x), ok, str(sol.status), t0, sol.iterations)
 
 
 class QuadprogSolver(_Stateful):

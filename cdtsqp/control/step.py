@@ -92,6 +92,7 @@ class ControlStep:
         # One level holding every task in order, ungrouped: the terms list is the level.
         self._flat = self._levels == [list(range(len(self.tasks)))] and not self._grouping[0]
         self._level_index = [np.array(idx, dtype=np.intp) for idx in self._levels]
+        self._slot = {i: (lv, j) for lv, idx in enumerate(self._levels) for j, i in enumerate(idx)}  # task -> level, place
         # the levels' compiled kernels (cdtsqp/tasks/kernel.py) for the task list they hold
         self._kernels: tuple[tuple, list[LevelKernel | None] | None] = ((), None)
         self._weighted = bool(self.controller.weighted)  # how the kernels merge the main level
@@ -135,12 +136,25 @@ class ControlStep:
             if rate is not None:
                 raise InputError(SOURCE, f"targets.{old.name}.rate", "a rate only with target coefficients")
         else:
-            new = old.with_coefficients(np.asarray(target, dtype=float))
+            new = old.with_coefficients(target)
             if rate is not None:
                 new.trajectory = held(new, rate)
         new.feedforward = old.feedforward
         self.tasks[k] = new
+        self._retarget_kernel(k, old, new)
         return new
+
+    def _retarget_kernel(self, k: int, old: Task, new: Task) -> None:
+        """Write ``new`` (replacing ``old`` at position k) into its level's kernel now, so the next
+        tick finds its kernels current; when it does not fit (another kind, gain or weight), the
+        next tick's ``_level_kernels`` rebuilds that level as before."""
+        key, kernels = self._kernels
+        if kernels is None or len(key) != len(self.tasks) or key[k] is not old:
+            return
+        lv, j = self._slot[k]
+        kern = kernels[lv]
+        if kern is not None and kern.retarget(j, new):
+            self._kernels = (key[:k] + (new,) + key[k + 1:], kernels)
 
     def _context(self, theta: np.ndarray | None, field: str) -> BuildContext:
         """Relative targets refer to the CDTS at ``theta``, else at the last tick's Θ."""

@@ -12,6 +12,7 @@ on its class. A subclass registers itself in :data:`TASK_TYPES` by defining ``sp
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from math import isfinite
 from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple
 
 import numpy as np
@@ -124,9 +125,11 @@ class Task:
                          f"a task that takes a target; {self.name} ({type(self).__name__}) takes none")
 
     def _checked(self, target: np.ndarray, shape: tuple[int, ...], what: str) -> np.ndarray:
-        """``target`` as a float array of ``shape``, finite (InputError naming the task otherwise)."""
-        v = np.asarray(target, dtype=float)
-        if v.shape != shape or not np.isfinite(v).all():
+        """``target`` as a float array of ``shape`` (a copy: the caller may reuse its buffer), finite
+        (InputError naming the task otherwise)."""
+        v = np.array(target, dtype=float)
+        # a finite sum (Python floats: no overflow warning) means every entry is finite; else check each
+        if v.shape != shape or not (v.ndim == 1 and isfinite(sum(v.tolist())) or np.isfinite(v).all()):
             raise InputError("set_target", f"targets.{self.name}", f"{what}: {shape[0]} finite values",
                              f"shape {v.shape}" if v.shape != shape else "NaN or inf")
         return v

@@ -29,7 +29,7 @@ from cdtsqp.cdts.kernel import TICK_LAYOUT
 from cdtsqp.tasks.base import Task
 from cdtsqp.tasks.plan import DIFFERENCE, DISTANCE, INVARIANT, POSTURE, Plan  # else: CENTERING
 from cdtsqp.tasks.terms import TaskTerms
-from cdtsqp.tasks.trajectory_kernel import track_into
+from cdtsqp.tasks.trajectory_kernel import invariant_map_into, track_into
 
 _CONJ8 = np.diag(dq.C8)  # H⁻(h) C = H⁻(h) with its columns scaled by C's diagonal
 _CONJ4 = np.diag(dq.C4)
@@ -170,9 +170,9 @@ class LevelKernel:
         for k, (t, p) in enumerate(zip(tasks, plans)):
             voff, slot, jrow = TICK_LAYOUT[p.reads] if p.reads is not None else (0, 0, 0)
             if p.kind == INVARIANT:
-                NC[k, :p.rows, :p.rows] = p.NC
+                NC[k, :p.rows, :p.rows] = p.NC if p.NC is not None else _invariant_map(np.asarray(p.target, dtype=float))
             P.append((p.kind, p.rows, r0, voff, slot, jrow, sum(len(x) for x in tgt)))
-            tgt.append(np.asarray(p.target, dtype=float).ravel())
+            tgt.append(np.zeros(0) if p.kind == INVARIANT else np.asarray(p.target, dtype=float).ravel())
             sw = math.sqrt(t.weight) if weighted else 1.0
             G.append((t.gain, sw, 0.0))
             r0 += p.rows
@@ -208,20 +208,25 @@ class LevelKernel:
     def retarget(self, k: int, task: Task) -> bool:
         """Write task ``k``'s new target into the kernel's inputs; False (nothing written) if
         ``task`` is not the same kind of task with the same gain and weight (rebuild then)."""
-        p, old = task.plan(self.n), self._plans[k]
-        if p is None or (p.kind, p.rows, p.reads) != (old.kind, old.rows, old.reads) or \
-                self._meta[k] != (task.name, float(task.gain), float(task.weight), int(task.dof)):
+        p, old, meta = task.plan(self.n), self._plans[k], self._meta[k]
+        if p is None or p.kind != old.kind or p.rows != old.rows or p.reads != old.reads or \
+                task.name != meta[0] or task.gain != meta[1] or task.weight != meta[2] or task.dof != meta[3]:
             return False
         if p.kind == INVARIANT:
-            self._NC[k, :p.rows, :p.rows] = p.NC
+            if p.NC is not None:
+                self._NC[k, :p.rows, :p.rows] = p.NC
+            else:  # H⁻(h_des) C written in place, compiled (the task builds its own only if read)
+                invariant_map_into(p.target, self._NC, k, p.rows)
         else:
             to = int(self._P[k, 6])
             self._tgt[to:to + p.target.size] = p.target.ravel()
         self._plans[k] = p
-        self._G[k, 2] = 0.0  # a new task: no moving target, no feed-forward until told so
-        self._R[k, 0] = 0.0
-        self._installed[k] = None
-        self._ff = bool(self._G[:, 2].any())
+        if self._installed[k] is not None:  # a new task: no moving target ...
+            self._R[k, 0] = 0.0
+            self._installed[k] = None
+        if self._G[k, 2] != 0.0:  # ... and no feed-forward until told so
+            self._G[k, 2] = 0.0
+            self._ff = bool(self._G[:, 2].any())
         return True
 
     def set_reference(self, k: int, h: np.ndarray, rate: np.ndarray | None) -> None:

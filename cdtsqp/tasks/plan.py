@@ -25,5 +25,5 @@ class Plan(NamedTuple):
     kind: int  # one of the kinds above
     rows: int  # rows of e and N
     reads: str | None  # the CDTS quantity it reads (a key of cdtsqp.cdts.kernel.TICK_LAYOUT), or None
-    target: np.ndarray  # the coefficients the kernel reads (empty for INVARIANT: they are in NC)
-    NC: np.ndarray | None = None  # INVARIANT: H⁻(h_des) C (rows × rows)
+    target: np.ndarray  # the coefficients the kernel reads (INVARIANT: h_des, which NC encodes)
+    NC: np.ndarray | None = None  # INVARIANT: H⁻(h_des) C (rows × rows), or None: the kernel builds it from h_des

@@ -7,6 +7,7 @@ Poses and orientations use the invariant error ``e = 1 − h* h_des`` the short 
 
 from __future__ import annotations
 
+from math import sqrt
 from typing import ClassVar
 
 import numpy as np
@@ -22,6 +23,8 @@ from cdtsqp.tasks.trajectory import Held
 from cdtsqp.tasks.trajectory_spec import build_reference
 from cdtsqp.tasks.terms import TaskTerms
 
+_CONJ8 = np.diag(dq.C8).copy()  # the signs of C: H⁻(h) C = H⁻(h) * _CONJ8 (column signs)
+_CONJ4 = np.diag(dq.C4).copy()
 _PLAN_KIND = {"pose": INVARIANT, "orientation": INVARIANT, "translation": DIFFERENCE, "distance": DISTANCE}
 _NEEDS = {  # primitive kind -> target fields that must / may be given
     "pose": ({"position"}, {"quaternion", "rpy"}),
@@ -49,21 +52,48 @@ class PrimitiveTask(Task):
                 raise InputError(type(self).__name__, "primitive", f"one of {', '.join(kinds)}", repr(primitive))
             primitive = kinds[primitive]()
         self.name, self.primitive = name, primitive
-        self.target = np.asarray(target, dtype=float)
         self.gain, self.weight, self.priority, self.tolerance = gain, weight, priority, tolerance
         self.dof = primitive.dof
-        # Invariant error: vec(h* h_des) = H⁻(h_des) C vec(h), so with NC = H⁻(h_des) C (fixed),
-        # e = 1 − σ NC h and N = σ NC J, σ = ±1 the short way round. Both signs are precomputed.
-        self._NC: tuple[np.ndarray, np.ndarray] | None = None
-        if primitive.kind == "pose":
-            NC = dq.hminus8(self.target) @ dq.C8
-            self._NC = (NC, -NC)
-        elif primitive.kind == "orientation":
-            NC = dq.hminus4(self.target) @ dq.C4
-            self._NC = (NC, -NC)
-        self.invariant_map = None if self._NC is None else self._NC[0]  # H⁻(h_des) C, or None
         self._one = np.zeros(primitive.size)  # e = 1 − σ vec(h* h_des): the "1" as a vector
         self._one[0] = 1.0
+        self._aim(np.asarray(target, dtype=float))
+
+    def _aim(self, target: np.ndarray) -> None:
+        """Drive to ``target`` (coefficients, already checked); its invariant map follows on demand."""
+        self.target = target
+        self._maps: tuple[np.ndarray, np.ndarray | None] | None = None  # (NC, −NC), built when first read
+
+    @property
+    def _NC(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(NC, −NC)`` with NC = H⁻(h_des) C for a pose or an orientation (None otherwise).
+
+        Invariant error: vec(h* h_des) = H⁻(h_des) C vec(h), so e = 1 − σ NC h and N = σ NC J,
+        σ = ±1 the short way round. Computed on first use (a compiled level reads NC once, through
+        ``plan``; the Python path reads both signs), so a new target costs nothing until read."""
+        maps = self._maps
+        if maps is None or maps[1] is None:
+            NC = self.invariant_map
+            if NC is None:
+                return None
+            maps = self._maps = (NC, -NC)
+        return maps
+
+    @property
+    def invariant_map(self) -> np.ndarray | None:
+        """H⁻(h_des) C for a pose or an orientation, None for a translation or a distance. C is
+        diagonal (±1), so H⁻ C is H⁻ with its columns' signs flipped (no matrix product)."""
+        maps = self._maps
+        if maps is not None:
+            return maps[0]
+        kind = self.primitive.kind
+        if kind == "pose":
+            NC = dq.hminus8(self.target) * _CONJ8
+        elif kind == "orientation":
+            NC = dq.hminus4(self.target) * _CONJ4
+        else:
+            return None
+        self._maps = (NC, None)
+        return NC
 
     def value_and_jacobian(self, c: Cdts, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(h, J_h)`` of the task's primitive at this tick (subclasses may read Θ)."""
@@ -83,10 +113,11 @@ class PrimitiveTask(Task):
 
     def feedforward_term(self, c: Cdts, theta: np.ndarray, rate: np.ndarray) -> np.ndarray:
         # invariant error: ė = −N q̇ − σ vec(h* ḣ_des), so f = −σ H⁻(ḣ_des) C h; else f = ḣ_des
-        if self._NC is None:
+        NC = self.invariant_map
+        if NC is None:
             return np.asarray(rate, dtype=float)
         h = self.value_and_jacobian(c, theta)[0]
-        sign = 1.0 if self._NC[0][0].dot(h) >= 0.0 else -1.0
+        sign = 1.0 if NC[0].dot(h) >= 0.0 else -1.0
         conj = dq.C8 if h.shape[0] == 8 else dq.C4
         hm = dq.hminus8(rate) if h.shape[0] == 8 else dq.hminus4(rate)
         return -sign * (hm @ conj).dot(h)
@@ -109,21 +140,31 @@ class PrimitiveTask(Task):
         if kind is None or self.primitive.reads is None:
             return None
         if kind == INVARIANT:
-            return Plan(kind, self.primitive.size, self.primitive.reads, np.zeros(0), self.invariant_map)
+            maps = self._maps  # NC if it is already built, else the kernel builds it from h_des
+            return Plan(kind, self.primitive.size, self.primitive.reads, self.target, maps[0] if maps else None)
         return Plan(kind, self.primitive.size, self.primitive.reads, self.target.ravel())
 
     def with_coefficients(self, target: np.ndarray) -> PrimitiveTask:
+        """A copy driven to ``target``, checked (shape, finite, unit norm, the primitive's form) and
+        copied; it shares the primitive and everything else with this task, so a target streamed
+        every tick costs the checks and one H⁻ (docs/design.md §4.1)."""
         prim = self.primitive
         v = self._checked(target, (prim.size,), f"the coefficients of {prim.name} [{prim.unit}]")
-        if prim.kind in ("pose", "orientation") and abs(float(np.linalg.norm(v[:4])) - 1.0) > 1e-6:
-            raise InputError("set_target", f"targets.{self.name}", f"a unit {prim.kind} (‖P‖ = 1 ± 1e-6)",
-                             f"‖P‖ = {np.linalg.norm(v[:4]):.6g}")
-        if prim.kind == "translation" and v[0] != 0.0:
+        kind = prim.kind
+        if kind == "pose" or kind == "orientation":
+            w, x, y, z = v[:4].tolist()
+            norm = sqrt(w * w + x * x + y * y + z * z)  # ‖P‖, as np.linalg.norm(v[:4]) to rounding
+            if abs(norm - 1.0) > 1e-6:
+                raise InputError("set_target", f"targets.{self.name}", f"a unit {kind} (‖P‖ = 1 ± 1e-6)",
+                                 f"‖P‖ = {norm:.6g}")
+        elif kind == "translation" and v[0] != 0.0:
             raise InputError("set_target", f"targets.{self.name}", "a pure quaternion [0, x, y, z] [m]", f"w = {v[0]}")
-        if prim.kind == "distance" and v[0] <= 0.0:
+        elif kind == "distance" and v[0] <= 0.0:
             raise InputError("set_target", f"targets.{self.name}", "a squared distance > 0 [m²]", repr(v[0]))
-        new = type(self)(self.name, prim, v, **self.common())
-        new.feedforward = self.feedforward
+        new = object.__new__(type(self))
+        new.__dict__.update(self.__dict__)  # name, primitive, gain, weight, priority, tolerance, feedforward
+        new.__dict__.pop("trajectory", None)  # a constant target: no reference
+        new._aim(v)
         return new
 
     @classmethod

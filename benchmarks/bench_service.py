@@ -1,6 +1,7 @@
-"""Round-trip latency of the controller service on loopback: NAO tray task, QP-SRI, 200 Hz and 1 kHz.
+"""Round-trip latency of the controller service on loopback: NAO tray task, QP-SRI, 200 Hz, 1 kHz, 2 kHz.
 
-Run: ``python benchmarks/bench_service.py [--ticks 20000] [--rates 200 1000] [--realtime 20] [--json]``.
+Run: ``python benchmarks/bench_service.py [--ticks 20000] [--rates 200 1000 2000] [--spin-us 0 800]
+[--realtime 20] [--json]``.
 
 For each rate it starts ``cdtsqp serve`` (a subprocess, tcp://127.0.0.1, a free port) on a copy
 of tasks/nao_tray.yaml whose dt is the period (so the controller's velocity box matches the
@@ -9,15 +10,24 @@ period on a fixed schedule. Round trip = ``Client.tick`` from before encoding th
 decoded command (client send → command received). ``compute`` is the service's time for the
 control step (kinematics to q̇), ``service`` its time from reading the frame to the reply built
 (compute + decoding, checks, logging); ``transport`` = round trip − service is ZeroMQ, the
-kernel and the client's encoding/decoding. ``--realtime P`` runs the service (``serve --realtime``)
-and this client under SCHED_FIFO priority P (needs root or CAP_SYS_NICE): on a machine busy with
-other work, ticks then preempt it instead of waiting for a time slice.
+kernel and the client's encoding/decoding.
+
+**In-service against in-process, same run:** the client holds the same ControlStep (same spec,
+same controller) and, after every block of ``--block`` ticks, replays that block's Θ through it
+back to back, as ``cdtsqp bench`` times a tick; it checks that its q̇ equals the service's
+(bit for bit: the same controller on the same inputs) and prints both medians and their ratio.
+The load average and the yardstick (LAPACK SVD of a 13×10 matrix, ``cdtsqp bench``) are printed
+with the figures. ``--spin-us`` runs the service with ``serve --spin-us`` (after a reply, poll
+without sleeping for up to that long: the core and its caches stay warm; several values run one
+after the other per rate). ``--realtime P`` runs the service (``serve --realtime``) and this
+client under SCHED_FIFO priority P (needs root or CAP_SYS_NICE).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import selectors
 import signal
 import subprocess
@@ -31,6 +41,7 @@ import yaml
 from rich.console import Console
 from rich.table import Table
 
+from cdtsqp.analysis.bench import yardstick_us
 from cdtsqp.scenario.scenario import load_scenario
 from cdtsqp.service.client import Client
 from cdtsqp.service.server import set_realtime
@@ -63,14 +74,18 @@ def _serve(spec: Path, controller: str, realtime: int | None, spin_us: int = 0) 
 
 
 def bench(rate: float, ticks: int, controller: str, warmup: int, directory: Path, realtime: int | None = None,
-          spin_us: int = 0) -> dict:
-    """Round-trip and compute times [µs] of ``ticks`` ticks sent at ``rate`` [Hz]."""
+          spin_us: int = 0, block: int = 200) -> dict:
+    """Round-trip and compute times [µs] of ``ticks`` ticks sent at ``rate`` [Hz], and the same
+    ControlStep's tick in this process on the same Θ (replayed back to back after each block)."""
     spec = _spec_at(rate, directory)
     s = load_scenario(spec)
+    local = s.control_step(controller)  # the service's controller, in this process
     proc, endpoint = _serve(spec, controller, realtime, spin_us)
     period = 1.0 / rate  # [s]
-    rtt, compute, service = np.empty(ticks), np.empty(ticks), np.empty(ticks)
-    late = 0
+    rtt, compute, service, inproc = (np.empty(ticks) for _ in range(4))
+    late, mismatch = 0, 0.0
+    qs, qdots = np.empty((block, s.robot.n)), np.empty((block, s.robot.n))
+    load0 = os.getloadavg()[0]
     try:
         with Client(endpoint, timeout=5) as c:
             c.hello(s.robot.name, s.robot.joint_names)
@@ -78,20 +93,33 @@ def bench(rate: float, ticks: int, controller: str, warmup: int, directory: Path
                 set_realtime(realtime)  # after the client's ZeroMQ threads exist
             q = s.theta0.copy()
             for k in range(warmup):
-                q = q + c.tick(q, k * period).qdot * period
-            start = time.perf_counter()
-            for k in range(ticks):
-                wait = start + k * period - time.perf_counter()
-                if wait > 0:
-                    time.sleep(wait)
-                else:
-                    late += 1
-                t0 = time.perf_counter_ns()
-                cmd = c.tick(q, (warmup + k) * period)
-                rtt[k] = (time.perf_counter_ns() - t0) * 1e-3
-                compute[k], service[k] = cmd.compute_us, cmd.service_us
+                cmd = c.tick(q, k * period)
+                local(q)  # the local step follows the same Θ sequence (its state matches the service's)
                 q = np.clip(q + cmd.qdot * period, s.robot.q_min, s.robot.q_max)
-            wall = time.perf_counter() - start
+            start, wall = time.perf_counter(), 0.0
+            for k0 in range(0, ticks, block):
+                n = min(block, ticks - k0)
+                for j in range(n):
+                    k = k0 + j
+                    wait = start + j * period - time.perf_counter()
+                    if wait > 0:
+                        time.sleep(wait)
+                    else:
+                        late += 1
+                    t0 = time.perf_counter_ns()
+                    cmd = c.tick(q, (warmup + k) * period)
+                    rtt[k] = (time.perf_counter_ns() - t0) * 1e-3
+                    compute[k], service[k] = cmd.compute_us, cmd.service_us
+                    qs[j], qdots[j] = q, cmd.qdot
+                    q = np.clip(q + cmd.qdot * period, s.robot.q_min, s.robot.q_max)
+                wall += time.perf_counter() - start
+                for j in range(n):  # the same ticks in this process, back to back (as the bench runs them)
+                    theta = qs[j].copy()
+                    t0 = time.perf_counter_ns()
+                    res = local(theta)
+                    inproc[k0 + j] = (time.perf_counter_ns() - t0) * 1e-3
+                    mismatch = max(mismatch, float(np.abs(res.command.qdot - qdots[j]).max()))
+                start = time.perf_counter() + period  # the next block keeps the period
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.wait(60)
@@ -99,37 +127,48 @@ def bench(rate: float, ticks: int, controller: str, warmup: int, directory: Path
     return {"rate_hz": rate, "ticks": ticks, "controller": controller, "realtime": realtime, "spin_us": spin_us,
             "round_trip_us": stats(rtt),
             "compute_us": stats(compute), "service_us": stats(service), "transport_us": stats(rtt - service),
-            "late_sends": late, "achieved_hz": ticks / wall}
+            "in_process_us": stats(inproc), "step_ratio": float(np.median(compute) / np.median(inproc)),
+            "qdot_mismatch": mismatch, "late_sends": late, "achieved_hz": ticks / wall,
+            "load": [load0, os.getloadavg()[0]]}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ticks", type=int, default=20000)
-    parser.add_argument("--rates", type=float, nargs="+", default=[200.0, 1000.0], help="[Hz]")
+    parser.add_argument("--rates", type=float, nargs="+", default=[200.0, 1000.0, 2000.0], help="[Hz]")
     parser.add_argument("--controller", default="qp-sri")
     parser.add_argument("--warmup", type=int, default=200)
+    parser.add_argument("--block", type=int, default=200, help="ticks between in-process replays")
     parser.add_argument("--realtime", type=int, default=None, help="SCHED_FIFO priority of service and client")
     parser.add_argument("--spin-us", type=int, nargs="+", default=[0],
                         help="the service's --spin-us; several values run one after the other per rate")
     parser.add_argument("--json", action="store_true", help="print JSON instead of the table")
     args = parser.parse_args()
+    yard = yardstick_us()
     with tempfile.TemporaryDirectory() as tmp:
-        rows = [bench(r, args.ticks, args.controller, args.warmup, Path(tmp), args.realtime, spin)
+        rows = [bench(r, args.ticks, args.controller, args.warmup, Path(tmp), args.realtime, spin, args.block)
                 for r in args.rates for spin in args.spin_us]
+    yard_end = yardstick_us()
     if args.json:
-        print(json.dumps({"spec": str(SPEC), "loopback": True, "results": rows}, indent=2))
+        print(json.dumps({"spec": str(SPEC), "loopback": True, "yardstick_us": [yard, yard_end], "results": rows},
+                         indent=2))
         return
     rt = f", SCHED_FIFO {args.realtime}" if args.realtime is not None else ""
-    t = Table(title=f"cdtsqp serve round trip on loopback: nao_tray, {args.controller}, {args.ticks} ticks per rate{rt}")
-    for col in ("rate [Hz]", "spin [µs]", "round trip p50 / p99 / max [µs]", "compute p50 / p99 [µs]", "service p50 / p99 [µs]",
-                "transport p50 / p99 [µs]", "late sends", "achieved [Hz]"):
+    t = Table(title=f"cdtsqp serve round trip on loopback: nao_tray, {args.controller}, {args.ticks} ticks per rate{rt}; "
+                    f"yardstick {yard:.1f} / {yard_end:.1f} µs (start / end)")
+    for col in ("rate [Hz]", "spin [µs]", "round trip p50 / p99 / max [µs]", "compute p50 / p99 [µs]",
+                "in-process step p50 / p99 [µs]", "in-service ÷ in-process", "service p50 / p99 [µs]",
+                "transport p50 / p99 [µs]", "late sends", "achieved [Hz]", "load"):
         t.add_column(col, justify="right")
     for r in rows:
-        a, c, v, x = (r[k] for k in ("round_trip_us", "compute_us", "service_us", "transport_us"))
-        t.add_row(f"{r['rate_hz']:g}", str(r["spin_us"]), f"{a['p50']:.0f} / {a['p99']:.0f} / {a['max']:.0f}", f"{c['p50']:.0f} / {c['p99']:.0f}",
+        a, c, i, v, x = (r[k] for k in ("round_trip_us", "compute_us", "in_process_us", "service_us", "transport_us"))
+        t.add_row(f"{r['rate_hz']:g}", str(r["spin_us"]), f"{a['p50']:.0f} / {a['p99']:.0f} / {a['max']:.0f}",
+                  f"{c['p50']:.0f} / {c['p99']:.0f}", f"{i['p50']:.0f} / {i['p99']:.0f}", f"{r['step_ratio']:.2f}",
                   f"{v['p50']:.0f} / {v['p99']:.0f}", f"{x['p50']:.0f} / {x['p99']:.0f}", str(r["late_sends"]),
-                  f"{r['achieved_hz']:.1f}")
+                  f"{r['achieved_hz']:.1f}", f"{r['load'][0]:.1f}–{r['load'][1]:.1f}")
     Console().print(t)
+    worst = max(r["qdot_mismatch"] for r in rows)
+    print(f"in-process q̇ against the service's: largest difference {worst:.1e} rad/s (the same controller on the same Θ)")
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ import json
 import math
 import sys
 from enum import IntEnum
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal, NamedTuple, Union
 
 import msgpack
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
@@ -302,6 +302,42 @@ def non_finite_field(raw: dict[str, Any]) -> str | None:
             if bad is not None:
                 return bad
     return None
+
+
+class FastTick(NamedTuple):
+    """A tick that :func:`fast_tick` found well-formed: the fields :class:`Tick` would hold."""
+
+    session: str
+    seq: int
+    t: float
+    q: list[float]
+    targets: None = None
+    ref: int | None = None
+
+
+_TICK_KEYS = frozenset(("type", "session", "seq", "t", "q", "ref"))
+_LIMIT = 2**63
+
+
+def fast_tick(raw: dict[str, Any]) -> FastTick | None:
+    """The tick in ``raw`` when it is exactly what :class:`Tick` accepts unchanged — the fields it
+    names and no others, no targets, strings, ints and floats of their exact types, every number
+    finite — else None: the caller then validates it in full, so a tick that is not plainly
+    well-formed gets the same reply (code and text) either way. One pass over the map and a sum
+    over q instead of the model's validation, per tick (the service's hot path)."""
+    if not raw.keys() <= _TICK_KEYS:
+        return None
+    sid, seq, t, q, ref = raw.get("session"), raw.get("seq"), raw.get("t"), raw.get("q"), raw.get("ref")
+    if type(sid) is not str or not 0 < len(sid) <= 64 or type(seq) is not int or not 0 <= seq < _LIMIT \
+            or type(t) is not float or type(q) is not list or (ref is not None and (
+                type(ref) is not int or not 0 <= ref < _LIMIT)):
+        return None
+    for v in q:
+        if type(v) is not float:
+            return None
+    if not math.isfinite(t + sum(q)):  # a NaN or inf anywhere (or a sum past 1e308: checked in full)
+        return None
+    return FastTick(sid, seq, t, q, None, ref)
 
 
 def json_schema() -> dict[str, Any]:

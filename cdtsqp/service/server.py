@@ -50,6 +50,7 @@ from cdtsqp.service.protocol import (
     SUPPORTED_VERSIONS,
     REQUESTS,
     Bye,
+    FastTick,
     FrameError,
     Hello,
     SetTargets,
@@ -57,6 +58,7 @@ from cdtsqp.service.protocol import (
     Tick,
     decode,
     encode,
+    fast_tick,
     non_finite_field,
 )
 from cdtsqp.service.session import Refused, Session
@@ -276,6 +278,10 @@ class Service:
         try:
             raw = decode(payload, self.config.max_frame)
             kind = raw.get("type")
+            if kind == "tick":  # the hot path: a plainly well-formed tick skips the model (protocol.fast_tick)
+                fast = fast_tick(raw)
+                if fast is not None:
+                    return self._tick(fast, time.monotonic())
             model = REQUESTS.get(kind) if isinstance(kind, str) else None
             if model is None:
                 raise Refused(Status.UNKNOWN_TYPE, f"'type' one of {', '.join(REQUESTS)}, got {kind!r}")
@@ -298,12 +304,7 @@ class Service:
                 beyond = all(e["type"] in _BEYOND_BOUND for e in exc.errors()) and model is not Hello
                 raise Refused(Status.OUT_OF_RANGE if beyond else Status.BAD_MESSAGE, _validation_text(exc)) from None
             if isinstance(msg, Tick):
-                reply = self._session(msg.session).tick(msg, now)
-                self._counts.ticks += 1
-                s = self.sessions[msg.session]
-                if s.segments:
-                    self._write_all(s.full_segments())
-                return reply
+                return self._tick(msg, now)
             if isinstance(msg, Hello):
                 return self._hello(msg, now, key)
             if isinstance(msg, SetTargets):
@@ -320,6 +321,14 @@ class Service:
         except Exception as exc:  # noqa: BLE001 — a bug must not take the other sessions down
             self._log(f"internal error: {traceback.format_exc()}")
             return self._error(Status.INTERNAL, f"internal error ({type(exc).__name__}: {exc})", raw)
+
+    def _tick(self, msg: Tick | FastTick, now: float) -> dict[str, Any]:
+        s = self._session(msg.session)
+        reply = s.tick(msg, now)
+        self._counts.ticks += 1
+        if s.segments:
+            self._write_all(s.full_segments())
+        return reply
 
     def _error(self, status: Status, why: str, raw: dict[str, Any] | None) -> dict[str, Any]:
         self._counts.errors[status.name] = self._counts.errors.get(status.name, 0) + 1

@@ -73,3 +73,57 @@ def test_fast_tick_sends_every_defect_to_the_full_path():
                 {k: v for k, v in good.items() if k != "q"}, {**good, "session": ""}, {**good, "q": (0.1, 0.2)},
                 {**good, "q": [1e308, 1e308]}):
         assert fast_tick(bad) is None, bad
+
+
+# ------------------------------------------------------------------ warm-up steps (service/warm.py)
+
+def test_warm_up_steps_leave_the_sessions_commands_unchanged():
+    """A session that runs a warm-up step before every tick answers exactly as one that does not."""
+    import numpy as np
+
+    from cdtsqp.scenario.scenario import load_scenario
+    from cdtsqp.service.protocol import FastTick
+    from cdtsqp.service.session import Session
+
+    s = load_scenario(__import__("pathlib").Path(__file__).resolve().parents[1] / "tasks" / "nao_tray.yaml")
+    plain, warmed = (Session(f"s{i}", s, "qp-sri", None, 10**6, 0.0) for i in range(2))
+    warmed.prewarm()  # before any tick: nothing to warm, nothing changes
+    q = s.theta0.copy()
+    for k in range(60):
+        warmed.prewarm()
+        a = plain.tick(FastTick("s0", k, k * s.dt, q.tolist()), 0.0)
+        b = warmed.tick(FastTick("s1", k, k * s.dt, q.tolist()), 0.0)
+        assert a["qdot"] == b["qdot"] and a["diagnostics"]["task_errors"] == b["diagnostics"]["task_errors"]
+        q = q + s.dt * np.array(a["qdot"])
+    assert warmed._shadow is not None and warmed._shadow is not warmed.step
+
+
+def test_warm_up_schedule_learns_the_period_and_skips_closed_sessions():
+    from cdtsqp.service.warm import WarmUp
+
+    class _S:
+        def __init__(self, sid):
+            self.id, self.arrival, self.interval, self.warmed = sid, None, None, 0
+
+        def prewarm(self):
+            self.warmed += 1
+
+    class _Sock:
+        def poll(self, timeout):
+            return True  # the tick is there: no spin
+
+    w, s = WarmUp(300), _S("a")
+    for k in range(20):
+        w.arrived(s, 1.0 + k * 0.001)  # 1 kHz
+    assert abs(s.interval - 0.001) < 1e-12 and abs(w.due - (1.019 + 0.001 - 300e-6)) < 1e-9
+    w.run({"a": s}, _Sock())
+    assert s.warmed == 1 and w.due is None
+    w.arrived(s, 1.020)
+    w.run({}, _Sock())  # closed meanwhile: not warmed
+    assert s.warmed == 1
+    fast, f = WarmUp(800), _S("b")
+    for k in range(5):
+        fast.arrived(f, k * 0.001)  # ticks every 1 ms < 1.5 × 800 µs: nothing to warm
+    assert fast.due is None
+    w.arrived(s, 5.0)  # a pause longer than MAX_PERIOD is not a period: the old one is kept
+    assert abs(s.interval - 0.001) < 1e-12

@@ -61,6 +61,11 @@ def _bounded(target: Target, field: str) -> None:
                                            f"got {big[0]:.6g}")
 
 
+def _finite(a: np.ndarray) -> bool:
+    """Every entry of the 1-D ``a`` is finite (a finite sum of Python floats says so at once)."""
+    return math.isfinite(sum(a.tolist())) or bool(np.isfinite(a).all())
+
+
 class Refused(Exception):
     """A request the service answers with an error reply (and no state change)."""
 
@@ -90,6 +95,9 @@ class Session:
         self.last_seen = now  # [s] monotonic time of the last accepted request
         self.ticks = 0
         self._no_stop = np.zeros(self.n, dtype=bool)
+        self.arrival: float | None = None  # [s] perf_counter time of the last tick (service/warm.py)
+        self.interval: float | None = None  # [s] running mean of the tick period
+        self._shadow = None  # the warm-up copy of the controller (built on first use)
         self._dropped_events = 0  # events of the current segment not kept (beyond MAX_EVENTS)
 
     def _new_log(self) -> RunLog:
@@ -149,7 +157,7 @@ class Session:
         if q.shape != (self.n,):
             raise Refused(Status.BAD_LENGTH, f"q has {q.size} values; expected {self.n}, one per joint: "
                                              f"{', '.join(self.scenario.robot.joint_names)}")
-        if not (np.isfinite(q).all() and math.isfinite(msg.t)):
+        if not (math.isfinite(msg.t + sum(msg.q)) or np.isfinite(q).all() and math.isfinite(msg.t)):
             bad = np.flatnonzero(~np.isfinite(q)).tolist()
             raise Refused(Status.NON_FINITE, f"finite q [rad] and t [s]; non-finite q at joints {bad}"
                           if bad else f"a finite t [s], got {msg.t}")
@@ -196,8 +204,8 @@ class Session:
         try:
             res = self.step(q)
             cmd = res.command
-            why = None if np.isfinite(cmd.qdot).all() else "q̇ is not finite"
-            if why is None and not np.isfinite(res.err_norms).all():
+            why = None if _finite(cmd.qdot) else "q̇ is not finite"
+            if why is None and not _finite(res.err_norms):
                 why = "a task error is not finite"
         except Exception as exc:  # noqa: BLE001 — any failure of the step becomes a safe stop
             res, cmd, why = None, None, f"{type(exc).__name__}: {exc}"
@@ -233,6 +241,20 @@ class Session:
                 "x1": poses[0].tolist(), "x2": poses[1].tolist(), "x_a": poses[2].tolist(),
                 "x_r": poses[3].tolist()},
             "ref": msg.ref}
+
+    def prewarm(self) -> None:
+        """Run this session's controller once on the last tick's Θ in a shadow copy and drop the
+        result: its code and data are in the caches when the next tick comes (service/warm.py).
+        The shadow has its own controller state and reads this session's task list; the session
+        itself is not touched."""
+        if self.last_q is None:
+            return
+        if self._shadow is None:
+            self._shadow = self.scenario.control_step(self.controller)
+        try:
+            self._shadow(self.last_q)
+        except Exception:  # noqa: BLE001 — a warm-up must never fail a session; its tick reports
+            pass
 
     def full_segments(self) -> list[tuple[RunLog, Path]]:
         """Log segments that reached ``segment_ticks`` (to be written now, freeing their memory)."""

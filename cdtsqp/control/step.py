@@ -93,6 +93,7 @@ class ControlStep:
         self._flat = self._levels == [list(range(len(self.tasks)))] and not self._grouping[0]
         self._level_index = [np.array(idx, dtype=np.intp) for idx in self._levels]
         self._slot = {i: (lv, j) for lv, idx in enumerate(self._levels) for j, i in enumerate(idx)}  # task -> level, place
+        self._slot_of: dict[str, int] = {}  # task name -> its position, as last found (set_target)
         # the levels' compiled kernels (cdtsqp/tasks/kernel.py) for the task list they hold
         self._kernels: tuple[tuple, list[LevelKernel | None] | None] = ((), None)
         self._weighted = bool(self.controller.weighted)  # how the kernels merge the main level
@@ -107,8 +108,12 @@ class ControlStep:
 
     def _index(self, task: str | Task) -> int:
         name = task if isinstance(task, str) else task.name
+        i = self._slot_of.get(name)  # where it was last found (the list may have been edited since)
+        if i is not None and i < len(self.tasks) and self.tasks[i].name == name:
+            return i
         for i, t in enumerate(self.tasks):
             if t.name == name:
+                self._slot_of[name] = i
                 return i
         raise InputError(SOURCE, "task", f"a task of this step: {', '.join(t.name for t in self.tasks)}", repr(name))
 
@@ -125,7 +130,7 @@ class ControlStep:
         (docs/design.md §4.1), held until the next call."""
         k = self._index(task)
         old = self.tasks[k]
-        if isinstance(target, (Target, Mapping)):
+        if not isinstance(target, np.ndarray) and isinstance(target, (Target, Mapping)):
             try:
                 t = target if isinstance(target, Target) else Target.model_validate(dict(target))
             except Exception as exc:  # pydantic's ValidationError: say what the target lacks

@@ -43,9 +43,6 @@ def serve(
                                                     "(1-99; Linux, needs root or CAP_SYS_NICE)")] = None,
     spin_us: Annotated[int, typer.Option("--spin-us", min=0, max=100_000, help="after each reply, poll without "
                                          "sleeping for up to this many µs (keeps a core busy; 0: off)")] = 0,
-    warm_us: Annotated[int, typer.Option("--warm-us", min=0, max=100_000, help="run a warm-up control step this "
-                                         "many µs before a session's next tick is due (one extra step of CPU per "
-                                         "tick, warm caches; 0: off)")] = 0,
 ) -> None:
     """Serve a spec's controllers over ZeroMQ + MessagePack (protocol: docs/protocol.md).
 
@@ -63,8 +60,7 @@ def serve(
         cfg = ServiceConfig(bind=bind, allow_remote=allow_remote, controller=controller, timeout=timeout,
                             max_sessions=max_sessions, max_frame=max_frame, record=not no_log, output=output,
                             max_sessions_per_client=max_sessions_per_client, hello_rate=hello_rate,
-                            hello_burst=hello_burst, token=token, spin_us=spin_us,
-                            warm_us=warm_us)
+                            hello_burst=hello_burst, token=token, spin_us=spin_us)
         service = Service(s, cfg, log=None if quiet else (lambda m: err.print(m, markup=False, soft_wrap=True)))
         if realtime is not None:
             try:

@@ -62,8 +62,6 @@ from cdtsqp.service.protocol import (
     non_finite_field,
 )
 from cdtsqp.service.session import Refused, Session
-from cdtsqp.service.warm import WarmUp, wait
-from cdtsqp.service.warm import now as warm_now
 
 DEFAULT_BIND = "tcp://127.0.0.1:5555"
 
@@ -134,7 +132,6 @@ class ServiceConfig:
     segment_ticks: int = 1_000_000  # a session's log is written and restarted every this many ticks
     poll_ms: int = 50  # [ms] longest wait between sweeps / stop checks
     spin_us: int = 0  # [µs] after a reply, poll without sleeping this long before blocking (0: block at once)
-    warm_us: int = 0  # [µs] run a warm-up step this long before a session's next tick is due (0: off; service/warm.py)
     max_sessions_per_client: int = 16  # sessions one client (peer IP, else routing identity) may hold
     hello_rate: float = 20.0  # [1/s] hellos one client may send, sustained (token bucket)
     hello_burst: int = 40  # hellos one client may send at once (bucket size)
@@ -208,7 +205,6 @@ class Service:
                              f"{config.bind!r} ({exc})") from None
         self.endpoint: str = self.socket.getsockopt_string(zmq.LAST_ENDPOINT)
         self._writer = RecordingWriter(scenario.robot.model_path) if config.record else None
-        self._warm = WarmUp(config.warm_us) if config.warm_us > 0 else None
 
     # ------------------------------------------------------------------ loop
 
@@ -225,18 +221,10 @@ class Service:
         sweep_every = min(self.config.timeout / 4, 0.25)  # [s]
         next_sweep = time.monotonic() + sweep_every
         sock, spin_s = self.socket, self.config.spin_us * 1e-6
-        warm, fd = self._warm, sock.getsockopt(zmq.FD)
         gc.freeze()  # what exists now (models, solvers) is never collected: shorter GC pauses on ticks
         try:
             while not self._stop.is_set():
-                if warm is not None and warm.due is not None:  # a warm-up step is due before the next tick
-                    left = warm.due - warm_now()
-                    ready = left > 0 and wait(sock, fd, min(left, self.config.poll_ms * 1e-3))
-                    if not ready and warm.due is not None and warm_now() >= warm.due:
-                        warm.run(self.sessions, sock)
-                else:
-                    ready = sock.poll(self.config.poll_ms)
-                if ready:
+                if sock.poll(self.config.poll_ms):
                     for _ in range(256):  # drain what is queued, then sweep
                         try:
                             frames = sock.recv_multipart(zmq.NOBLOCK, copy=False)
@@ -336,11 +324,8 @@ class Service:
 
     def _tick(self, msg: Tick | FastTick, now: float) -> dict[str, Any]:
         s = self._session(msg.session)
-        arrival = warm_now()
         reply = s.tick(msg, now)
         self._counts.ticks += 1
-        if self._warm is not None:
-            self._warm.arrived(s, arrival)
         if s.segments:
             self._write_all(s.full_segments())
         return reply

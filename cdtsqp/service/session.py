@@ -95,9 +95,6 @@ class Session:
         self.last_seen = now  # [s] monotonic time of the last accepted request
         self.ticks = 0
         self._no_stop = np.zeros(self.n, dtype=bool)
-        self.arrival: float | None = None  # [s] perf_counter time of the last tick (service/warm.py)
-        self.interval: float | None = None  # [s] running mean of the tick period
-        self._shadow = None  # the warm-up copy of the controller (built on first use)
         self._dropped_events = 0  # events of the current segment not kept (beyond MAX_EVENTS)
 
     def _new_log(self) -> RunLog:
@@ -241,20 +238,6 @@ class Session:
                 "x1": poses[0].tolist(), "x2": poses[1].tolist(), "x_a": poses[2].tolist(),
                 "x_r": poses[3].tolist()},
             "ref": msg.ref}
-
-    def prewarm(self) -> None:
-        """Run this session's controller once on the last tick's Θ in a shadow copy and drop the
-        result: its code and data are in the caches when the next tick comes (service/warm.py).
-        The shadow has its own controller state and reads this session's task list; the session
-        itself is not touched."""
-        if self.last_q is None:
-            return
-        if self._shadow is None:
-            self._shadow = self.scenario.control_step(self.controller)
-        try:
-            self._shadow(self.last_q)
-        except Exception:  # noqa: BLE001 — a warm-up must never fail a session; its tick reports
-            pass
 
     def full_segments(self) -> list[tuple[RunLog, Path]]:
         """Log segments that reached ``segment_ticks`` (to be written now, freeing their memory)."""

@@ -74,3 +74,47 @@ def test_fast_tick_sends_every_defect_to_the_full_path():
                 {**good, "q": [1e308, 1e308]}):
         assert fast_tick(bad) is None, bad
 
+
+
+def _non_finite_reference(raw: dict):
+    """non_finite_field as it was before its list shortcut: every item visited."""
+    def walk(x, where, depth):
+        if isinstance(x, float):
+            return None if math.isfinite(x) else where
+        if depth >= 6:
+            return None
+        items = ((f"{where}.{k}", v) for k, v in x.items()) if isinstance(x, dict) else \
+            ((f"{where}[{i}]", v) for i, v in enumerate(x)) if isinstance(x, list) else ()
+        for w, v in items:
+            bad = walk(v, w, depth + 1)
+            if bad is not None:
+                return bad
+        return None
+
+    for key in ("t", "q", "targets"):
+        if key in raw:
+            bad = walk(raw[key], key, 0)
+            if bad is not None:
+                return bad
+    return None
+
+
+def test_non_finite_field_shortcut_names_the_same_field():
+    rng = random.Random(23)
+    leaves = [0.5, -2.0, 3, True, "a", None, math.nan, math.inf, -math.inf, 1e308, 10**400]
+
+    def value(depth):
+        r = rng.random()
+        if depth < 4 and r < 0.3:
+            return [value(depth + 1) for _ in range(rng.randrange(4))]
+        if depth < 4 and r < 0.45:
+            return {f"k{i}": value(depth + 1) for i in range(rng.randrange(3))}
+        return rng.choice(leaves) if rng.random() < 0.4 else rng.uniform(-1, 1)
+
+    named = 0
+    for _ in range(3000):
+        raw = {"t": value(3), "q": [value(2) for _ in range(rng.randrange(6))], "targets": value(0)}
+        want = _non_finite_reference(raw)
+        assert non_finite_field(raw) == want, raw
+        named += want is not None
+    assert named > 300

@@ -284,6 +284,12 @@ def non_finite_field(raw: dict[str, Any]) -> str | None:
             return None if math.isfinite(x) else where
         if depth >= 6:
             return None
+        if isinstance(x, list):  # a list of numbers with a finite sum holds no NaN or inf: one call
+            try:
+                if math.isfinite(sum(x)):
+                    return None
+            except (TypeError, OverflowError):  # not all numbers (or an int past float range): item by item
+                pass
         if isinstance(x, dict):
             items = ((f"{where}.{k}", v) for k, v in x.items())
         elif isinstance(x, list):

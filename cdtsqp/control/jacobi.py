@@ -11,10 +11,12 @@ the singular values to high relative accuracy (Demmel & Veselić 1992).
 :class:`WarmSvd` returns the same :class:`~cdtsqp.control.inversions.Svd` as
 :func:`cdtsqp.control.inversions.svd` (singular values descending; vectors equal up to sign, or up to a
 rotation within a cluster of equal σ), and falls back to LAPACK — re-seeding V from it — when N
-is not finite, has a zero column in B (tall N), or the sweeps do not converge. A wide N (m < n,
-the NAO tray's priority main level: 5 rows, 10 joints) is swept the same way on its n columns,
-n − m of which converge to round-off null directions: below a floor they are left alone
-(:func:`jacobi_svd`), which gives the full n×n basis the null-space projector needs. The kernel is
+is not finite, has a zero column in B, or the sweeps do not converge. A wide N is swept cold
+(from V = I, no state: its results are the same bits whatever the history). The strict kernels
+(cdtsqp/control/strict_kernel.py) sweep wide levels too, with :meth:`seed` / :meth:`accept`
+(the NAO tray's priority main level: 5 rows, 10 joints): :func:`jacobi_svd` sweeps the n
+columns, n − m of which converge to round-off null directions, which gives the full n×n basis
+the null-space projector needs. The kernel is
 compiled by numba (cached on disk after its first use).
 """
 
@@ -300,10 +302,12 @@ class WarmSvd:
 
     def apply(self, N: np.ndarray, dof: int, method: Method, b: np.ndarray) -> Applied:
         """Law (7), ``N⁺ b`` as :func:`cdtsqp.control.inversions.apply_inverse`, on the warm SVD (one
-        compiled call, tall or wide N; LAPACK's SVD and the same
+        compiled call; a wide N on a cold sweep; LAPACK's SVD and the same
         :func:`~cdtsqp.control.inversions.law7` when the sweeps fail)."""
         m, n = N.shape
         d = intrinsic_index(dof, m, n)
+        if m < n:  # wide: a cold sweep (stateless: the same bits whatever the history)
+            return apply_inverse(N, dof, method, b, self(N))
         N, Vt = self._seed(N)
         if method is not self._method:
             self._method, self._code = method, method_code(method)
@@ -331,6 +335,14 @@ class WarmSvd:
         return self._age % REORTH_EVERY == 0
 
     def __call__(self, N: np.ndarray) -> Svd:
+        if N.shape[0] < N.shape[1]:  # wide: a cold sweep from V = I, no state kept (LAPACK if it fails)
+            self.calls += 1
+            N = N if N.dtype.type is np.float64 else N.astype(np.float64)
+            U, s, Vt, ok = jacobi_svd(N, np.eye(N.shape[1]), self.tol, self.max_sweeps, False, True)
+            if not ok:
+                self.fallbacks += 1
+                return svd(N)
+            return Svd(U, s, Vt)
         N, Vt = self._seed(N)
         U, s, Vt, ok = _warm_svd(N, Vt, self.tol, self.max_sweeps, self._age % REORTH_EVERY == 0)
         if not ok:

@@ -123,3 +123,14 @@ def test_the_version_is_the_projects():
     import tomllib
 
     assert cdtsqp.__version__ == tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+
+
+def test_cdts_function_survives_its_subpackage_being_imported_first():
+    # `cdtsqp.cdts` names both the public function and the subpackage; importing a submodule
+    # first used to leave the name bound to the module ("'module' object is not callable").
+    code = ("import numpy as np, cdtsqp; cdtsqp.ControlStep; import cdtsqp.cdts.kernel; "
+            "from cdtsqp.cdts.space import cdts; r = cdtsqp.load_robot('nao_h25'); "
+            "p = cdtsqp.arm_poses(r, np.full(r.n, 0.1)); "
+            "print(np.array_equal(cdtsqp.cdts(p).x_r, cdts(p).x_r))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.stdout.strip() == "True", out.stderr

@@ -51,6 +51,11 @@ def test_a_still_decaying_run_is_flagged_and_a_converged_one_not():
     assert not still_decaying(_log(err=converged))[0]
     flat = 0.5 * np.ones((T, 2))  # stuck above tolerance: not decaying (a steady state)
     assert not still_decaying(_log(err=flat))[0]
+    tol = np.array([1e-3, 2e-3])  # runlog_factory's tolerances
+    each_within = 0.6 * tol * np.exp(-0.5 * (t - t[-1]))  # each task ends at 0.6 tol, still falling (the sum 1.2)
+    assert not still_decaying(_log(err=each_within))[0]
+    one_outside = each_within * np.array([1.0, 3.0])  # the second task ends at 1.8× its tolerance, falling
+    assert still_decaying(_log(err=one_outside))[0]
 
 
 def test_a_velocity_burst_is_flagged():

@@ -27,13 +27,16 @@ STEADY_SHARE = 0.10  # ... the last share of the run  [1]
 
 
 def main_normalized(log: RunLog) -> np.ndarray:
-    """Σ over tasks with a finite tolerance of ‖e_k‖ / tol_k at each tick  [1] (1 = one tolerance)."""
+    """The worst task's ‖e_k‖ / tol_k at each tick, over tasks with a finite tolerance  [1].
+
+    Above 1 means some task is outside its tolerance (a sum would flag a run whose tasks are
+    each within tolerance, e.g. two at 0.6)."""
     m = log.meta
     cols = [j for j, t in enumerate(m.task_names) if math.isfinite(m.tolerances[t])]
     if not cols:
         return np.zeros(log.ticks)
     tol = np.array([m.tolerances[m.task_names[j]] for j in cols])
-    return (log.err[:, cols] / tol).sum(axis=1)
+    return (log.err[:, cols] / tol).max(axis=1)
 
 
 def chatter_rate(log: RunLog) -> tuple[float, str | None, float]:

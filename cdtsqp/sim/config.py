@@ -78,15 +78,18 @@ class PayloadConfig(_Strict):
 
     grasp: ``rigid`` welds a free box to both hands: a closed chain that fixes the hands' relative
         pose, so only a task that holds it can move the tray (a box squeezed between grippers).
-        ``carried``: the hands carry the tray's weight and inertia (half each, rigidly at the
-        tray's centre) without the closed chain, so a task that moves the hands' relative
+        ``carried``: the hands carry the tray's weight and inertia (half each, fixed a third of the
+        way from each hand to the tray's centre) without the closed chain, so a task that moves the hands' relative
         translation (the paper's 9-DOF tray task, whose null space spreads the hands) can carry
         it; the force the tray would transmit between the hands is not modelled.
     """
 
-    mass: PositiveFloat  # [kg]
-    size: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = (0.06, 0.12, 0.005)  # half sizes [m]
-    grasp: Literal["rigid", "carried"] = "rigid"
+    mass: PositiveFloat = Field(description="the tray's mass [kg]")
+    size: tuple[PositiveFloat, PositiveFloat, PositiveFloat] = Field(
+        (0.06, 0.12, 0.005), description="the box's half sizes [m]")
+    grasp: Literal["rigid", "carried"] = Field(
+        "rigid", description="rigid: welded to both hands (a closed chain that holds their relative pose); "
+        "carried: half the weight and inertia on each hand, no closed chain (docs/design.md §6.1)")
 
 
 class DisturbanceConfig(_Strict):

@@ -33,7 +33,7 @@ def plot_leverage(series: dict[str, tuple[np.ndarray, np.ndarray]], path: Path) 
     """One line per run: the leverage over time (linear axis, 0 … 1)."""
     from cdtsqp.analysis.plots import _save, plt, style
 
-    fig, ax = plt.subplots(figsize=(7.0, 3.0))
+    fig, ax = plt.subplots(figsize=(7.0, 3.0), layout="constrained")
     for i, (name, (t, v)) in enumerate(series.items()):
         ax.plot(t, v, label=name, lw=1.2, **style(i))
     ax.set(xlabel="t [s]", ylabel="|∇s·n| / ‖∇s‖ [1]", ylim=(0.0, 1.0),

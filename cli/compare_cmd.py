@@ -91,9 +91,17 @@ def _print_metrics(metrics, wide: bool = False) -> None:
     Console(width=200 if wide else None).print(t)
 
 
-def reproduce(out: Out = None, force: Force = False, wide: Wide = False) -> None:
+def reproduce(
+    out: Out = None,
+    force: Force = False,
+    wide: Wide = False,
+    only: Annotated[Optional[list[str]], typer.Option(
+        "--only", help="run only this experiment (repeat): fig2 | fig2s | fig3 | fig4 | fig5_6; "
+                       "claims of the others are 'not evaluated'")] = None,
+    workers: Annotated[int, typer.Option("--workers", min=1, help="processes for the runs (1: this one)")] = 2,
+) -> None:
     """Run the paper's experiments (tasks/paper/) plus the QP controllers; report each claim's verdict."""
-    from cdtsqp.analysis.reproduce import count_runs
+    from cdtsqp.analysis.reproduce import count_runs, select
     from cdtsqp.analysis.reproduce import reproduce as run_reproduce
 
     from cdtsqp.analysis.compare import check_output
@@ -101,9 +109,10 @@ def reproduce(out: Out = None, force: Force = False, wide: Wide = False) -> None
     console = Console(stderr=True)
     t0 = time.perf_counter()
     with user_errors():
+        exps = select(only)
         check_output(out, force)  # before the progress bar and the first run (docs/design.md §7)
-        with _progress(console, count_runs()) as hook:
-            result = run_reproduce(out, force, progress=hook)
+        with _progress(console, count_runs(experiments=exps)) as hook:
+            result = run_reproduce(out, force, progress=hook, experiments=exps, workers=workers)
     table = Table(title="the paper's claims in our runs (one row per claim sentence)")
     for col in ("#", "figure", "claim", "outcome", "value", "margin"):
         table.add_column(col)

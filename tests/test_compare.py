@@ -53,6 +53,7 @@ def test_writes_every_file(result):
     md = (out / "report.md").read_text()
     assert all(f"]({k}.png)" in md for k in ("errors", "sigma_min", "joints", "qdot", "tick", "damping"))
     assert all(c in md for c in CONTROLLERS)
+    assert "Anomaly flags" in md and "Provenance" in md and "commit" in md  # in every report
 
 
 def test_metrics_json_equal_recomputed_from_the_recording(result):

@@ -165,6 +165,21 @@ def test_report_opens_with_the_claims_table(rep):
         assert (r.out / exp.key / "report.html").is_file() and (r.out / exp.key / "runs.rrd").is_file()
 
 
+def test_every_experiment_has_its_paper_figure_flags_and_provenance(rep):
+    """paper.png/.svg/.pdf per experiment, linked from both reports; anomaly flags and provenance in each report."""
+    r, _, exps = rep
+    top = (r.out / "report.md").read_text()
+    for exp in exps:
+        d = r.out / exp.key
+        assert (d / "paper.png").read_bytes()[:4] == b"\x89PNG" and (d / "paper.pdf").read_bytes()[:5] == b"%PDF-"
+        assert b"<svg" in (d / "paper.svg").read_bytes()[:400]
+        md = (d / "report.md").read_text()
+        assert "](paper.png)" in md and "paper.svg" in md and "paper.pdf" in md
+        assert f"]({exp.key}/paper.png)" in top
+        assert "Anomaly flags" in md and "Provenance" in md and "commit" in md
+        assert not (d / "tick.png").exists() and (d / "joints.png").is_file()  # only what the report needs
+
+
 def test_every_verdict_recomputed_from_the_recordings(rep):
     """Read every run back from the experiments' runs.rrd, recompute every row, compare with claims.json."""
     r, paper, exps = rep
@@ -195,3 +210,6 @@ def test_reproduce_refuses_a_non_empty_output(tmp_path):
     (tmp_path / "x").write_text("mine")
     r = CliRunner().invoke(app, ["reproduce", "--out", str(tmp_path)])
     assert r.exit_code == 2 and "--force" in r.output
+    r = CliRunner().invoke(app, ["reproduce", "--only", "fig9", "--out", str(tmp_path / "new")])
+    assert r.exit_code == 2 and "--only" in r.output and "fig5_6" in r.output
+    assert not (tmp_path / "new").exists()

@@ -12,7 +12,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -28,6 +28,7 @@ from cdtsqp.analysis.metrics import (
     scenario_units,
 )
 from cdtsqp.analysis.plots import comparison_plots
+from cdtsqp.analysis.provenance import provenance
 from cdtsqp.analysis.report import (
     Block,
     Bullets,
@@ -43,6 +44,7 @@ from cdtsqp.recording.bundle import write_bundle
 from cdtsqp.recording.paths import check_folder
 from cdtsqp.run.runlog import RunLog
 from cdtsqp.run.runner import RunResult, run
+from cdtsqp.run.summary import summarize
 from cdtsqp.scenario.scenario import Scenario, load_scenario
 
 # progress(label, total ticks) -> on_tick(k); None = silent
@@ -219,14 +221,17 @@ def metrics_blocks(metrics: list[RunMetrics], logs: list[RunLog]) -> list[Block]
 def write_comparison(out: Path, logs: list[RunLog], *, title: str, intro: list[Block] | None = None,
                      units: dict[str, str] | None = None, mu: float | None = None,
                      model_path: Path | None = None, stopped: list[str | None] | None = None,
-                     info: dict[str, Any] | None = None, plotted: list[RunLog] | None = None) -> Comparison:
+                     info: dict[str, Any] | None = None, plotted: list[RunLog] | None = None,
+                     which: Sequence[str] | None = None, figures: Sequence[Figure] = ()) -> Comparison:
     """Plots, metrics.csv/json, runs.rrd and report.md/html for ``logs`` in ``out``.
 
-    ``plotted``: the runs drawn in the plots (default: all; reproduce leaves out repeated noise seeds)."""
+    ``plotted``: the runs drawn in the plots (default: all; reproduce leaves out repeated noise seeds);
+    ``which``: the plot keys to draw (default all, see FIGURE_CAPTIONS); ``figures``: figures already
+    drawn (reproduce's paper-style figure), shown first under Plots."""
     out = Path(out)
     stopped = stopped or [None] * len(logs)
     metrics = [run_metrics(log, s, units) for log, s in zip(logs, stopped)]
-    plots = comparison_plots(logs if plotted is None else plotted, out, units, mu)
+    plots = comparison_plots(logs if plotted is None else plotted, out, units, mu, which=which)
     header = csv_header(metrics)
     with (out / "metrics.csv").open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
@@ -237,17 +242,28 @@ def write_comparison(out: Path, logs: list[RunLog], *, title: str, intro: list[B
     (out / "metrics.json").write_text(json.dumps(doc, indent=2, allow_nan=False, default=_json_default),
                                       encoding="utf-8")
     bundle = write_bundle(logs, out / BUNDLE, title=title, model_path=model_path)
-    body: list[Block] = list(intro or []) + metrics_blocks(metrics, logs) + [Heading("Plots", 2)]
+    body: list[Block] = list(intro or []) + metrics_blocks(metrics, logs) + [anomaly_table(logs)]
+    body += [Heading("Plots", 2), *figures]
     body += [Figure(p, FIGURE_CAPTIONS[k]) for k, p in plots.items()]
     body += [Heading("Definitions", 2), Bullets(DEFINITIONS), Heading("Files", 2), Bullets([
         "`metrics.csv`, `metrics.json`: the tables above, one row per controller.",
         f"`{BUNDLE}`: every run as its own Rerun recording plus a `cdtsqp-compare` recording that "
         f"overlays the controllers; open with `rerun {BUNDLE}`.",
-        "`*.png`: the plots."])]
+        "`*.png`: the plots" + (" (`*.svg`, `*.pdf` beside the paper-style figure)." if figures else ".")]),
+        Table(["item", "value"], [[k, str(v)] for k, v in provenance(runs=len(logs)).items()], "Provenance.")]
     md, page = write_report([Heading(title, 1)] + body, out, title)
     files = {"report.md": md, "report.html": page, "metrics.csv": out / "metrics.csv",
              "metrics.json": out / "metrics.json", BUNDLE: bundle, **{f"{k}.png": p for k, p in plots.items()}}
     return Comparison(out, metrics, files, body)
+
+
+def anomaly_table(logs: Sequence[RunLog], labels: Sequence[str] | None = None) -> Table:
+    """Every run's anomaly flags (cdtsqp/run/anomalies.py), one row per flag; a "none" row if there are none."""
+    rows = [[lab, a] for lab, log in zip(labels or [g.meta.controller for g in logs], logs)
+            for a in summarize(log).anomalies]
+    return Table(["run", "flag"], rows or [["—", "none"]],
+                 "Anomaly flags (chattering, velocity bursts, runs ending while the error still decays): a number "
+                 "resting on a flagged run deserves a second look.", ["partial"] * len(rows))
 
 
 def _json_default(x: Any) -> Any:

@@ -23,17 +23,18 @@ from cdtsqp.analysis.compare import (
     Comparison,
     Progress,
     prepare_output,
-    run_controllers,
     scenario_intro,
     stamp,
     write_comparison,
 )
 from cdtsqp.analysis.metrics import scenario_units
+from cdtsqp.analysis.pool import Done, Job, run_jobs
 from cdtsqp.analysis.provenance import provenance
+from cdtsqp.analysis.reproduce_figures import LEVERAGE_CAPTION, PLOTS, experiment_figure, leverage_figure
 from cdtsqp.analysis.report import Figure, Heading, Para, Table, write_report
 from cdtsqp.control.config import ClosedFormConfig, parse_config
 from cdtsqp.data import TASKS_DIR
-from cdtsqp.errors import SpecError
+from cdtsqp.errors import InputError, SpecError
 from cdtsqp.run.runlog import RunLog
 from cdtsqp.run.summary import summarize
 from cdtsqp.scenario.scenario import Scenario, build_scenario, check_initial_limits
@@ -259,32 +260,54 @@ def claims_blocks(verdicts: list[C.Verdict]) -> list:
 
 
 def reproduce(out: Path | None = None, force: bool = False, progress: Progress | None = None,
-              directory: Path = PAPER_DIR, experiments: tuple[Experiment, ...] = EXPERIMENTS) -> Reproduction:
-    """Run every experiment, write per-experiment comparisons and the claims report to ``out``."""
-    from cdtsqp.scenario.reach import check_reach
+              directory: Path = PAPER_DIR, experiments: tuple[Experiment, ...] = EXPERIMENTS,
+              workers: int = 2) -> Reproduction:
+    """Run every experiment, write per-experiment comparisons and the claims report to ``out``.
 
+    ``workers``: processes for the runs and target checks (cdtsqp.analysis.pool; 1 = this process).
+    An experiment's report is written as soon as its runs are in, while the workers run the rest."""
     t0 = time.perf_counter()
     plan = [(e, scenarios(e, directory)) for e in experiments]  # every spec checked before running
     target = prepare_output(out, f"reproduce-{stamp()}", force)
+    jobs, owner = [], []
+    for i in sorted(range(len(plan)), key=lambda i: -sum(s.ticks * len(s.spec.controllers) for s in plan[i][1])):
+        scs = plan[i][1]  # the longest experiments first: the short ones fill the gaps at the end
+        jobs += [Job("run", s, n, umin=".s" not in n) for s in scs for n in s.spec.controllers]  # (seeds: not drawn)
+        jobs.append(Job("reach", scs[0]))
+        owner += [i] * (sum(len(s.spec.controllers) for s in scs) + 1)
+    left = {i: owner.count(i) for i in range(len(plan))}
+    got: dict[int, list[Done]] = {i: [] for i in range(len(plan))}
     runs: dict[str, dict[str, list[RunLog]]] = {}
-    tasks, noise, reach, checks, flags, comps = {}, {}, {}, [], [], {}
-    for exp, scs in plan:
-        results, names = [], []
-        for s in scs:
-            names += list(s.spec.controllers)
-            results += run_controllers(s, list(s.spec.controllers), progress, label=exp.key)
+    tasks, noise, reach, checks, flags, comps = {}, {}, {}, {}, {}, {}
+
+    def started(j: int):
+        job = jobs[j]
+        if progress is None or job.kind != "run":
+            return None
+        return progress(f"{plan[owner[j]][0].key} · {job.controller}", job.scenario.ticks)
+
+    for d in run_jobs(jobs, workers, started):
+        i = owner[d.index]
+        got[i].append(d)
+        left[i] -= 1
+        if left[i]:
+            continue
+        exp, scs = plan[i]
+        done = sorted(got[i], key=lambda x: x.index)
+        names = [jobs[x.index].controller for x in done if x.log is not None]
+        results = [x for x in done if x.log is not None]
         logs = {n: r.log for n, r in zip(names, results)}
         runs[exp.key] = grouped(logs)
         s0 = scs[0]
         tasks[exp.key] = (_tasks(s0, 1), _tasks(s0, 2))
         sim = s0.spec.simulator
         noise[exp.key] = (float(sim.noise.std) if sim.noise is not None else 0.0) if sim.type == "mujoco" else None
-        got, rec = check_reach(s0), s0.spec.reach
-        reach[exp.spec] = got.reachable
-        checks.append([f"`{exp.spec}`", "—" if rec is None else f"{rec.residual:.3g} / {rec.sigma_min:.3g} / "
-                       f"{rec.limit_margin:.3g}", f"{got.residual:.3g} / {got.sigma_min:.3g} / {got.limit_margin:.3g}",
-                       "yes" if got.reachable else "NO"])
-        flags += [[exp.key, n, a] for n, log in logs.items() for a in summarize(log).anomalies]
+        got_reach, rec = next(x.reach for x in done if x.reach is not None), s0.spec.reach
+        reach[exp.spec] = got_reach.reachable
+        checks[exp.key] = [f"`{exp.spec}`", "—" if rec is None else f"{rec.residual:.3g} / {rec.sigma_min:.3g} / "
+                           f"{rec.limit_margin:.3g}", f"{got_reach.residual:.3g} / {got_reach.sigma_min:.3g} / "
+                           f"{got_reach.limit_margin:.3g}", "yes" if got_reach.reachable else "NO"]
+        flags[exp.key] = [[exp.key, n, a] for n, log in logs.items() for a in summarize(log).anomalies]
         intro = scenario_intro(s0, list(s0.spec.controllers))
         if len(scs) > 1:
             intro.append(Para(f"Also run: {', '.join(n for s in scs[1:] for n in s.spec.controllers)} "
@@ -293,14 +316,20 @@ def reproduce(out: Path | None = None, force: bool = False, progress: Progress |
         sub = target / exp.key
         sub.mkdir(exist_ok=True)
         mu = next((c.mu for c in s0.spec.controllers.values() if getattr(c, "inversion", "") == "sri"), None)
-        lev = _leverage(s0, scs, logs, sub) if exp.without or exp.law8 else None
+        lev = leverage_figure(s0, logs, sub) if exp.without or exp.law8 else None
+        plotted = [g for n, g in logs.items() if ".s" not in n]  # seeds: in the tables, not the plots
+        umin = {jobs[x.index].controller: x.umin for x in results if x.umin is not None}
+        paper = experiment_figure(exp.key, exp.title, plotted, tasks[exp.key], mu, umin, sub)
         comps[exp.key] = write_comparison(
             sub, [r.log for r in results], title=exp.title, intro=intro, units=scenario_units(s0), mu=mu,
             model_path=s0.robot.model_path, stopped=[r.stopped for r in results],
             info={"experiment": exp.key, "spec_path": str(s0.path), "simulator": sim.type},
-            plotted=[g for n, g in logs.items() if ".s" not in n])  # seeds: in the tables, not the plots
+            plotted=plotted, which=PLOTS, figures=[paper])
         if lev is not None:
             comps[exp.key].blocks.insert(_body_len(comps[exp.key]), Figure(lev, LEVERAGE_CAPTION))
+    order = [e.key for e, _ in plan]
+    checks = [checks[k] for k in order]
+    flags = [row for k in order for row in flags[k]]
     verdicts = evaluate(runs, tasks, noise, reach)
     seconds = time.perf_counter() - t0
     seeds = sorted({int(getattr(s.spec.simulator, "seed", 0)) for _, scs in plan for s in scs
@@ -328,19 +357,15 @@ def reproduce(out: Path | None = None, force: bool = False, progress: Progress |
                         seconds)
 
 
-LEVERAGE_CAPTION = ("Null-space leverage |∇s·n|/‖∇s‖ of the joint-limit gradient (s = ½‖Θ − Θ̄‖²) along the SRI "
-                    "runs, recomputed from the logged Θ: 0 means the free direction cannot move the joints toward "
-                    "their centres (docs/design.md §5.2).")
-
-
-def _leverage(s0: Scenario, scs: list[Scenario], logs: dict[str, RunLog], sub: Path) -> Path | None:
-    """leverage.png of the spec-seed SRI runs that have a null space (9-DOF main task)."""
-    from cdtsqp.analysis.leverage import leverage_series, plot_leverage
-
-    picked = {n: g for n, g in logs.items() if n.startswith("cf-sri") and ".s" not in n and g.ticks}
-    if not picked or s0.main_matrix(s0.theta0)[1] >= s0.robot.n:
-        return None
-    return plot_leverage({n: leverage_series(s0, g) for n, g in picked.items()}, sub / "leverage.png")
+def select(only: list[str] | None) -> tuple[Experiment, ...]:
+    """The experiments named in ``only`` (keys of EXPERIMENTS, e.g. ``fig2``), in their order; all if None."""
+    if not only:
+        return EXPERIMENTS
+    keys = [e.key for e in EXPERIMENTS]
+    for k in only:
+        if k not in keys:
+            raise InputError("--only", "", f"an experiment of reproduce: {', '.join(keys)}", repr(k))
+    return tuple(e for e in EXPERIMENTS if e.key in only)
 
 
 def _body_len(comp: Comparison) -> int:

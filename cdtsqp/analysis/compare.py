@@ -222,12 +222,14 @@ def write_comparison(out: Path, logs: list[RunLog], *, title: str, intro: list[B
                      units: dict[str, str] | None = None, mu: float | None = None,
                      model_path: Path | None = None, stopped: list[str | None] | None = None,
                      info: dict[str, Any] | None = None, plotted: list[RunLog] | None = None,
-                     which: Sequence[str] | None = None, figures: Sequence[Figure] = ()) -> Comparison:
+                     which: Sequence[str] | None = None, figures: Sequence[Figure] = (),
+                     bundle: Callable[..., Path] | None = None) -> Comparison:
     """Plots, metrics.csv/json, runs.rrd and report.md/html for ``logs`` in ``out``.
 
     ``plotted``: the runs drawn in the plots (default: all; reproduce leaves out repeated noise seeds);
     ``which``: the plot keys to draw (default all, see FIGURE_CAPTIONS); ``figures``: figures already
-    drawn (reproduce's paper-style figure), shown first under Plots."""
+    drawn (reproduce's paper-style figure), shown first under Plots; ``bundle``: writes runs.rrd
+    (``bundle(logs, path, title, model_path) -> path``; default :func:`write_bundle`, at once)."""
     out = Path(out)
     stopped = stopped or [None] * len(logs)
     metrics = [run_metrics(log, s, units) for log, s in zip(logs, stopped)]
@@ -241,7 +243,8 @@ def write_comparison(out: Path, logs: list[RunLog], *, title: str, intro: list[B
            "definitions": DEFINITIONS, "controllers": [r.to_dict() for r in metrics]}
     (out / "metrics.json").write_text(json.dumps(doc, indent=2, allow_nan=False, default=_json_default),
                                       encoding="utf-8")
-    bundle = write_bundle(logs, out / BUNDLE, title=title, model_path=model_path)
+    rrd = (bundle or (lambda g, p, t, m: write_bundle(g, p, title=t, model_path=m)))(logs, out / BUNDLE, title,
+                                                                                      model_path)
     body: list[Block] = list(intro or []) + metrics_blocks(metrics, logs) + [anomaly_table(logs)]
     body += [Heading("Plots", 2), *figures]
     body += [Figure(p, FIGURE_CAPTIONS[k]) for k, p in plots.items()]
@@ -253,7 +256,7 @@ def write_comparison(out: Path, logs: list[RunLog], *, title: str, intro: list[B
         Table(["item", "value"], [[k, str(v)] for k, v in provenance(runs=len(logs)).items()], "Provenance.")]
     md, page = write_report([Heading(title, 1)] + body, out, title)
     files = {"report.md": md, "report.html": page, "metrics.csv": out / "metrics.csv",
-             "metrics.json": out / "metrics.json", BUNDLE: bundle, **{f"{k}.png": p for k, p in plots.items()}}
+             "metrics.json": out / "metrics.json", BUNDLE: rrd, **{f"{k}.png": p for k, p in plots.items()}}
     return Comparison(out, metrics, files, body)
 
 

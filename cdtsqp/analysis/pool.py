@@ -15,7 +15,9 @@ from __future__ import annotations
 import multiprocessing as mp
 import sys
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from contextlib import contextmanager
+from pathlib import Path
 from typing import Any, NamedTuple
 
 from cdtsqp.run.runlog import RunLog
@@ -81,3 +83,32 @@ def run_jobs(jobs: Sequence[Job], workers: int = 2,
                     yield d
     finally:
         _JOBS = ()
+
+
+def _write_bundle(logs: list[RunLog], path: Path, title: str, model_path: Path | None) -> Path:
+    from cdtsqp.recording.bundle import write_bundle
+
+    return write_bundle(logs, path, title=title, model_path=model_path)
+
+
+@contextmanager
+def bundle_writer(background: bool = True) -> Iterator[Callable[..., Path]]:
+    """``write(logs, path, title, model_path) -> path`` for the experiments' runs.rrd.
+
+    In the background (one forked process, started here, before any run pool) the caller draws the
+    next figures while the recording is encoded; leaving the block waits for every file and raises
+    the first error. Not in the background: :func:`cdtsqp.recording.bundle.write_bundle` at once."""
+    if not background or not sys.platform.startswith("linux"):
+        yield _write_bundle
+        return
+    pending: list[Future] = []
+    with ProcessPoolExecutor(max_workers=1, mp_context=mp.get_context("fork")) as pool:
+        pool.submit(int).result()  # fork now, from a process without other pools' threads
+
+        def write(logs: list[RunLog], path: Path, title: str, model_path: Path | None) -> Path:
+            pending.append(pool.submit(_write_bundle, list(logs), Path(path), title, model_path))
+            return Path(path)
+
+        yield write
+        for f in pending:
+            f.result()

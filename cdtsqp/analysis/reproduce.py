@@ -28,9 +28,9 @@ from cdtsqp.analysis.compare import (
     write_comparison,
 )
 from cdtsqp.analysis.metrics import scenario_units
-from cdtsqp.analysis.pool import Done, Job, run_jobs
+from cdtsqp.analysis.pool import Done, Job, bundle_writer, run_jobs
 from cdtsqp.analysis.provenance import provenance
-from cdtsqp.analysis.reproduce_figures import LEVERAGE_CAPTION, PLOTS, experiment_figure, leverage_figure
+from cdtsqp.analysis.reproduce_figures import LEVERAGE_CAPTION, experiment_figure, leverage_figure, plots_for
 from cdtsqp.analysis.report import Figure, Heading, Para, Table, write_report
 from cdtsqp.control.config import ClosedFormConfig, parse_config
 from cdtsqp.data import TASKS_DIR
@@ -55,11 +55,12 @@ class Experiment:
     law8_controllers: tuple[str, ...] = ("cf-sri",)
     seeds: tuple[int, ...] = ()  # extra noise seeds (MuJoCo), for the controllers below
     seeded: tuple[str, ...] = ()
+    joints: bool = True  # draw joints.png (the experiments where limits matter: Figs. 3–6)
 
 
 EXPERIMENTS = (
-    Experiment("fig2", "fig2_dls_vs_sri.yaml", "Fig. 2: DLS vs SRI (and a λ_DLS sweep), error norm"),
-    Experiment("fig2s", "fig2_mirrored_singular.yaml", "A true singularity: pinv vs tsvd, DLS, SRI (mirrored target)"),
+    Experiment("fig2", "fig2_dls_vs_sri.yaml", "Fig. 2: DLS vs SRI (and a λ_DLS sweep), error norm", joints=False),
+    Experiment("fig2s", "fig2_mirrored_singular.yaml", "A true singularity: pinv vs tsvd, DLS, SRI (mirrored target)", joints=False),
     Experiment("fig3", "fig3_priority.yaml", "Fig. 3: pinv / tsvd vs DLS vs SRI under the priority law (9–10)"),
     Experiment("fig4", "fig4_physical.yaml", "Fig. 4: the physical setup (MuJoCo, noise, push): error norm and σ_min",
                law8="joint_centre", seeds=(2, 3, 4, 5), seeded=("cf-dls", "cf-sri", "qp-sri")),
@@ -286,12 +287,13 @@ def reproduce(out: Path | None = None, force: bool = False, progress: Progress |
             return None
         return progress(f"{plan[owner[j]][0].key} · {job.controller}", job.scenario.ticks)
 
-    for d in run_jobs(jobs, workers, started):
+    def _finish(d: Done) -> None:
+        """File one result; once all of an experiment's jobs are in, write that experiment's files."""
         i = owner[d.index]
         got[i].append(d)
         left[i] -= 1
         if left[i]:
-            continue
+            return
         exp, scs = plan[i]
         done = sorted(got[i], key=lambda x: x.index)
         names = [jobs[x.index].controller for x in done if x.log is not None]
@@ -324,9 +326,13 @@ def reproduce(out: Path | None = None, force: bool = False, progress: Progress |
             sub, [r.log for r in results], title=exp.title, intro=intro, units=scenario_units(s0), mu=mu,
             model_path=s0.robot.model_path, stopped=[r.stopped for r in results],
             info={"experiment": exp.key, "spec_path": str(s0.path), "simulator": sim.type},
-            plotted=plotted, which=PLOTS, figures=[paper])
+            plotted=plotted, which=plots_for(exp.joints), figures=[paper], bundle=write_rrd)
         if lev is not None:
             comps[exp.key].blocks.insert(_body_len(comps[exp.key]), Figure(lev, LEVERAGE_CAPTION))
+
+    with bundle_writer(workers > 1) as write_rrd:
+        for d in run_jobs(jobs, workers, started):
+            _finish(d)
     order = [e.key for e, _ in plan]
     checks = [checks[k] for k in order]
     flags = [row for k in order for row in flags[k]]

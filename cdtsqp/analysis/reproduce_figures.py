@@ -14,9 +14,11 @@ from cdtsqp.analysis.report import Figure
 from cdtsqp.run.runlog import RunLog
 from cdtsqp.scenario.scenario import Scenario
 
-# The comparison plots reproduce draws besides the paper-style figure, which holds the main and secondary
-# errors, σ_min, the damping and ‖q̇‖ (per-task errors: the tables; tick times: `cdtsqp bench`).
-PLOTS = ("tracking", "joints")
+def plots_for(joints: bool) -> tuple[str, ...]:
+    """The comparison plots reproduce draws besides the paper-style figure (which holds the main and
+    secondary errors, σ_min, the damping and ‖q̇‖; per-task errors are in the tables, tick times in
+    `cdtsqp bench`): moving targets' tracking, and the joints against their limits if ``joints``."""
+    return ("tracking", "joints") if joints else ("tracking",)
 
 
 def experiment_figure(key: str, title: str, logs: list[RunLog], tasks: tuple[list[str], list[str]],

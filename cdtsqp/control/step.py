@@ -24,7 +24,7 @@ from cdtsqp.limits.velocity_box import VelocityBox
 from cdtsqp.robot.kinematics import arm_poses
 from cdtsqp.robot.model import Robot
 from cdtsqp.tasks.base import BuildContext, Task
-from cdtsqp.tasks.kernel import LevelKernel
+from cdtsqp.tasks.kernel import Grouping, LevelKernel
 from cdtsqp.tasks.target import Target
 from cdtsqp.tasks.trajectory import Held, Shifted
 from cdtsqp.tasks.terms import TaskTerms, stack
@@ -92,8 +92,11 @@ class ControlStep:
         # One level holding every task in order, ungrouped: the terms list is the level.
         self._flat = self._levels == [list(range(len(self.tasks)))] and not self._grouping[0]
         self._level_index = [np.array(idx, dtype=np.intp) for idx in self._levels]
+        self._slot = {i: (lv, j) for lv, idx in enumerate(self._levels) for j, i in enumerate(idx)}  # task -> level, place
+        self._slot_of: dict[str, int] = {}  # task name -> its position, as last found (set_target)
         # the levels' compiled kernels (cdtsqp/tasks/kernel.py) for the task list they hold
         self._kernels: tuple[tuple, list[LevelKernel | None] | None] = ((), None)
+        self._groupings: dict[int, tuple[LevelKernel, Grouping]] = {}  # per grouped level: its kernel's regrouping
         self._weighted = bool(self.controller.weighted)  # how the kernels merge the main level
         self._last: np.ndarray | None = None  # Θ of the last tick [rad] (relative targets refer to it)
         self.time = 0.0  # [s] of the next tick: moving targets are evaluated at it (docs/design.md §4.1)
@@ -106,8 +109,12 @@ class ControlStep:
 
     def _index(self, task: str | Task) -> int:
         name = task if isinstance(task, str) else task.name
+        i = self._slot_of.get(name)  # where it was last found (the list may have been edited since)
+        if i is not None and i < len(self.tasks) and self.tasks[i].name == name:
+            return i
         for i, t in enumerate(self.tasks):
             if t.name == name:
+                self._slot_of[name] = i
                 return i
         raise InputError(SOURCE, "task", f"a task of this step: {', '.join(t.name for t in self.tasks)}", repr(name))
 
@@ -124,7 +131,7 @@ class ControlStep:
         (docs/design.md §4.1), held until the next call."""
         k = self._index(task)
         old = self.tasks[k]
-        if isinstance(target, (Target, Mapping)):
+        if not isinstance(target, np.ndarray) and isinstance(target, (Target, Mapping)):
             try:
                 t = target if isinstance(target, Target) else Target.model_validate(dict(target))
             except Exception as exc:  # pydantic's ValidationError: say what the target lacks
@@ -135,12 +142,25 @@ class ControlStep:
             if rate is not None:
                 raise InputError(SOURCE, f"targets.{old.name}.rate", "a rate only with target coefficients")
         else:
-            new = old.with_coefficients(np.asarray(target, dtype=float))
+            new = old.with_coefficients(target)
             if rate is not None:
                 new.trajectory = held(new, rate)
         new.feedforward = old.feedforward
         self.tasks[k] = new
+        self._retarget_kernel(k, old, new)
         return new
+
+    def _retarget_kernel(self, k: int, old: Task, new: Task) -> None:
+        """Write ``new`` (replacing ``old`` at position k) into its level's kernel now, so the next
+        tick finds its kernels current; when it does not fit (another kind, gain or weight), the
+        next tick's ``_level_kernels`` rebuilds that level as before."""
+        key, kernels = self._kernels
+        if kernels is None or len(key) != len(self.tasks) or key[k] is not old:
+            return
+        lv, j = self._slot[k]
+        kern = kernels[lv]
+        if kern is not None and kern.retarget(j, new):
+            self._kernels = (key[:k] + (new,) + key[k + 1:], kernels)
 
     def _context(self, theta: np.ndarray | None, field: str) -> BuildContext:
         """Relative targets refer to the CDTS at ``theta``, else at the last tick's Θ."""
@@ -195,6 +215,16 @@ class ControlStep:
             self._kernels = (key, kernels)
         return kernels
 
+    def _group(self, lv: int, kern: LevelKernel, out) -> list[TaskTerms]:
+        """Level ``lv``'s secondary groups from its kernel's output: one compiled regrouping
+        (tasks/kernel.py ``Grouping``), or ``_grouped`` of the split tasks when a feed-forward is on."""
+        if kern._ff:
+            return self._grouped(kern.split(out))
+        cached = self._groupings.get(lv)
+        if cached is None or cached[0] is not kern:
+            cached = self._groupings[lv] = (kern, Grouping(kern, [self.groups[self.tasks[i].name] for i in self._levels[lv]]))
+        return cached[1](out)
+
     def _python_level(self, lv: int, terms: list[TaskTerms]) -> list[TaskTerms]:
         idx = self._levels[lv]
         level = [terms[i] for i in idx]
@@ -233,9 +263,10 @@ class ControlStep:
                     err[self._level_index[lv]] = o.err
                     if lv == 0:
                         levels.append([o.merged])
+                    elif self._grouping[lv]:
+                        levels.append(self._group(lv, kern, o))
                     else:
-                        split = kern.split(o)
-                        levels.append(self._grouped(split) if self._grouping[lv] else split)
+                        levels.append(kern.split(o))
                 return ControlProblem(levels, lb, ub, chi, rows), err
         terms, err = self._moving.terms(tasks, c, theta, self.time)
         ordered = [terms] if self._flat else [self._python_level(lv, terms) for lv in range(len(self._levels))]

@@ -61,6 +61,11 @@ def _bounded(target: Target, field: str) -> None:
                                            f"got {big[0]:.6g}")
 
 
+def _finite(a: np.ndarray) -> bool:
+    """Every entry of the 1-D ``a`` is finite (a finite sum of Python floats says so at once)."""
+    return math.isfinite(sum(a.tolist())) or bool(np.isfinite(a).all())
+
+
 class Refused(Exception):
     """A request the service answers with an error reply (and no state change)."""
 
@@ -149,7 +154,7 @@ class Session:
         if q.shape != (self.n,):
             raise Refused(Status.BAD_LENGTH, f"q has {q.size} values; expected {self.n}, one per joint: "
                                              f"{', '.join(self.scenario.robot.joint_names)}")
-        if not (np.isfinite(q).all() and math.isfinite(msg.t)):
+        if not (math.isfinite(msg.t + sum(msg.q)) or np.isfinite(q).all() and math.isfinite(msg.t)):
             bad = np.flatnonzero(~np.isfinite(q)).tolist()
             raise Refused(Status.NON_FINITE, f"finite q [rad] and t [s]; non-finite q at joints {bad}"
                           if bad else f"a finite t [s], got {msg.t}")
@@ -196,8 +201,8 @@ class Session:
         try:
             res = self.step(q)
             cmd = res.command
-            why = None if np.isfinite(cmd.qdot).all() else "q̇ is not finite"
-            if why is None and not np.isfinite(res.err_norms).all():
+            why = None if _finite(cmd.qdot) else "q̇ is not finite"
+            if why is None and not _finite(res.err_norms):
                 why = "a task error is not finite"
         except Exception as exc:  # noqa: BLE001 — any failure of the step becomes a safe stop
             res, cmd, why = None, None, f"{type(exc).__name__}: {exc}"

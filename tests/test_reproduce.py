@@ -177,7 +177,7 @@ def test_every_experiment_has_its_paper_figure_flags_and_provenance(rep):
         assert "](paper.png)" in md and "paper.svg" in md and "paper.pdf" in md
         assert f"]({exp.key}/paper.png)" in top
         assert "Anomaly flags" in md and "Provenance" in md and "commit" in md
-        assert not (d / "tick.png").exists() and (d / "joints.png").is_file()  # only what the report needs
+        assert not (d / "tick.png").exists() and (d / "joints.png").is_file() == exp.joints  # what the report needs
 
 
 def test_every_verdict_recomputed_from_the_recordings(rep):

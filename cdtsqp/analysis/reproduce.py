@@ -62,7 +62,7 @@ EXPERIMENTS = (
     Experiment("fig2", "fig2_dls_vs_sri.yaml", "Fig. 2: DLS vs SRI (and a λ_DLS sweep), error norm", joints=False),
     Experiment("fig2s", "fig2_mirrored_singular.yaml", "A true singularity: pinv vs tsvd, DLS, SRI (mirrored target)", joints=False),
     Experiment("fig3", "fig3_priority.yaml", "Fig. 3: pinv / tsvd vs DLS vs SRI under the priority law (9–10)"),
-    Experiment("fig4", "fig4_physical.yaml", "Fig. 4: the physical setup (MuJoCo, noise, push): error norm and σ_min",
+    Experiment("fig4", "fig4_physical.yaml", "Fig. 4: the physical setup (MuJoCo, noise, push, a carried 0.1 kg tray): error norm and σ_min",
                law8="joint_centre", seeds=(2, 3, 4, 5), seeded=("cf-dls", "cf-sri", "qp-sri")),
     Experiment("fig5_6", "fig5_6_joint_limits.yaml", "Fig. 5–6: with and without null-space joint-limit avoidance",
                without="joint_centre", law8="joint_centre", seeds=(2, 3, 4, 5),

@@ -44,7 +44,7 @@ from rich.table import Table
 from cdtsqp.analysis.bench import yardstick_us
 from cdtsqp.scenario.scenario import load_scenario
 from cdtsqp.service.client import Client
-from cdtsqp.service.server import set_realtime
+from cdtsqp.service.host import set_realtime
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "tasks" / "nao_tray.yaml"

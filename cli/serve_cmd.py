@@ -50,8 +50,9 @@ def serve(
     every open session's recording is written (exit 0).
     """
     from cdtsqp.scenario.scenario import load_scenario
+    from cdtsqp.service.host import is_loopback, read_token, set_realtime
     from cdtsqp.service.protocol import PROTOCOL_VERSION
-    from cdtsqp.service.server import Service, ServiceConfig, is_loopback, read_token, set_realtime
+    from cdtsqp.service.server import Service, ServiceConfig
 
     err = Console(stderr=True, highlight=False)
     with user_errors():

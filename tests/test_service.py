@@ -36,8 +36,9 @@ from cdtsqp.scenario.spec import Target
 from cdtsqp.service import protocol
 from cdtsqp.service.bridge import run_via
 from cdtsqp.service.client import Client, ServiceError, ServiceTimeout
+from cdtsqp.service.host import is_loopback
 from cdtsqp.service.protocol import Status, decode, encode, validate_reply
-from cdtsqp.service.server import Service, ServiceConfig, is_loopback
+from cdtsqp.service.server import Service, ServiceConfig
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAY = ROOT / "tasks" / "nao_tray.yaml"

@@ -19,12 +19,9 @@ from __future__ import annotations
 
 import gc
 import hmac
-import ipaddress
 import math
-import os
 import secrets
 import signal
-import tempfile
 import threading
 import time
 import traceback
@@ -42,13 +39,13 @@ from cdtsqp.errors import InputError
 from cdtsqp.recording.writer import RecordingWriter
 from cdtsqp.run.runlog import RunLog
 from cdtsqp.scenario.scenario import Scenario
+from cdtsqp.service.host import check_output, is_loopback
 from cdtsqp.service.protocol import (
     HARD_FRAME_LIMIT,
     MAX_FRAME,
-    MAX_TOKEN,
     PROTOCOL_VERSION,
-    SUPPORTED_VERSIONS,
     REQUESTS,
+    SUPPORTED_VERSIONS,
     Bye,
     FastTick,
     FrameError,
@@ -64,57 +61,6 @@ from cdtsqp.service.protocol import (
 from cdtsqp.service.session import Refused, Session
 
 DEFAULT_BIND = "tcp://127.0.0.1:5555"
-
-
-def is_loopback(endpoint: str) -> bool:
-    """True for endpoints only this machine can reach: tcp on a loopback host, ipc, inproc."""
-    scheme, _, rest = endpoint.partition("://")
-    if scheme in ("ipc", "inproc"):
-        return True
-    if scheme != "tcp" or not rest:
-        return False
-    host = rest.rsplit(":", 1)[0].strip("[]")
-    if host == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return False  # '*', an interface name or a host name: not provably loopback
-
-
-def set_realtime(priority: int) -> int:
-    """Run every thread of this process under SCHED_FIFO at ``priority`` (Linux); returns how many.
-
-    For a controller on a busy machine: ticks then preempt ordinary processes instead of waiting
-    for a time slice. Threads started later inherit the policy; processes already started (the
-    recording worker) keep theirs. Needs root, CAP_SYS_NICE or an rtprio limit; Linux throttles
-    real-time threads to 95 % of each core by default.
-    """
-    if not hasattr(os, "sched_setscheduler"):
-        raise InputError("--realtime", "", "Linux (SCHED_FIFO scheduling)", "this platform")
-    lo, hi = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
-    if not lo <= priority <= hi:
-        raise InputError("--realtime", "", f"a SCHED_FIFO priority in {lo}..{hi}", str(priority))
-    tids = [int(t) for t in os.listdir("/proc/self/task")]
-    try:
-        for tid in tids:
-            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
-    except PermissionError:
-        raise InputError("--realtime", "", "permission for SCHED_FIFO (root, CAP_SYS_NICE or an rtprio limit)") from None
-    except ProcessLookupError:  # a thread ended meanwhile
-        pass
-    return len(tids)
-
-
-def read_token(path: Path) -> str:
-    """The shared secret in ``path`` (surrounding whitespace stripped), or InputError naming the file."""
-    try:
-        text = Path(path).read_text(encoding="utf-8").strip()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError("--token-file", "", "a readable UTF-8 file holding the token", f"{str(path)!r} ({exc})") from None
-    if not 8 <= len(text) <= MAX_TOKEN:
-        raise InputError("--token-file", "", f"a token of 8 to {MAX_TOKEN} characters", f"{len(text)} in {str(path)!r}")
-    return text
 
 
 @dataclass(frozen=True)
@@ -186,7 +132,7 @@ class Service:
         self.default_controller = config.controller or controllers[0]
         self.output = Path(config.output) if config.output is not None else Path(scenario.spec.output)
         if config.record:
-            _check_output(self.output, "--output" if config.output is not None else f"{scenario.path}: output")
+            check_output(self.output, "--output" if config.output is not None else f"{scenario.path}: output")
         self.sessions: dict[str, Session] = {}
         self._clients: dict[bytes, _Client] = {}  # client key -> open sessions and hello bucket
         self._log = log or (lambda _msg: None)
@@ -458,20 +404,6 @@ def _client_key(frame: zmq.Frame, ident: bytes) -> bytes:
     except (zmq.ZMQError, AttributeError, TypeError):
         addr = None
     return b"addr:" + addr.encode() if addr else b"id:" + ident
-
-
-def _check_output(out: Path, what: str) -> None:
-    """Recordings can be written into ``out`` (created if missing), or InputError naming it — at
-    start, not when the first session closes (docs/protocol.md, "Sessions, timeouts, recordings")."""
-    if out.exists() and not out.is_dir():
-        raise InputError(what, "", "a directory for recordings", f"{str(out)!r}, which is a file")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=out, prefix=".cdtsqp-write-check-"):
-            pass
-    except OSError as exc:
-        raise InputError(what, "", "a writable directory for recordings",
-                         f"{str(out)!r} ({exc.strerror or exc})") from None
 
 
 def _validation_text(exc: ValidationError) -> str:

@@ -50,11 +50,12 @@ from cdtsqp.control.inversions import (
     Svd,
     apply_inverse,
     invert,
+    method_code,
     svd,
 )
-from cdtsqp.control.inversions import method_code
 from cdtsqp.control.jacobi import WarmSvd
 from cdtsqp.control.strict_kernel import SECONDARY_RCOND, strict_law
+
 _ONE = np.ones((1, 1))  # U of a 1-row matrix's SVD
 
 

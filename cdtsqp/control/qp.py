@@ -66,7 +66,7 @@ step (cdtsqp/solvers.py). Every other operation is the same as written above, bi
 from __future__ import annotations
 
 import math
-from typing import Callable, NamedTuple
+from typing import Callable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -83,7 +83,6 @@ from cdtsqp.control.inversions import (
     svd,
 )
 from cdtsqp.control.jacobi import WarmSvd
-from cdtsqp.control.relax import RELAXED, least_relaxation
 from cdtsqp.control.optimum import (  # noqa: F401 - SHORTCUT_MARGIN: re-exported, part of the QP's policy
     EPS_NULL,
     EPS_REG,
@@ -93,10 +92,16 @@ from cdtsqp.control.optimum import (  # noqa: F401 - SHORTCUT_MARGIN: re-exporte
     optimum_from_cholesky,
     optimum_from_svd,
 )
+from cdtsqp.control.relax import RELAXED, least_relaxation
 from cdtsqp.control.solvers import DaqpSolver, QpResult, QpSolver, make_solver
 from cdtsqp.control.strict_qp import strict_shortcut
 from cdtsqp.errors import InputError
-from cdtsqp.limits.constraint import StackedRows, rows_inside, stack_rows, worst_violation
+from cdtsqp.limits.constraint import (
+    StackedRows,
+    rows_inside,
+    stack_rows,
+    worst_violation,
+)
 from cdtsqp.tasks.terms import TaskTerms
 
 NO_REG = (0.0, 0.0, None)
@@ -253,13 +258,13 @@ class QpController:
                 return self._finish_fallback(None, None, lb, ub, n, f"invalid constraint rows: {exc}")
         if self.config.priority == "soft" or len(levels) == 1:
             return self._soft(levels, problem, lb, ub, n, rows)
-        first = None
+        first, filled = None, ()
         if rows is None and len(levels) == 2 and self.config.shortcut and not self.reference:
-            cmd = strict_shortcut(self, levels, problem.chi, lb, ub)
+            cmd, filled = strict_shortcut(self, levels, problem.chi, lb, ub)
             if isinstance(cmd, Command):
                 return cmd
             first = cmd  # level 0 solved by the kernel (or None): the solver path goes on from there
-        return self._strict(levels, problem, lb, ub, n, rows, first)
+        return self._strict(levels, problem, lb, ub, n, rows, first, filled)
 
     def _soft(self, levels, problem, lb, ub, n, rows: StackedRows | None) -> Command:
         if len(levels) == 1:
@@ -320,9 +325,11 @@ class QpController:
         cmd = self._finish(res.x, A0, b0, lb, ub, sigma_min, lam, res.status, res.solve_us, res.iterations, d0, rows)
         return _marked(cmd, res.status)
 
-    def _strict(self, levels, problem, lb, ub, n, rows: StackedRows | None, first: tuple | None = None) -> Command:
+    def _strict(self, levels, problem, lb, ub, n, rows: StackedRows | None, first: tuple | None = None,
+                filled: Sequence = ()) -> Command:
         """The strict levels in sequence; ``first = (q̇₀, Z, σ_min, λ, d₀)`` is level 0 already
-        solved without the solver (cdtsqp/control/strict_qp.py), else level 0 is solved here."""
+        solved without the solver (cdtsqp/control/strict_qp.py), else level 0 is solved here;
+        ``filled``: the first levels' stacks as the shortcut already filled them this tick."""
         solve_us, iters = 0.0, 0
         qdot = None
         Z = None  # orthonormal basis of the null space of the levels above (n, k)
@@ -333,7 +340,8 @@ class QpController:
         relaxed = False
         for ell, lv in enumerate(levels):
             stack = self._stack(ell)
-            A, b, dof = stack.fill(lv, weighted=True, scale=self._scales(ell, lv, problem.chi))
+            A, b, dof = filled[ell] if ell < len(filled) else \
+                stack.fill(lv, weighted=True, scale=self._scales(ell, lv, problem.chi))
             if ell > 0 and dof == 0:
                 continue  # every task of this level has zero weight: nothing to solve
             if not stack.finite():

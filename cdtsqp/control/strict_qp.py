@@ -29,18 +29,23 @@ def damping_code(method: Dls | Sri | None) -> tuple[int, float, float, float, fl
     return NONE, 0.0, 0.0, 0.0, 0.0
 
 
-def strict_shortcut(ctrl: Any, levels: list, chi: float, lb: np.ndarray, ub: np.ndarray) -> Command | tuple | None:
-    """The strict command of two levels when no bound is active at either; when only level 1
-    has an active bound, level 0's ``(q̇₀, Z, σ_min, λ, d₀)`` for the solver path to go on
-    from; else None (the solver path runs from level 0). ``ctrl`` is the calling QpController (cdtsqp/control/qp.py, not imported
-    here: it imports this module); its stacks and level-0 warm SVD are used as its own path does."""
+def strict_shortcut(ctrl: Any, levels: list, chi: float, lb: np.ndarray, ub: np.ndarray
+                    ) -> tuple[Command | tuple | None, list]:
+    """``(result, filled)``. result: the strict command of two levels when no bound is active at
+    either; when only level 1 has an active bound, level 0's ``(q̇₀, Z, σ_min, λ, d₀)`` for the
+    solver path to go on from; else None (the solver path runs from level 0). filled: the levels'
+    stacks as filled here (views), so the solver path does not fill them again. ``ctrl`` is the
+    calling QpController (cdtsqp/control/qp.py, not imported here: it imports this module); its
+    stacks and level-0 warm SVD are used as its own path does."""
     s0, s1 = ctrl._stack(0), ctrl._stack(1)
-    A0, b0, dof0 = s0.fill(levels[0], weighted=True, scale=ctrl._scales(0, levels[0], chi))
+    filled = [s0.fill(levels[0], weighted=True, scale=ctrl._scales(0, levels[0], chi))]
+    A0, b0, dof0 = filled[0]
     if not s0.finite():
-        return None
-    A1, b1, dof1 = s1.fill(levels[1], weighted=True, scale=ctrl._scales(1, levels[1], chi))
+        return None, filled
+    filled.append(s1.fill(levels[1], weighted=True, scale=ctrl._scales(1, levels[1], chi)))
+    A1, b1, dof1 = filled[1]
     if dof1 > 0 and not s1.finite():
-        return None
+        return None, filled
     m, n = A0.shape
     d0 = intrinsic_index(dof0, m, n)
     A0, Vt = ctrl._svd.seed(A0)
@@ -48,9 +53,9 @@ def strict_shortcut(ctrl: Any, levels: list, chi: float, lb: np.ndarray, ub: np.
                                        *damping_code(ctrl.method), EPS_REG, EPS_NULL, SHORTCUT_MARGIN)
     if code == LEVEL0:
         ctrl._svd.accept(Vt)
-        return q, V[d0:].T, float(sigma), float(lam), d0
+        return (q, V[d0:].T, float(sigma), float(lam), d0), filled
     if code != DONE:
-        return None
+        return None, filled
     ctrl._svd.accept(Vt)
     ctrl.shortcut_ticks += 1
-    return Command(q, float(sigma), float(lam), "ok", False, 0.0, 0)
+    return Command(q, float(sigma), float(lam), "ok", False, 0.0, 0), filled

@@ -58,9 +58,13 @@ def _spec_at(rate: float, directory: Path) -> Path:
     return path
 
 
-def _serve(spec: Path, controller: str, realtime: int | None, spin_us: int = 0) -> tuple[subprocess.Popen, str]:
+BINDS = {"tcp": "tcp://127.0.0.1:*", "udp": "udp://127.0.0.1:*", "ipc": "ipc://{dir}/serve.sock"}
+
+
+def _serve(spec: Path, controller: str, realtime: int | None, spin_us: int = 0,
+           transport: str = "tcp") -> tuple[subprocess.Popen, str]:
     cmd = [sys.executable, "-c", "from cdtsqp.cli.main import app; app()", "serve", str(spec), "--bind",
-           "tcp://127.0.0.1:*", "--controller", controller, "--no-log", "--quiet", "--timeout", "30",
+           BINDS[transport].format(dir=spec.parent), "--controller", controller, "--no-log", "--quiet", "--timeout", "30",
            "--spin-us", str(spin_us)]
     cmd += ["--realtime", str(realtime)] if realtime is not None else []
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=ROOT)
@@ -73,14 +77,36 @@ def _serve(spec: Path, controller: str, realtime: int | None, spin_us: int = 0) 
     return proc, line.split()[2]
 
 
+#: --moving: the tray's absolute pose on a circle of CIRCLE_M [m] in the horizontal plane, one turn per CIRCLE_S [s]
+CIRCLE_M, CIRCLE_S = 0.01, 2.0
+
+
+def moving_target(s, t: float) -> dict:
+    """The tray_pose target at time t [s]: the spec's, its position on the --moving circle."""
+    base = next(ts.target for ts in s.spec.tasks if ts.name == "tray_pose")
+    x, y, z = base.position
+    a = 2 * np.pi * t / CIRCLE_S
+    return {"tray_pose": {"position": [x + CIRCLE_M * float(np.cos(a)), y + CIRCLE_M * float(np.sin(a)), z],
+                          "rpy": list(base.rpy)}}
+
+
 def bench(rate: float, ticks: int, controller: str, warmup: int, directory: Path, realtime: int | None = None,
-          spin_us: int = 0, block: int = 200) -> dict:
+          spin_us: int = 0, block: int = 200, transport: str = "tcp", moving: bool = False) -> dict:
     """Round-trip and compute times [µs] of ``ticks`` ticks sent at ``rate`` [Hz], and the same
-    ControlStep's tick in this process on the same Θ (replayed back to back after each block)."""
+    ControlStep's tick in this process on the same Θ (replayed back to back after each block).
+    ``moving``: every tick carries a tray_pose target (:func:`moving_target`); the in-process
+    replay sets the same target (``ControlStep.set_target``, untimed) before each step."""
     spec = _spec_at(rate, directory)
     s = load_scenario(spec)
     local = s.control_step(controller)  # the service's controller, in this process
-    proc, endpoint = _serve(spec, controller, realtime, spin_us)
+    proc, endpoint = _serve(spec, controller, realtime, spin_us, transport)
+    aim = (lambda t: moving_target(s, t)) if moving else (lambda t: None)
+
+    def local_tick(theta, t):
+        for name, target in (aim(t) or {}).items():
+            local.set_target(name, target, theta)
+        return local(theta)
+
     period = 1.0 / rate  # [s]
     rtt, compute, service, inproc = (np.empty(ticks) for _ in range(4))
     late, mismatch = 0, 0.0
@@ -93,8 +119,8 @@ def bench(rate: float, ticks: int, controller: str, warmup: int, directory: Path
                 set_realtime(realtime)  # after the client's ZeroMQ threads exist
             q = s.theta0.copy()
             for k in range(warmup):
-                cmd = c.tick(q, k * period)
-                local(q)  # the local step follows the same Θ sequence (its state matches the service's)
+                cmd = c.tick(q, k * period, aim(k * period))
+                local_tick(q, k * period)  # the local step follows the same Θ sequence (its state matches the service's)
                 q = np.clip(q + cmd.qdot * period, s.robot.q_min, s.robot.q_max)
             start, wall = time.perf_counter(), 0.0
             for k0 in range(0, ticks, block):
@@ -106,8 +132,9 @@ def bench(rate: float, ticks: int, controller: str, warmup: int, directory: Path
                         time.sleep(wait)
                     else:
                         late += 1
+                    targets = aim((warmup + k) * period)
                     t0 = time.perf_counter_ns()
-                    cmd = c.tick(q, (warmup + k) * period)
+                    cmd = c.tick(q, (warmup + k) * period, targets)
                     rtt[k] = (time.perf_counter_ns() - t0) * 1e-3
                     compute[k], service[k] = cmd.compute_us, cmd.service_us
                     qs[j], qdots[j] = q, cmd.qdot
@@ -115,6 +142,8 @@ def bench(rate: float, ticks: int, controller: str, warmup: int, directory: Path
                 wall += time.perf_counter() - start
                 for j in range(n):  # the same ticks in this process, back to back (as the bench runs them)
                     theta = qs[j].copy()
+                    for name, target in (aim((warmup + k0 + j) * period) or {}).items():
+                        local.set_target(name, target, theta)
                     t0 = time.perf_counter_ns()
                     res = local(theta)
                     inproc[k0 + j] = (time.perf_counter_ns() - t0) * 1e-3
@@ -125,6 +154,7 @@ def bench(rate: float, ticks: int, controller: str, warmup: int, directory: Path
         proc.wait(60)
     stats = lambda a: {"p50": float(np.median(a)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
     return {"rate_hz": rate, "ticks": ticks, "controller": controller, "realtime": realtime, "spin_us": spin_us,
+            "transport": transport, "moving": moving,
             "round_trip_us": stats(rtt),
             "compute_us": stats(compute), "service_us": stats(service), "transport_us": stats(rtt - service),
             "in_process_us": stats(inproc), "step_ratio": float(np.median(compute) / np.median(inproc)),
@@ -142,27 +172,32 @@ def main() -> None:
     parser.add_argument("--realtime", type=int, default=None, help="SCHED_FIFO priority of service and client")
     parser.add_argument("--spin-us", type=int, nargs="+", default=[0],
                         help="the service's --spin-us; several values run one after the other per rate")
+    parser.add_argument("--transport", nargs="+", default=["tcp"], choices=sorted(BINDS),
+                        help="the service's --bind scheme (loopback); several run one after the other per rate")
+    parser.add_argument("--moving", action="store_true", help="every tick carries a new tray_pose target "
+                        f"(its position on a {CIRCLE_M * 100:g} cm circle, one turn per {CIRCLE_S:g} s)")
     parser.add_argument("--json", action="store_true", help="print JSON instead of the table")
     args = parser.parse_args()
     yard = yardstick_us()
     with tempfile.TemporaryDirectory() as tmp:
-        rows = [bench(r, args.ticks, args.controller, args.warmup, Path(tmp), args.realtime, spin, args.block)
-                for r in args.rates for spin in args.spin_us]
+        rows = [bench(r, args.ticks, args.controller, args.warmup, Path(tmp), args.realtime, spin, args.block, tr,
+                      args.moving) for r in args.rates for tr in args.transport for spin in args.spin_us]
     yard_end = yardstick_us()
     if args.json:
         print(json.dumps({"spec": str(SPEC), "loopback": True, "yardstick_us": [yard, yard_end], "results": rows},
                          indent=2))
         return
     rt = f", SCHED_FIFO {args.realtime}" if args.realtime is not None else ""
+    rt += ", a tray_pose target every tick (--moving)" if args.moving else ""
     t = Table(title=f"cdtsqp serve round trip on loopback: nao_tray, {args.controller}, {args.ticks} ticks per rate{rt}; "
                     f"yardstick {yard:.1f} / {yard_end:.1f} µs (start / end)")
-    for col in ("rate [Hz]", "spin [µs]", "round trip p50 / p99 / max [µs]", "compute p50 / p99 [µs]",
+    for col in ("rate [Hz]", "transport", "spin [µs]", "round trip p50 / p99 / max [µs]", "compute p50 / p99 [µs]",
                 "in-process step p50 / p99 [µs]", "in-service ÷ in-process", "service p50 / p99 [µs]",
                 "transport p50 / p99 [µs]", "late sends", "achieved [Hz]", "load"):
         t.add_column(col, justify="right")
     for r in rows:
         a, c, i, v, x = (r[k] for k in ("round_trip_us", "compute_us", "in_process_us", "service_us", "transport_us"))
-        t.add_row(f"{r['rate_hz']:g}", str(r["spin_us"]), f"{a['p50']:.0f} / {a['p99']:.0f} / {a['max']:.0f}",
+        t.add_row(f"{r['rate_hz']:g}", r["transport"], str(r["spin_us"]), f"{a['p50']:.0f} / {a['p99']:.0f} / {a['max']:.0f}",
                   f"{c['p50']:.0f} / {c['p99']:.0f}", f"{i['p50']:.0f} / {i['p99']:.0f}", f"{r['step_ratio']:.2f}",
                   f"{v['p50']:.0f} / {v['p99']:.0f}", f"{x['p50']:.0f} / {x['p99']:.0f}", str(r["late_sends"]),
                   f"{r['achieved_hz']:.1f}", f"{r['load'][0]:.1f}–{r['load'][1]:.1f}")

@@ -118,3 +118,136 @@ def test_non_finite_field_shortcut_names_the_same_field():
         assert non_finite_field(raw) == want, raw
         named += want is not None
     assert named > 300
+
+
+# ------------------------------------------------------------------ ticks that carry targets
+
+_TARGET_VALUES = [0.3, -0.2, 1.0, 0, 1, True, None, "x", math.nan, math.inf, 11.0, -10.0, 10.0, 7.0, 1e308, -7.0]
+
+
+def _random_targets(rng: random.Random, fit: float = 0.0) -> dict:
+    """A targets map: plain pose-like targets mostly, with a few defects (types, lengths, bounds, norm, keys);
+    with probability ``fit`` a target has the fields its nao_tray task takes."""
+    def vec(n: int, scale: float) -> list:
+        return [rng.uniform(-scale, scale) for _ in range(n)]
+
+    def quat() -> list:
+        v = [rng.gauss(0, 1) for _ in range(4)]
+        norm = math.sqrt(sum(x * x for x in v))
+        return [x / norm * rng.choice([1.0, 1.0, 1.0, 1.0 + 5e-7, 1.0 + 2e-6]) for x in v]
+
+    out: dict = {}
+    for name in rng.sample(["tray_pose", "hands_apart", "mirrored", "nope"], rng.choice((1, 1, 2))):
+        kind = {"tray_pose": 0, "hands_apart": 1, "mirrored": 2}.get(name, 3) if rng.random() < fit else rng.randrange(4)
+        if kind == 0:
+            t = {"position": vec(3, 0.3), rng.choice(["rpy", "quaternion"]): vec(3, 0.5) if rng.random() < 0.5 else quat()}
+        elif kind == 1:
+            t = {"distance": rng.uniform(0.05, 0.5)}
+        elif kind == 2:
+            t = {"quaternion": quat()}
+        else:
+            t = {"rpy": vec(3, 7.0)}
+        for _ in range(rng.choice((0, 0, 0, 1, 2))):
+            if not isinstance(t, dict):
+                break
+            what = rng.randrange(6)
+            if what == 0 and t:
+                key = rng.choice(list(t))
+                t[key] = rng.choice(_TARGET_VALUES) if rng.random() < 0.5 else t[key][:-1] if isinstance(t[key], list) else [t[key]]
+            elif what == 1:
+                vals = next((v for v in t.values() if isinstance(v, list) and v), None)
+                if vals is not None:
+                    vals[rng.randrange(len(vals))] = rng.choice(_TARGET_VALUES)
+            elif what == 2:
+                t[rng.choice(["relative", "timing", "rate", "samples", "junk"])] = rng.choice(
+                    [False, True, "linear", [0.0] * 8, "f.csv", 1.0, None])
+            elif what == 3:
+                t["position"] = [9.0, 9.0, 0.1]  # each coordinate inside ±10 m, the translation beyond it
+            elif what == 4:
+                t = rng.choice([[], "tray", None, 1.0])
+            else:
+                t["distance"] = rng.choice([0.0, -0.1, 10.0, 10.5, 3])
+        out[name] = t
+    return rng.choice([out] * 8 + [{}, None, [], {1: {}}])
+
+
+def test_fast_tick_with_targets_accepts_only_what_the_model_accepts_unchanged():
+    rng = random.Random(29)
+    taken = refused = 0
+    for _ in range(3000):
+        raw = {"type": "tick", "session": "0123abcd", "seq": 1, "t": 0.5, "q": [0.1] * 10,
+               "targets": _random_targets(rng)}
+        fast = fast_tick(raw)
+        try:
+            full = Tick.model_validate(raw) if non_finite_field(raw) is None else None
+        except ValidationError:
+            full = None
+        if fast is None:
+            refused += full is None
+            continue
+        taken += 1
+        assert full is not None, raw
+        assert fast.targets.keys() == full.targets.keys()
+        for name, target in fast.targets.items():  # the same Target, field by field
+            assert target.model_dump() == full.targets[name].model_dump(), raw
+            assert target.given() == full.targets[name].given()
+    assert taken > 800 and refused > 300
+
+
+_TIMES = ("compute_us", "service_us", "solve_us")
+
+
+def test_ticks_with_targets_reply_as_the_full_path(monkeypatch):
+    """Two services, one answering through fast_tick, one with fast_tick off (the full validation
+    for every tick), get the same random ticks with targets: the same reply, field by field (q̇ bit
+    for bit; the same error code and text), and the same session state after each."""
+    from pathlib import Path
+
+    import numpy as np
+
+    import cdtsqp.service.server as server
+    from cdtsqp.scenario.scenario import load_scenario
+    from cdtsqp.service.protocol import encode
+    from cdtsqp.service.server import Service, ServiceConfig
+
+    s = load_scenario(Path(__file__).resolve().parents[1] / "tasks" / "nao_tray.yaml")
+    cfg = ServiceConfig(bind="tcp://127.0.0.1:*", record=False, controller="qp-sri")
+    fast, full = Service(s, cfg), Service(s, cfg)
+    hello = encode({"type": "hello", "version": 2, "robot": s.robot.name, "joint_names": list(s.robot.joint_names)})
+    sid = {svc: svc._reply(hello)["session"] for svc in (fast, full)}
+    rng, nrng = random.Random(31), np.random.default_rng(31)
+    q = s.theta0.copy()
+    commands = errors = took_fast = 0
+    calls = []
+    real = server.fast_tick
+    monkeypatch.setattr(server, "fast_tick", lambda raw: calls.append(real(raw)) or calls[-1])
+    session, plain = fast.sessions[sid[fast]], []
+    real_plain = session._plain_targets
+    monkeypatch.setattr(session, "_plain_targets", lambda t: plain.append(real_plain(t)) or plain[-1])
+    try:
+        for seq in range(500):
+            targets = _random_targets(rng, fit=0.9)
+            raw = {"type": "tick", "seq": seq, "t": seq * s.dt, "q": (q + nrng.normal(0, 0.01, q.size)).tolist(),
+                   "targets": targets, "ref": seq}
+            a = fast._reply(encode({**raw, "session": sid[fast]}))
+            took_fast += calls[-1] is not None
+            with monkeypatch.context() as m:
+                m.setattr(server, "fast_tick", lambda raw: None)
+                b = full._reply(encode({**raw, "session": sid[full]}))
+            a.pop("session"), b.pop("session")
+            if a["type"] == "command":
+                commands += 1
+                for k in _TIMES:
+                    a["diagnostics"].pop(k), b["diagnostics"].pop(k)
+                q = np.clip(q + np.array(a["qdot"]) * s.dt, s.robot.q_min, s.robot.q_max)
+            else:
+                errors += 1
+                a["session"] = b["session"] = None
+            assert a == b, (targets, a, b)
+            ta, tb = fast.sessions[sid[fast]].scenario.tasks, full.sessions[sid[full]].scenario.tasks
+            for x, y in zip(ta, tb):
+                assert np.array_equal(np.atleast_1d(x.target), np.atleast_1d(y.target))
+    finally:
+        fast.close(), full.close()
+    applied = sum(p is not None for p in plain)  # ticks whose targets went through their coefficients
+    assert commands > 130 and errors > 100 and took_fast > 130 and applied > 60, (commands, errors, took_fast, applied)

@@ -8,7 +8,8 @@
             cmd = c.tick(q_measured, t)      # cmd.qdot [rad/s], never NaN
             robot.send_velocities(cmd.qdot)
 
-One DEALER socket, one request in flight at a time. Every request carries a ``ref`` that the
+One socket — a ZeroMQ DEALER for ``tcp://`` and ``ipc://``, a UDP socket for ``udp://`` (loopback,
+the lowest latency: docs/protocol.md, "Latency") — and one request in flight at a time. Every request carries a ``ref`` that the
 reply echoes, so a late reply to a request that timed out is recognised and dropped. Error
 replies raise :class:`ServiceError` (with the :class:`~cdtsqp.service.protocol.Status` code), a missing
 reply raises :class:`ServiceTimeout`; a FALLBACK or SAFE_STOP command is a normal reply whose
@@ -26,8 +27,9 @@ import numpy as np
 import zmq
 from pydantic import BaseModel
 
-from cdtsqp.errors import CdtsqpError
+from cdtsqp.errors import CdtsqpError, InputError
 from cdtsqp.service.protocol import PROTOCOL_VERSION, Status, decode, encode
+from cdtsqp.service.transport import connect
 
 
 class ServiceError(CdtsqpError):
@@ -86,10 +88,11 @@ class Client:
 
     def __init__(self, endpoint: str, timeout: float = 1.0, context: zmq.Context | None = None):
         self.endpoint, self.timeout = endpoint, float(timeout)
-        self._ctx = context or zmq.Context.instance()
-        self._sock = self._ctx.socket(zmq.DEALER)
-        self._sock.setsockopt(zmq.LINGER, 0)
-        self._sock.connect(endpoint)
+        try:
+            self._link = connect(endpoint, context)
+        except (InputError, OSError, zmq.ZMQError) as exc:
+            raise ServiceError(endpoint, None, f"not an endpoint to connect to: tcp://HOST:PORT, ipc://PATH or "
+                                               f"udp://HOST:PORT ({exc})") from None
         self._refs = itertools.count(1)
         self.session: str | None = None
         self.welcome: dict[str, Any] = {}
@@ -100,19 +103,30 @@ class Client:
     def request(self, message: dict[str, Any]) -> dict[str, Any]:
         """Send one message (a ``ref`` is added) and return its reply map, error replies included."""
         ref = next(self._refs)
-        self._sock.send(encode({**message, "ref": ref}))
-        deadline = time.monotonic() + self.timeout
-        while True:
-            left = deadline - time.monotonic()
-            if left <= 0 or not self._sock.poll(max(int(left * 1000), 1)):
-                if time.monotonic() < deadline:
+        link = self._link
+        try:
+            link.send(encode({**message, "ref": ref}))
+            deadline = time.monotonic() + self.timeout
+            while True:
+                left = deadline - time.monotonic()
+                if left <= 0 or not link.wait(max(int(left * 1000), 1)):
+                    if time.monotonic() < deadline:
+                        continue
+                    raise ServiceTimeout(self.endpoint, message.get("type", "the request"), self.timeout)
+                try:
+                    frame = link.receive()
+                except BlockingIOError:  # woken without a datagram (udp)
                     continue
-                raise ServiceTimeout(self.endpoint, message.get("type", "the request"), self.timeout)
-            reply = decode(self._sock.recv(), max_frame=1 << 30)
-            got = reply.get("ref")
-            if got == ref or (got is None and reply.get("type") == "error"):
-                return reply
-            # a late reply to an earlier request that timed out: drop it
+                reply = decode(frame, max_frame=1 << 30)
+                got = reply.get("ref")
+                if got == ref or (got is None and reply.get("type") == "error"):
+                    return reply
+                # a late reply to an earlier request that timed out: drop it
+        except ConnectionRefusedError:  # udp: the kernel says no socket listens on that port
+            raise ServiceError(self.endpoint, None, "nothing listens there (connection refused) — is "
+                                                    "`cdtsqp serve` running there?") from None
+        except OSError as exc:  # udp: a request larger than a datagram, or the network said no
+            raise ServiceError(self.endpoint, None, f"request not sent ({exc.strerror or exc})") from None
 
     def _ok(self, message: dict[str, Any], expect: str) -> dict[str, Any]:
         reply = self.request(message)
@@ -173,7 +187,7 @@ class Client:
 
     def close(self) -> None:
         """Close the socket (without bye: the session then times out on the service)."""
-        self._sock.close(0)
+        self._link.close()
 
     def __enter__(self) -> Client:
         return self

@@ -13,11 +13,11 @@ from cdtsqp.service.protocol import MAX_TOKEN
 
 
 def is_loopback(endpoint: str) -> bool:
-    """True for endpoints only this machine can reach: tcp on a loopback host, ipc, inproc."""
+    """True for endpoints only this machine can reach: tcp or udp on a loopback host, ipc, inproc."""
     scheme, _, rest = endpoint.partition("://")
     if scheme in ("ipc", "inproc"):
         return True
-    if scheme != "tcp" or not rest:
+    if scheme not in ("tcp", "udp") or not rest:
         return False
     host = rest.rsplit(":", 1)[0].strip("[]")
     if host == "localhost":

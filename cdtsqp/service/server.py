@@ -1,6 +1,7 @@
 """The controller service behind ``cdtsqp serve``: robots send joint positions, get q̇ back.
 
-One ZeroMQ ROUTER socket and a single-threaded event loop: each request frame is decoded
+One listening socket (ZeroMQ ROUTER, or UDP on loopback: :mod:`cdtsqp.service.transport`) and a
+single-threaded event loop: each request frame is decoded
 (:mod:`cdtsqp.service.protocol`), dispatched to its :class:`~cdtsqp.service.session.Session` and answered before
 the next one is read, so a tick's reply never waits on anything but the ticks queued before it.
 Sessions idle longer than ``timeout`` are closed by a sweep between requests. Recordings are
@@ -31,7 +32,6 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, NamedTuple
 
-import zmq
 from pydantic import ValidationError
 
 from cdtsqp.data.numbers import OUT_OF_RANGE
@@ -41,7 +41,6 @@ from cdtsqp.run.runlog import RunLog
 from cdtsqp.scenario.scenario import Scenario
 from cdtsqp.service.host import check_output, is_loopback
 from cdtsqp.service.protocol import (
-    HARD_FRAME_LIMIT,
     MAX_FRAME,
     PROTOCOL_VERSION,
     REQUESTS,
@@ -59,6 +58,7 @@ from cdtsqp.service.protocol import (
     non_finite_field,
 )
 from cdtsqp.service.session import Refused, Session
+from cdtsqp.service.transport import Incoming, listen
 
 DEFAULT_BIND = "tcp://127.0.0.1:5555"
 
@@ -112,6 +112,10 @@ class Service:
 
     def __init__(self, scenario: Scenario, config: ServiceConfig = ServiceConfig(),
                  log: Callable[[str], None] | None = None):
+        if config.bind.startswith("udp://") and not is_loopback(config.bind):
+            raise InputError("--bind", "", "udp:// on a loopback address such as udp://127.0.0.1:5555 (a datagram "
+                                           "has no connection: use tcp:// with --allow-remote for another machine)",
+                             repr(config.bind))
         if not config.allow_remote and not is_loopback(config.bind):
             raise InputError("--bind", "", "a loopback endpoint such as tcp://127.0.0.1:5555 "
                                            "(another address needs --allow-remote)", repr(config.bind))
@@ -138,18 +142,8 @@ class Service:
         self._log = log or (lambda _msg: None)
         self._stop = threading.Event()
         self._counts = _Counts()
-        self._ctx = zmq.Context()
-        self.socket = self._ctx.socket(zmq.ROUTER)
-        self.socket.setsockopt(zmq.MAXMSGSIZE, HARD_FRAME_LIMIT)  # above it ZeroMQ drops the peer
-        self.socket.setsockopt(zmq.LINGER, 1000)  # [ms] replies already sent still leave on close
-        try:
-            self.socket.bind(config.bind)
-        except zmq.ZMQError as exc:
-            self.socket.close(0)
-            self._ctx.term()
-            raise InputError("--bind", "", "a free endpoint to bind (tcp://HOST:PORT, ipc://PATH)",
-                             f"{config.bind!r} ({exc})") from None
-        self.endpoint: str = self.socket.getsockopt_string(zmq.LAST_ENDPOINT)
+        self.transport = listen(config.bind, config.max_frame)  # tcp://, ipc:// (ZeroMQ) or udp://
+        self.endpoint: str = self.transport.endpoint
         self._writer = RecordingWriter(scenario.robot.model_path) if config.record else None
 
     # ------------------------------------------------------------------ loop
@@ -166,22 +160,21 @@ class Service:
                 previous[sig] = signal.signal(sig, lambda *_: self._stop.set())
         sweep_every = min(self.config.timeout / 4, 0.25)  # [s]
         next_sweep = time.monotonic() + sweep_every
-        sock, spin_s = self.socket, self.config.spin_us * 1e-6
+        link, spin_s = self.transport, self.config.spin_us * 1e-6
         gc.freeze()  # what exists now (models, solvers) is never collected: shorter GC pauses on ticks
         try:
             while not self._stop.is_set():
-                if sock.poll(self.config.poll_ms):
+                if link.wait(self.config.poll_ms):
                     for _ in range(256):  # drain what is queued, then sweep
-                        try:
-                            frames = sock.recv_multipart(zmq.NOBLOCK, copy=False)
-                        except zmq.Again:
+                        incoming = link.receive()
+                        if incoming is None:
                             break
-                        self._serve_one(frames)
+                        self._serve_one(incoming)
                         if self._stop.is_set():
                             break
                     if spin_s > 0:  # stay on the CPU until the next request or spin_us: no wake-up, warm caches
                         deadline = time.perf_counter() + spin_s
-                        while not sock.poll(0) and time.perf_counter() < deadline:
+                        while not link.wait(0) and time.perf_counter() < deadline:
                             pass
                 now = time.monotonic()
                 if now >= next_sweep:
@@ -195,27 +188,19 @@ class Service:
                 signal.signal(sig, handler)
         return self._shutdown()
 
-    def _serve_one(self, zframes: list[zmq.Frame]) -> None:
+    def _serve_one(self, incoming: Incoming) -> None:
         t0 = time.perf_counter_ns()
-        frames = [f.bytes for f in zframes]
-        ident, body = frames[0], frames[1:]
-        envelope = [ident, b""] if len(body) >= 2 and body[0] == b"" else [ident]
-        payload = body[-1] if len(body) - (len(envelope) - 1) == 1 else None
-        if payload is None:
-            reply = self._error(Status.BAD_FRAME, "one frame per message (a DEALER) or an empty delimiter "
-                                                  f"and one frame (a REQ); got {len(body)} frames", None)
+        if incoming.error is not None:  # not one frame (ZeroMQ), a datagram above max_frame (udp)
+            reply = self._error(incoming.error.status, str(incoming.error), None)
         else:
-            reply = self._reply(payload, lambda: _client_key(zframes[-1], ident))
+            reply = self._reply(incoming.payload, incoming.client)
             if reply["type"] == "command":
                 reply["diagnostics"]["service_us"] = (time.perf_counter_ns() - t0) * 1e-3
         try:
             sock_reply = encode(reply)
         except Exception as exc:  # noqa: BLE001 — should not happen; never leave a request unanswered
             sock_reply = encode(self._error(Status.INTERNAL, f"reply not encodable ({exc})", None))
-        try:
-            self.socket.send_multipart(envelope + [sock_reply], zmq.NOBLOCK)
-        except zmq.Again:  # the peer is gone or not reading: its reply is dropped, the loop goes on
-            pass
+        self.transport.send(incoming.reply_to, sock_reply)
 
     # ------------------------------------------------------------------ requests
 
@@ -378,11 +363,10 @@ class Service:
         return self._shutdown()
 
     def _shutdown(self) -> ServiceReport:
-        self.socket.close()  # stop accepting: nothing more is read; replies sent still leave (LINGER)
+        self.transport.close()  # stop accepting: nothing more is read; replies sent still leave
         for s in list(self.sessions.values()):
             self._close(s, "shutdown")
         done = self._writer.close() if self._writer is not None else None
-        self._ctx.term()
         c = self._counts
         return ServiceReport(c.sessions, dict(c.closed), c.ticks, dict(c.errors),
                              done.written if done else [], done.failed if done else [])
@@ -395,15 +379,6 @@ class _Client:
     bucket: float
     refilled: float  # [s] monotonic time the bucket was last brought up to date
     sessions: int = 0
-
-
-def _client_key(frame: zmq.Frame, ident: bytes) -> bytes:
-    """The client a request comes from: the peer's IP address (tcp), else its routing identity."""
-    try:
-        addr = frame.get("Peer-Address")
-    except (zmq.ZMQError, AttributeError, TypeError):
-        addr = None
-    return b"addr:" + addr.encode() if addr else b"id:" + ident
 
 
 def _validation_text(exc: ValidationError) -> str:

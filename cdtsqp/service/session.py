@@ -30,8 +30,9 @@ from cdtsqp.run.runner import run_meta
 from cdtsqp.scenario.retarget import NonFiniteTarget, retargeted
 from cdtsqp.scenario.scenario import Scenario
 from cdtsqp.scenario.spec import Target
-from cdtsqp.service.protocol import MAX_TARGET_VALUE, MAX_TIME_S, WORKSPACE_M, Status, Tick
+from cdtsqp.service.protocol import MAX_TARGET_VALUE, MAX_TIME_S, WORKSPACE_M, FastTick, Status, Tick
 from cdtsqp.tasks.base import Task
+from cdtsqp.tasks.primitive import PrimitiveTask, target_coefficients
 from cdtsqp.tasks.trajectory import Held, Shifted
 
 _NAN8 = [math.nan] * 8
@@ -89,6 +90,7 @@ class Session:
         self.log = self._new_log()
         self.n = scenario.robot.n
         self.task_names = [t.name for t in scenario.tasks]
+        self._task_index = {name: i for i, name in enumerate(self.task_names)}
         self.last_seq: int | None = None
         self.last_q: np.ndarray | None = None
         self.last_x_r: np.ndarray | None = None
@@ -169,26 +171,53 @@ class Session:
 
     # ------------------------------------------------------------------ requests
 
-    def _apply(self, tasks: list[Task], tick: int) -> dict[str, list[float]]:
-        changed = {t.name: t.target_coefficients() for t, old in zip(tasks, self.scenario.tasks) if t is not old}
-        for t, old in zip(tasks, self.scenario.tasks):  # a new trajectory starts now (docs/design.md §4.1)
-            if t is not old and t.trajectory is not None and not isinstance(t.trajectory, Held):
+    def _plain_targets(self, targets: Mapping[str, Target]) -> list[Task] | None:
+        """The task list with ``targets`` applied through their coefficients (``with_coefficients``,
+        as ``ControlStep.set_target`` streams them, docs/design.md §4.1) when every target is a
+        constant absolute one of a primitive task that :meth:`_targets` accepts unchanged; None
+        otherwise (then :meth:`_targets` decides, with its error replies). The same coefficients
+        (``target_coefficients``) as the full path, without rebuilding the task from the spec."""
+        tasks = self.scenario.tasks
+        out = list(tasks)
+        for name, target in targets.items():
+            i = self._task_index.get(name)
+            old = tasks[i] if i is not None else None
+            if not isinstance(old, PrimitiveTask) or target.relative or target.trajectory() is not None \
+                    or target.rate is not None or target.samples is not None:
+                return None
+            if target.position is not None and math.hypot(*target.position) > WORKSPACE_M:
+                return None  # OUT_OF_RANGE: _targets words it
+            try:
+                type(old).check_target(old.spec_name, target)
+                out[i] = old.with_coefficients(target_coefficients(old.primitive, target, None))
+            except (InputError, ValueError, ArithmeticError):
+                return None
+        return out
+
+    def _apply(self, tasks: list[Task], tick: int) -> list[Task]:
+        """Put ``tasks`` in place (the ControlStep reads the list); returns the changed ones."""
+        changed = [t for t, old in zip(tasks, self.scenario.tasks) if t is not old]
+        for t in changed:  # a new trajectory starts now (docs/design.md §4.1)
+            if t.trajectory is not None and not isinstance(t.trajectory, Held):
                 t.trajectory = Shifted(t.trajectory, self.step.time)
-        self.scenario.tasks[:] = tasks  # the ControlStep reads this list
-        self._event(tick, "info", "targets changed: " + ", ".join(changed))
+        self.scenario.tasks[:] = tasks
+        self._event(tick, "info", "targets changed: " + ", ".join(t.name for t in changed))
         return changed
 
     def set_targets(self, targets: Mapping[str, Target], now: float) -> dict:
         """The ``ack`` reply; targets apply from the next tick on."""
         tasks = self._targets(targets, None)
-        changed = self._apply(tasks, self.log.ticks)
+        changed = {t.name: t.target_coefficients() for t in self._apply(tasks, self.log.ticks)}
         self.last_seen = now
         return {"type": "ack", "status": int(Status.OK), "session": self.id, "targets": changed}
 
-    def tick(self, msg: Tick, now: float) -> dict:
-        """The ``command`` reply to a tick (Refused if the tick is bad; then nothing changed)."""
+    def tick(self, msg: Tick | FastTick, now: float) -> dict:
+        """The ``command`` reply to a tick (Refused if the tick is bad; then nothing changed).
+        A FastTick's targets (plain ones, protocol.fast_targets) go through their coefficients."""
         q = self._checked_q(msg)
-        tasks = self._targets(msg.targets, q) if msg.targets else None
+        tasks = None
+        if msg.targets:
+            tasks = (self._plain_targets(msg.targets) if type(msg) is FastTick else None) or self._targets(msg.targets, q)
         # ---- accepted: from here on the session changes
         if self.log.ticks >= self.segment_ticks:
             self.segments.append((self._finished(self.log), self.segment_path(self.segment_no)))

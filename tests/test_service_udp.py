@@ -1,0 +1,127 @@
+"""The service's transports beside ZeroMQ's tcp://: udp:// (loopback datagrams) and ipc://.
+
+The same protocol on every transport: the same replies (q̇ bit for bit against the in-process
+ControlStep), the same error codes for bad frames, and the loopback rule (udp:// only on loopback).
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from cdtsqp.cli.main import app
+from cdtsqp.errors import InputError
+from cdtsqp.run.runner import run
+from cdtsqp.scenario.scenario import load_scenario
+from cdtsqp.service.bridge import run_via
+from cdtsqp.service.client import Client, ServiceError
+from cdtsqp.service.host import is_loopback
+from cdtsqp.service.protocol import Status, decode, encode
+from cdtsqp.service.server import Service, ServiceConfig
+from cdtsqp.service.transport import parse_udp
+
+ROOT = Path(__file__).resolve().parents[1]
+TRAY = ROOT / "tasks" / "nao_tray.yaml"
+
+
+@pytest.fixture(scope="module")
+def short_tray(tmp_path_factory):
+    """nao_tray for 0.25 s (50 ticks): a run through the service is quick."""
+    tmp = tmp_path_factory.mktemp("udp")
+    data = yaml.safe_load(TRAY.read_text())
+    data.update(duration=0.25, output=str(tmp / "logs"))
+    (tmp / "tray.yaml").write_text(yaml.safe_dump(data))
+    return load_scenario(tmp / "tray.yaml")
+
+
+@pytest.fixture
+def serving(short_tray, tmp_path):
+    started = []
+
+    def start(bind: str, **kw) -> Service:
+        svc = Service(short_tray, ServiceConfig(bind=bind, record=False, **kw))
+        th = threading.Thread(target=svc.serve, kwargs={"handle_signals": False}, daemon=True)
+        th.start()
+        started.append((svc, th))
+        return svc
+
+    yield start
+    for svc, th in started:
+        svc.stop()
+        th.join(30)
+
+
+@pytest.mark.parametrize("scheme", ["udp", "udp6", "ipc"])
+def test_every_transport_runs_the_in_process_controller(serving, short_tray, tmp_path, scheme):
+    bind = {"udp": "udp://127.0.0.1:*", "udp6": "udp://[::1]:*", "ipc": f"ipc://{tmp_path}/serve.sock"}[scheme]
+    if scheme == "udp6" and not socket.has_ipv6:
+        pytest.skip("no IPv6")
+    svc = serving(bind)
+    assert svc.endpoint.startswith(bind.split("*")[0].rstrip(":")) and "*" not in svc.endpoint
+    a, b = run(short_tray, "qp-sri"), run_via(short_tray, "qp-sri", svc.endpoint)
+    assert b.stopped is None and b.log.ticks == a.log.ticks == short_tray.ticks
+    for col in ("q", "qdot", "err", "x_a", "x_r"):
+        assert np.array_equal(getattr(a.log, col), getattr(b.log, col)), col
+
+
+def test_udp_answers_bad_datagrams_with_their_codes(serving):
+    svc = serving("udp://127.0.0.1:*", max_frame=512)
+    host, port = svc.endpoint[len("udp://"):].rsplit(":", 1)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.settimeout(5)
+    sock.connect((host, int(port)))
+
+    def ask(data: bytes) -> dict:
+        sock.send(data)
+        return decode(sock.recv(65536))
+
+    try:
+        assert ask(b"\x93\xff garbage")["status"] == Status.BAD_FRAME
+        assert ask(b"")["status"] == Status.BAD_FRAME
+        big = ask(os.urandom(3000))  # above max_frame: the true size is named, not the buffer's
+        assert big["status"] == Status.FRAME_TOO_LARGE and "3000 bytes" in big["error"]
+        assert ask(encode({"type": "tick", "session": "nope", "seq": 0, "t": 0.0, "q": [0.0] * 10}))["status"] \
+            == Status.UNKNOWN_SESSION
+        assert ask(encode({"type": "bogus", "ref": 5})) == {
+            "type": "error", "status": Status.UNKNOWN_TYPE, "request": "bogus", "session": None, "seq": None, "ref": 5,
+            "error": "'type' one of hello, tick, set_targets, bye, got 'bogus'"}
+    finally:
+        sock.close()
+    with Client(svc.endpoint, timeout=5) as c:  # a session from another address, after the errors
+        c.hello("nao_h25", ["LShoulderPitch", "LShoulderRoll", "LElbowYaw", "LElbowRoll", "LWristYaw",
+                            "RShoulderPitch", "RShoulderRoll", "RElbowYaw", "RElbowRoll", "RWristYaw"])
+        with pytest.raises(ServiceError) as exc:
+            c.tick(np.zeros(3), 0.0)
+        assert exc.value.status == Status.BAD_LENGTH
+
+
+def test_udp_is_loopback_only_and_endpoints_are_checked(short_tray):
+    assert is_loopback("udp://127.0.0.1:5555") and is_loopback("udp://[::1]:1") and not is_loopback("udp://0.0.0.0:1")
+    with pytest.raises(InputError, match="loopback"):  # even with --allow-remote: a datagram has no connection
+        Service(short_tray, ServiceConfig(bind="udp://0.0.0.0:*", allow_remote=True, record=False))
+    for bad in ("udp://127.0.0.1", "udp://127.0.0.1:0", "udp://127.0.0.1:70000", "udp://127.0.0.1:x", "udp://host:1"):
+        with pytest.raises(InputError, match="udp://HOST:PORT"):
+            parse_udp(bad)
+        with pytest.raises(ServiceError, match="not an endpoint"):
+            Client(bad)
+    r = CliRunner().invoke(app, ["serve", str(TRAY), "--bind", "udp://0.0.0.0:5555", "--allow-remote", "--no-log"])
+    assert r.exit_code == 2 and "loopback" in r.output
+
+
+def test_udp_client_without_a_service_fails_fast():
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()  # a port nothing listens on
+    t0 = time.monotonic()
+    with pytest.raises(ServiceError, match="nothing listens|no reply"):
+        Client(f"udp://127.0.0.1:{port}", timeout=3).hello("nao_h25", [])
+    assert time.monotonic() - t0 < 2.9  # the kernel's refusal, not the timeout

@@ -1,16 +1,20 @@
 """Round-trip latency of the controller service on loopback: NAO tray task, QP-SRI, 200 Hz, 1 kHz, 2 kHz.
 
-Run: ``python benchmarks/bench_service.py [--ticks 20000] [--rates 200 1000 2000] [--spin-us 0 800]
-[--realtime 20] [--json]``.
+Run: ``python benchmarks/bench_service.py [--ticks 20000] [--rates 200 1000 2000] [--transport tcp udp ipc]
+[--moving [plain] [full]] [--spin-us 0 800] [--realtime 20] [--json]``.
 
-For each rate it starts ``cdtsqp serve`` (a subprocess, tcp://127.0.0.1, a free port) on a copy
+For each rate (and ``--transport``: tcp://127.0.0.1, udp://127.0.0.1, ipc://; a free port) it
+starts ``cdtsqp serve`` (a subprocess) on a copy
 of tasks/nao_tray.yaml whose dt is the period (so the controller's velocity box matches the
 rate), opens one session and plays the robot in closed loop (Θ += q̇ dt), sending a tick every
 period on a fixed schedule. Round trip = ``Client.tick`` from before encoding the request to the
 decoded command (client send → command received). ``compute`` is the service's time for the
 control step (kinematics to q̇), ``service`` its time from reading the frame to the reply built
-(compute + decoding, checks, logging); ``transport`` = round trip − service is ZeroMQ, the
-kernel and the client's encoding/decoding.
+(compute + decoding, checks, logging); ``transport`` = round trip − service is ZeroMQ (or the
+UDP socket), the kernel, the service's reply encoding and the client's encoding/decoding.
+``--moving``: every tick streams the tray's absolute pose on a 1 cm circle (``plain``: the
+service's fast path; ``full``: the same target with ``timing: quintic``, its default, which
+sends the tick through the full validation: the two side by side, same run).
 
 **In-service against in-process, same run:** the client holds the same ControlStep (same spec,
 same controller) and, after every block of ``--block`` ticks, replays that block's Θ through it
@@ -81,26 +85,28 @@ def _serve(spec: Path, controller: str, realtime: int | None, spin_us: int = 0,
 CIRCLE_M, CIRCLE_S = 0.01, 2.0
 
 
-def moving_target(s, t: float) -> dict:
-    """The tray_pose target at time t [s]: the spec's, its position on the --moving circle."""
+def moving_target(s, t: float, full: bool = False) -> dict:
+    """The tray_pose target at time t [s]: the spec's, its position on the --moving circle.
+    ``full``: with ``timing: quintic`` (the default, so the same target) added, which the
+    service's fast path does not take: the tick then goes through the full validation."""
     base = next(ts.target for ts in s.spec.tasks if ts.name == "tray_pose")
     x, y, z = base.position
     a = 2 * np.pi * t / CIRCLE_S
-    return {"tray_pose": {"position": [x + CIRCLE_M * float(np.cos(a)), y + CIRCLE_M * float(np.sin(a)), z],
-                          "rpy": list(base.rpy)}}
+    target = {"position": [x + CIRCLE_M * float(np.cos(a)), y + CIRCLE_M * float(np.sin(a)), z], "rpy": list(base.rpy)}
+    return {"tray_pose": {**target, "timing": "quintic"} if full else target}
 
 
 def bench(rate: float, ticks: int, controller: str, warmup: int, directory: Path, realtime: int | None = None,
-          spin_us: int = 0, block: int = 200, transport: str = "tcp", moving: bool = False) -> dict:
+          spin_us: int = 0, block: int = 200, transport: str = "tcp", moving: str | None = None) -> dict:
     """Round-trip and compute times [µs] of ``ticks`` ticks sent at ``rate`` [Hz], and the same
     ControlStep's tick in this process on the same Θ (replayed back to back after each block).
-    ``moving``: every tick carries a tray_pose target (:func:`moving_target`); the in-process
-    replay sets the same target (``ControlStep.set_target``, untimed) before each step."""
+    ``moving`` ("plain" or "full"): every tick carries a tray_pose target (:func:`moving_target`);
+    the in-process replay sets the same target (``ControlStep.set_target``, untimed) before each step."""
     spec = _spec_at(rate, directory)
     s = load_scenario(spec)
     local = s.control_step(controller)  # the service's controller, in this process
     proc, endpoint = _serve(spec, controller, realtime, spin_us, transport)
-    aim = (lambda t: moving_target(s, t)) if moving else (lambda t: None)
+    aim = (lambda t: moving_target(s, t, moving == "full")) if moving else (lambda t: None)
 
     def local_tick(theta, t):
         for name, target in (aim(t) or {}).items():
@@ -174,30 +180,33 @@ def main() -> None:
                         help="the service's --spin-us; several values run one after the other per rate")
     parser.add_argument("--transport", nargs="+", default=["tcp"], choices=sorted(BINDS),
                         help="the service's --bind scheme (loopback); several run one after the other per rate")
-    parser.add_argument("--moving", action="store_true", help="every tick carries a new tray_pose target "
-                        f"(its position on a {CIRCLE_M * 100:g} cm circle, one turn per {CIRCLE_S:g} s)")
+    parser.add_argument("--moving", nargs="*", choices=["plain", "full"], default=None,
+                        help="every tick carries a new tray_pose target (its position on a "
+                             f"{CIRCLE_M * 100:g} cm circle, one turn per {CIRCLE_S:g} s): plain (the default: the "
+                             "fast path) and/or full (the same target with timing: quintic, the full validation)")
     parser.add_argument("--json", action="store_true", help="print JSON instead of the table")
     args = parser.parse_args()
     yard = yardstick_us()
     with tempfile.TemporaryDirectory() as tmp:
-        rows = [bench(r, args.ticks, args.controller, args.warmup, Path(tmp), args.realtime, spin, args.block, tr,
-                      args.moving) for r in args.rates for tr in args.transport for spin in args.spin_us]
+        moving = [None] if args.moving is None else (args.moving or ["plain"])
+        rows = [bench(r, args.ticks, args.controller, args.warmup, Path(tmp), args.realtime, spin, args.block, tr, mv)
+                for r in args.rates for tr in args.transport for spin in args.spin_us for mv in moving]
     yard_end = yardstick_us()
     if args.json:
         print(json.dumps({"spec": str(SPEC), "loopback": True, "yardstick_us": [yard, yard_end], "results": rows},
                          indent=2))
         return
     rt = f", SCHED_FIFO {args.realtime}" if args.realtime is not None else ""
-    rt += ", a tray_pose target every tick (--moving)" if args.moving else ""
+    rt += ", a tray_pose target every tick (--moving)" if args.moving is not None else ""
     t = Table(title=f"cdtsqp serve round trip on loopback: nao_tray, {args.controller}, {args.ticks} ticks per rate{rt}; "
                     f"yardstick {yard:.1f} / {yard_end:.1f} µs (start / end)")
-    for col in ("rate [Hz]", "transport", "spin [µs]", "round trip p50 / p99 / max [µs]", "compute p50 / p99 [µs]",
+    for col in ("rate [Hz]", "transport", "targets", "spin [µs]", "round trip p50 / p99 / max [µs]", "compute p50 / p99 [µs]",
                 "in-process step p50 / p99 [µs]", "in-service ÷ in-process", "service p50 / p99 [µs]",
                 "transport p50 / p99 [µs]", "late sends", "achieved [Hz]", "load"):
         t.add_column(col, justify="right")
     for r in rows:
         a, c, i, v, x = (r[k] for k in ("round_trip_us", "compute_us", "in_process_us", "service_us", "transport_us"))
-        t.add_row(f"{r['rate_hz']:g}", r["transport"], str(r["spin_us"]), f"{a['p50']:.0f} / {a['p99']:.0f} / {a['max']:.0f}",
+        t.add_row(f"{r['rate_hz']:g}", r["transport"], r["moving"] or "none", str(r["spin_us"]), f"{a['p50']:.0f} / {a['p99']:.0f} / {a['max']:.0f}",
                   f"{c['p50']:.0f} / {c['p99']:.0f}", f"{i['p50']:.0f} / {i['p99']:.0f}", f"{r['step_ratio']:.2f}",
                   f"{v['p50']:.0f} / {v['p99']:.0f}", f"{x['p50']:.0f} / {x['p99']:.0f}", str(r["late_sends"]),
                   f"{r['achieved_hz']:.1f}", f"{r['load'][0]:.1f}–{r['load'][1]:.1f}")

@@ -98,14 +98,15 @@ def _output_paths(s: Scenario, names: list[str], rrd: Path | None, out: Path | N
 
 
 def _check_via(via: str) -> str:
-    """A ZeroMQ endpoint the client can connect to: tcp://HOST:PORT or ipc://PATH."""
+    """An endpoint the client can connect to: tcp://HOST:PORT, ipc://PATH or udp://HOST:PORT."""
     import re
 
     from cdtsqp.errors import InputError
 
-    m = re.fullmatch(r"tcp://([^\s:/]+|\[[0-9A-Fa-f:.]+\]):(\d{1,5})|ipc://\S+", via)
+    m = re.fullmatch(r"(?:tcp|udp)://([^\s:/]+|\[[0-9A-Fa-f:.]+\]):(\d{1,5})|ipc://\S+", via)
     if not m or (m.group(2) and not 0 < int(m.group(2)) < 65536):
-        raise InputError("--via", "", "a `cdtsqp serve` endpoint: tcp://HOST:PORT (or ipc://PATH)", repr(via))
+        raise InputError("--via", "", "a `cdtsqp serve` endpoint: tcp://HOST:PORT (or ipc://PATH, "
+                                      "udp://127.0.0.1:PORT)", repr(via))
     return via
 
 
@@ -137,7 +138,7 @@ def run(
     no_log: Annotated[bool, typer.Option("--no-log", help="write no recording")] = False,
     spawn: Annotated[bool, typer.Option("--spawn", help="open the Rerun viewer on the recording")] = False,
     via: Annotated[Optional[str], typer.Option("--via", help="compute the commands in a `cdtsqp serve` at this "
-                                               "endpoint (tcp://...); the simulator is the robot")] = None,
+                                               "endpoint (tcp://..., udp://...); the simulator is the robot")] = None,
     force: Annotated[bool, typer.Option("--force", help="replace recordings that already exist")] = False,
     wide: Wide = False,
 ) -> None:

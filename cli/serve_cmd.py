@@ -19,8 +19,9 @@ MAX_FRAME = 64 * 1024
 
 def serve(
     spec: Spec,
-    bind: Annotated[str, typer.Option("--bind", help="ZeroMQ endpoint to listen on (tcp://HOST:PORT; "
-                                                     "PORT * picks a free one)")] = DEFAULT_BIND,
+    bind: Annotated[str, typer.Option("--bind", help="endpoint to listen on: tcp://HOST:PORT or ipc://PATH "
+                                                     "(ZeroMQ), udp://127.0.0.1:PORT (datagrams, loopback only, "
+                                                     "the lowest latency); PORT * picks a free one")] = DEFAULT_BIND,
     allow_remote: Annotated[bool, typer.Option("--allow-remote", help="allow a --bind address other than "
                                                                       "loopback (anyone who reaches it can command)")] = False,
     controller: Annotated[Optional[str], typer.Option("--controller", "-c", help="default controller of a "
@@ -44,7 +45,7 @@ def serve(
     spin_us: Annotated[int, typer.Option("--spin-us", min=0, max=100_000, help="after each reply, poll without "
                                          "sleeping for up to this many µs (keeps a core busy; 0: off)")] = 0,
 ) -> None:
-    """Serve a spec's controllers over ZeroMQ + MessagePack (protocol: docs/protocol.md).
+    """Serve a spec's controllers over ZeroMQ or UDP + MessagePack (protocol: docs/protocol.md).
 
     Prints one line `listening on ENDPOINT` on stdout when ready; SIGINT/SIGTERM stop it after
     every open session's recording is written (exit 0).

@@ -6,6 +6,7 @@ ControlStep), the same error codes for bad frames, and the loopback rule (udp://
 
 from __future__ import annotations
 
+import json
 import os
 import socket
 import threading
@@ -30,6 +31,7 @@ from cdtsqp.service.transport import parse_udp
 
 ROOT = Path(__file__).resolve().parents[1]
 TRAY = ROOT / "tasks" / "nao_tray.yaml"
+TIMINGS = {"tick_us_median", "tick_us_p99", "solve_us_median", "solve_us_p99"}
 
 
 @pytest.fixture(scope="module")
@@ -125,3 +127,36 @@ def test_udp_client_without_a_service_fails_fast():
     with pytest.raises(ServiceError, match="nothing listens|no reply"):
         Client(f"udp://127.0.0.1:{port}", timeout=3).hello("nao_h25", [])
     assert time.monotonic() - t0 < 2.9  # the kernel's refusal, not the timeout
+
+
+def test_cli_serves_udp_and_runs_via_it(short_tray, tmp_path):
+    """`cdtsqp serve --bind udp://127.0.0.1:*` in a subprocess; `cdtsqp run --via` that endpoint
+    gives the in-process run's summary; a bad udp --via is exit 2 naming the option."""
+    import selectors
+    import signal
+    import subprocess
+    import sys
+
+    spec = short_tray.path
+    proc = subprocess.Popen([sys.executable, "-c", "from cdtsqp.cli.main import app; app()", "serve", str(spec),
+                             "--bind", "udp://127.0.0.1:*", "--no-log", "--quiet"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    try:
+        sel = selectors.DefaultSelector()
+        sel.register(proc.stdout, selectors.EVENT_READ)
+        assert sel.select(timeout=60), proc.stderr.read() if proc.poll() is not None else "no start line"
+        line = proc.stdout.readline()
+        assert line.startswith("listening on udp://127.0.0.1:"), line
+        endpoint = line.split()[2]
+        cli = CliRunner()
+        args = ["run", str(spec), "-c", "qp-sri", "--no-log", "--json"]
+        via, local = cli.invoke(app, args + ["--via", endpoint]), cli.invoke(app, args)
+        assert via.exit_code == 0 and local.exit_code == 0, via.output + local.output
+        for x, y in zip(json.loads(via.stdout)["runs"], json.loads(local.stdout)["runs"]):
+            sx, sy = ({k: v for k, v in r["summary"].items() if k not in TIMINGS} for r in (x, y))
+            assert sx == sy
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(60) == 0
+    r = CliRunner().invoke(app, ["run", str(spec), "-c", "qp-sri", "--no-log", "--via", "udp://127.0.0.1"])
+    assert r.exit_code == 2 and "--via" in r.output

@@ -22,7 +22,7 @@ from enum import IntEnum
 from typing import Annotated, Any, Literal, NamedTuple, Union
 
 import msgpack
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from cdtsqp.data.numbers import ANGLE_MAX
 from cdtsqp.scenario.spec import Target
@@ -341,7 +341,7 @@ def fast_targets(raw: Any) -> dict[str, Target] | None:
     """The ``targets`` of a tick when every one is a plain constant pose-like target — keys among
     position [m], quaternion, rpy [rad], distance [m] (and ``relative: false``), floats of their
     exact types, finite, inside the bounds and the unit norm the :class:`Target` model checks —
-    as Targets built without the model (equal to what it gives); else None (the full path)."""
+    as Targets; else None (the full path: the NaN walk, the Tick model, its error replies)."""
     if type(raw) is not dict or not raw:
         return None
     out = {}
@@ -355,8 +355,10 @@ def fast_targets(raw: Any) -> dict[str, Target] | None:
         if quat is not None and not (_floats(quat, 4, MAX_TARGET_VALUE)
                                      and abs(sum(x * x for x in quat) ** 0.5 - 1.0) <= 1e-6):  # Target._unit
             return None
-        fields = {k: x for k, x in v.items() if x is not None}
-        out[name] = Target.model_construct(**fields)
+        try:  # pydantic's validation of a checked map is quicker than its model_construct (pure Python)
+            out[name] = Target.model_validate(v)
+        except ValidationError:  # not expected after the checks above: the full path words it
+            return None
     return out
 
 

@@ -17,6 +17,7 @@ from cdtsqp.control.closed_form import ClosedFormController
 from cdtsqp.control.config import ClosedFormConfig, QpConfig
 from cdtsqp.control.qp import QpController
 from cdtsqp.control.step import ControlStep
+from cdtsqp.limits.velocity_box import VelocityBox
 from cdtsqp.scenario.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -113,13 +114,16 @@ QP = {
 }
 
 
-def _compare_qp(sc, cfg: dict, seed: int, tol: float) -> tuple[int, int]:
-    """Strict QP, shortcut on both levels vs the solver path, at random Θ (small steps after
-    each jump). Returns (ticks, ticks the shortcut took)."""
+def _compare_qp(sc, cfg: dict, seed: int, tol: float, v_scale: float = 1.0) -> tuple[int, int, int]:
+    """Strict QP, compiled (shortcut or active set, both levels) vs the solver path, at random Θ
+    (small steps after each jump), the velocity limits scaled by ``v_scale`` (small: more bounds
+    active). Returns (ticks, ticks the shortcut took, ticks the compiled active set took)."""
     config = QpConfig.model_validate({"type": "qp", "priority": "strict", **cfg})
     fast, ref = QpController("fast", config), QpController("ref", config, reference=True)
     mk = lambda c: ControlStep(sc.robot, list(sc.tasks), c, sc.dt, chi=sc.chi, groups=sc.groups)  # noqa: E731
     a_step, b_step = mk(fast), mk(ref)
+    for step in (a_step, b_step):
+        step.box = VelocityBox(sc.robot.q_min, sc.robot.q_max, v_scale * sc.robot.v_max, sc.dt)
     rng = np.random.default_rng(seed)
     lo, hi = sc.robot.q_min, sc.robot.q_max
     ticks = 0
@@ -129,23 +133,40 @@ def _compare_qp(sc, cfg: dict, seed: int, tol: float) -> tuple[int, int]:
             a, b = a_step(theta).command, b_step(theta).command
             assert a.fallback == b.fallback
             scale = max(1.0, float(np.abs(b.qdot).max()))
-            # shortcut on both levels, level 0 by the kernel and level 1 by the solver, or both by
-            # the solver: the solver path's answer to its tolerance
+            # shortcut or active set on both levels, level 0 by the kernel and level 1 by the
+            # solver, or both by the solver: the solver path's answer to its tolerance
             assert float(np.abs(a.qdot - b.qdot).max()) <= tol * scale
             assert a.sigma_min == pytest.approx(b.sigma_min, rel=1e-10, abs=1e-14)
             assert a.damping == pytest.approx(b.damping, rel=1e-8, abs=1e-14)
             theta = np.clip(theta + 1e-3 * rng.standard_normal(theta.shape[0]), lo, hi)
             ticks += 1
-    return ticks, fast.shortcut_ticks
+    return ticks, fast.shortcut_ticks, fast.active_set_ticks
 
 
 @pytest.mark.parametrize("damping", list(QP))
 def test_strict_qp_shortcut_is_the_solvers_answer(nao, panda, damping):
     total = taken = 0
     for sc, seed in ((nao, 6), (panda, 7)):
-        t, k = _compare_qp(sc, QP[damping], seed, tol=1e-7)
+        t, k, _ = _compare_qp(sc, QP[damping], seed, tol=1e-7)
         total, taken = total + t, taken + k
     assert taken >= 5 and total - taken >= 1 or taken == total  # both branches seen (random Θ: big errors hit the box)
+
+
+@pytest.mark.parametrize("solver", ["daqp", "quadprog"])
+@pytest.mark.parametrize("damping", list(QP))
+def test_strict_qp_active_set_is_the_solvers_answer(nao, panda, damping, solver):
+    """With a tight velocity box (a fifth of the limits) most ticks have bounds active at one level
+    or both: the compiled active set (cdtsqp/control/active_set.py) gives the active-set solvers'
+    answer, and does answer (it is not the solver path in disguise)."""
+    for sc, seed in ((nao, 9), (panda, 10)):
+        ticks, shortcut, active = _compare_qp(sc, {**QP[damping], "solver": solver}, seed, tol=1e-7, v_scale=0.2)
+        assert active >= ticks // 3, (sc.spec.name if hasattr(sc, "spec") else sc, ticks, shortcut, active)
+
+
+def test_iterative_solver_keeps_its_levels(panda):
+    """A user who picked an iterative solver gets it: the compiled active set stands aside."""
+    _, _, active = _compare_qp(panda, {**QP["sri"], "solver": "proxqp"}, seed=11, tol=1e-6, v_scale=0.2)
+    assert active == 0
 
 
 # ------------------------------------------------------------------ grouping and χ, compiled

@@ -33,6 +33,8 @@ from cdtsqp.limits.constraint import StackedRows, rows_inside
 EPS_REG = 1e-12  # isotropic regulariser where H is singular, relative to trace(AᵀA)/n  [1]
 EPS_NULL = 1e-6  # regulariser on the level's own null directions W, relative to σ_1²  [1]
 SHORTCUT_MARGIN = 1e-12  # distance to a constraint under which the unconstrained optimum is not trusted  [rad/s]
+STRICT_SLACK = 1e-7  # widening of the rows lb − q̇ ≤ Z y ≤ ub − q̇ (clipped away at the end, cdtsqp/control/qp.py)  [rad/s]
+BOUND_TOL = 1e-6  # largest box (or row) violation accepted, the box's clipped  [rad/s]
 
 
 def admissible(x: np.ndarray, lb: np.ndarray, ub: np.ndarray, rows: StackedRows | None) -> bool:

@@ -55,8 +55,11 @@ soft stack with λ²I or β²I in D). It agrees with the solvers to their own ac
 Strict shortcut: with two levels and no general rows, both levels' unconstrained optima (level 1's
 on its projected ``A₁ Z``, with its damping and regulariser) are one compiled call
 (cdtsqp/control/strict_qp.py); when both lie inside the box by SHORTCUT_MARGIN they are the
-levels' QP solutions and no solver runs; otherwise the levels below go to the solvers as written
-above (``QpController(reference=True)`` always does: the reference the shortcut is tested against).
+levels' QP solutions and no solver runs. A level whose optimum leaves the box is solved in the
+same call by the compiled active set (cdtsqp/control/active_set.py) when the solver is an
+active-set one (daqp, quadprog); else, or if the active set gives up, the levels go to the
+solvers as written above (``QpController(reference=True)`` always does: the reference the
+compiled path is tested against; docs/design.md §5.4).
 
 Per tick, only what changes is computed: buffers are kept per level, and where H is level 0's
 own ``AᵀA + D`` its spectrum is known from the SVD (``_cond``), so daqp may skip its refinement
@@ -84,9 +87,11 @@ from cdtsqp.control.inversions import (
 )
 from cdtsqp.control.jacobi import WarmSvd
 from cdtsqp.control.optimum import (  # noqa: F401 - SHORTCUT_MARGIN: re-exported, part of the QP's policy
+    BOUND_TOL,
     EPS_NULL,
     EPS_REG,
     SHORTCUT_MARGIN,
+    STRICT_SLACK,
     admissible,
     fused_optimum,
     optimum_from_cholesky,
@@ -105,8 +110,6 @@ from cdtsqp.limits.constraint import (
 from cdtsqp.tasks.terms import TaskTerms
 
 NO_REG = (0.0, 0.0, None)
-STRICT_SLACK = 1e-7  # widening of the rows lb − q̇ ≤ Z y ≤ ub − q̇ (clipped away at the end)  [rad/s]
-BOUND_TOL = 1e-6  # largest box (or row) violation accepted, the box's clipped  [rad/s]
 BAD_BOX = "invalid velocity box (need lb ≤ ub, shape (n,))"
 RELAX_LEVEL = -1  # the solver slot of the relaxed QP (control/relax.py)
 
@@ -148,6 +151,7 @@ class QpController:
         self.config = config
         self.reference = reference  # True: strict levels always through the Python path below (the reference)
         self.shortcut_ticks = 0  # strict ticks solved without a solver (cdtsqp/control/strict_qp.py)
+        self.active_set_ticks = 0  # strict ticks with an active bound solved by the compiled active set (same module)
         self.method = config.method()  # None, Dls or Sri
         self._factory = solver_factory or (lambda: make_solver(config.solver, config.tolerance))
         self._fallback = Dls(config.lambda_)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from cdtsqp.control.active_set import active_set_qp
 from cdtsqp.control.inversions import PINV, RCOND, TSVD, filter_code, filtered_product
 from cdtsqp.control.jacobi import MAX_SWEEPS, TOL, abt, jacobi_svd
 
@@ -171,15 +172,16 @@ DONE, LEVEL0, DECLINED = 0, 1, 2  # strict_qp: both levels solved; level 0 only;
 
 
 @njit(cache=True, nogil=True)
-def level_optimum(U, s, Vt, r, d, damping, lam, lam_max, mu, beta, zq, eps_reg, eps_null):
-    """``(y, λ on v_min)``: the unconstrained optimum of one strict level's QP (cdtsqp/control/qp.py),
+def level_diagonal(U, s, Vt, r, d, damping, lam, lam_max, mu, beta, zq, eps_reg, eps_null):
+    """``(h, c, λ on v_min)``: one strict level's QP (cdtsqp/control/qp.py) in the basis of its
+    right singular vectors, ``min ½ Σ h_i z_i² − cᵀz`` with ``y = Vtᵀ z``: the QP
     ``min ½‖M y − r‖² + ½ yᵀ D y`` plus, where D leaves H singular (none, sri with β = 0), the
     regulariser ``½ (q̇_prev + Z y)ᵀ Z R Zᵀ (q̇_prev + Z y)``, ``R = ε₁ I + ε₂ W Wᵀ`` with
     ``zq = Zᵀ q̇_prev`` (0 on level 0), from M's SVD ``U diag(s) Vt`` (Vt: all k rows).
 
-    In the basis V, ``H = diag(h_i)``, ``h_i = σ_i² + floor + λ_SRI² [i = d] + ε₂ [i > d]`` and
-    ``−g = V (σ_i u_iᵀ r − ε₁ v_iᵀ zq − ε₂ [i > d] v_iᵀ zq)``: optimum.optimum_from_svd with the
-    regulariser's linear term of a lower level (the same D, ε₁ and ε₂ as QpController._damping)."""
+    ``h_i = σ_i² + floor + λ_SRI² [i = d] + ε₂ [i > d]`` and
+    ``c_i = σ_i u_iᵀ r − ε₁ v_iᵀ zq − ε₂ [i > d] v_iᵀ zq``: the same D, ε₁ and ε₂ as
+    QpController._damping (optimum.optimum_from_svd, with the regulariser's linear term of a lower level)."""
     k = Vt.shape[0]
     p = s.shape[0]
     lam_v = 0.0  # extra λ² on v_d (sri)
@@ -202,27 +204,33 @@ def level_optimum(U, s, Vt, r, d, damping, lam, lam_max, mu, beta, zq, eps_reg, 
             floor = eps1
             if d < k:
                 eps2 = eps_null * s[0] * s[0]
-    y = np.zeros(k)
+    h = np.empty(k)
+    c = np.empty(k)
     for i in range(k):
-        h = floor + (s[i] * s[i] if i < p else 0.0)
+        hi = floor + (s[i] * s[i] if i < p else 0.0)
         if i == d - 1:
-            h += lam_v
+            hi += lam_v
         if i >= d:
-            h += eps2
-        c = 0.0
+            hi += eps2
+        ci = 0.0
         if i < p:
             for j in range(U.shape[0]):
-                c += U[j, i] * r[j]
-            c *= s[i]
+                ci += U[j, i] * r[j]
+            ci *= s[i]
         if eps1 > 0.0:
             vz = 0.0
             for j in range(k):
                 vz += Vt[i, j] * zq[j]
-            c -= (eps1 + (eps2 if i >= d else 0.0)) * vz
-        c /= h
-        for j in range(k):
-            y[j] += c * Vt[i, j]
-    return y, lam_out
+            ci -= (eps1 + (eps2 if i >= d else 0.0)) * vz
+        h[i], c[i] = hi, ci
+    return h, c, lam_out
+
+
+@njit(cache=True, nogil=True)
+def level_optimum(U, s, Vt, r, d, damping, lam, lam_max, mu, beta, zq, eps_reg, eps_null):
+    """``(y, λ on v_min)``: the unconstrained optimum ``Vtᵀ (c / h)`` of :func:`level_diagonal`'s QP."""
+    h, c, lam_out = level_diagonal(U, s, Vt, r, d, damping, lam, lam_max, mu, beta, zq, eps_reg, eps_null)
+    return _atv(Vt, c / h), lam_out
 
 
 @njit(cache=True, nogil=True)
@@ -234,26 +242,97 @@ def _inside(x, lb, ub, margin):
 
 
 @njit(cache=True, nogil=True)
+def _level0_box(h, c, Vt, lb, ub):
+    """``(q̇, ok, iterations)``: level 0's QP on the box ``lb ≤ Vtᵀ z ≤ ub`` by the active set
+    (cdtsqp/control/active_set.py), from its optimum clipped into the box, the clipped joints
+    in the first working set."""
+    n = Vt.shape[1]
+    q = _atv(Vt, c / h)
+    start = np.zeros(n, dtype=np.int64)
+    for j in range(n):
+        if q[j] < lb[j]:
+            q[j], start[j] = lb[j], -1
+        elif q[j] > ub[j]:
+            q[j], start[j] = ub[j], 1
+    z, ok, it = active_set_qp(h, c, Vt.T.copy(), lb, ub, _av(Vt, q), start)
+    return _atv(Vt, z), ok, it
+
+
+@njit(cache=True, nogil=True)
+def _level1_rows(h, c, V1, Zt, q, lb, ub, slack):
+    """``(Z y, ok, iterations)``: level 1's QP on the rows ``lb − q̇₀ ≤ Z y ≤ ub − q̇₀``, relaxed to
+    contain y = 0 and widened by ``slack`` (cdtsqp/control/qp.py), by the active set from y = 0."""
+    n = Zt.shape[1]
+    lo = np.empty(n)
+    hi = np.empty(n)
+    for j in range(n):
+        lo[j] = min(lb[j] - q[j], 0.0) - slack
+        hi[j] = max(ub[j] - q[j], 0.0) + slack
+    k = h.shape[0]
+    G = np.zeros((n, k))  # (Vt₁ Zᵀ)ᵀ: row j of Z in the level's singular basis (y = Vt₁ᵀ z)
+    for i in range(k):
+        for a in range(k):
+            v = V1[i, a]
+            for j in range(n):
+                G[j, i] += v * Zt[a, j]
+    z, ok, it = active_set_qp(h, c, G, lo, hi, np.zeros(k), np.zeros(n, dtype=np.int64))
+    return _atv(Zt, _atv(V1, z)), ok, it
+
+
+@njit(cache=True, nogil=True)
+def _positive(h):
+    for i in range(h.shape[0]):
+        if not h[i] > 0.0:
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def _into_box(q, lb, ub, tol):
+    """q clipped into the box, and whether it was inside it by ``tol`` (QpController._finish)."""
+    out = q.copy()
+    for i in range(q.shape[0]):
+        if q[i] < lb[i]:
+            if lb[i] - q[i] > tol:
+                return out, False
+            out[i] = lb[i]
+        elif q[i] > ub[i]:
+            if q[i] - ub[i] > tol:
+                return out, False
+            out[i] = ub[i]
+    return out, True
+
+
+@njit(cache=True, nogil=True)
 def strict_qp(A0, b0, d0, Vt_state, reorth, A1, b1, dof1, lb, ub,
-              damping, lam, lam_max, mu, beta, eps_reg, eps_null, margin):
-    """The strict QP of two levels (cdtsqp/control/qp.py) when no inequality is active, in one call.
+              damping, lam, lam_max, mu, beta, eps_reg, eps_null, margin, slack, bound_tol, bounds):
+    """The strict QP of two levels on the box (cdtsqp/control/qp.py) in one call.
 
     Level 0: its optimum from the warm SVD of A0; level 1 (``dof1`` > 0, skipped if 0): the
     projected ``M = A1 Z`` (Z = level 0's V past its rank d0), ``r = b1 − A1 q̇``, its optimum from
-    a Jacobi SVD of M with the level's own damping, ``q̇ += Z y``. Every level's optimum must lie
-    inside the box by ``margin`` (then it is that level's QP solution). Returns
-    ``(q̇, code, σ_min, λ, V)``: code DONE (q̇ the command), LEVEL0 (q̇ level 0's solution, V its
-    right singular vectors: level 1 has an active bound, the solver goes on from there) or
-    DECLINED (level 0 has an active bound, a sweep failed or a value is not finite). Unless
-    DECLINED, ``Vt_state`` holds A0's new V."""
+    a Jacobi SVD of M with the level's own damping, ``q̇ += Z y``. A level's optimum inside the box
+    by ``margin`` is its QP solution; otherwise (``bounds`` True) the level's QP is solved by the
+    active set (cdtsqp/control/active_set.py), else declined. Returns
+    ``(q̇, code, σ_min, λ, V, iterations)``: code DONE (q̇ the command, clipped into the box as
+    QpController._finish does), LEVEL0 (q̇ level 0's solution, V its right singular vectors:
+    level 1 is left to the solver) or DECLINED (a sweep, an active set or a value failed: the
+    solver path runs from level 0). Unless DECLINED, ``Vt_state`` holds A0's new V."""
     n = A0.shape[1]
     zero = np.zeros(n)
     U, s, Vt, ok = jacobi_svd(A0, Vt_state, TOL, MAX_SWEEPS, reorth, True)
     if not ok:
-        return zero, DECLINED, 0.0, 0.0, Vt
-    q, lam0 = level_optimum(U, s, Vt, b0, d0, damping, lam, lam_max, mu, beta, np.zeros(n), eps_reg, eps_null)
-    if not (_finite(q) and _inside(q, lb, ub, margin)):
-        return zero, DECLINED, 0.0, 0.0, Vt
+        return zero, DECLINED, 0.0, 0.0, Vt, 0
+    h, c, lam0 = level_diagonal(U, s, Vt, b0, d0, damping, lam, lam_max, mu, beta, np.zeros(n), eps_reg, eps_null)
+    q = _atv(Vt, c / h)
+    iters = 0
+    if not _finite(q):
+        return zero, DECLINED, 0.0, 0.0, Vt, 0
+    if not _inside(q, lb, ub, margin):
+        if not (bounds and _positive(h)):
+            return zero, DECLINED, 0.0, 0.0, Vt, 0
+        q, ok, iters = _level0_box(h, c, Vt, lb, ub)
+        if not (ok and _finite(q)):
+            return zero, DECLINED, 0.0, 0.0, Vt, 0
     sigma0 = s[d0 - 1]
     Vt_state[:, :] = Vt
     if dof1 > 0 and d0 < n:
@@ -264,11 +343,22 @@ def strict_qp(A0, b0, d0, Vt_state, reorth, A1, b1, dof1, lb, ub,
         d1 = min(dof1, M.shape[0], k)
         U1, s1, V1, ok1 = jacobi_svd(M, np.eye(k), TOL, MAX_SWEEPS, False, True)
         if not ok1:
-            return q, LEVEL0, sigma0, lam0, Vt
+            return q, LEVEL0, sigma0, lam0, Vt, iters
         zq = _av(Zt, q)
-        y, _ = level_optimum(U1, s1, V1, r, d1, damping, lam, lam_max, mu, beta, zq, eps_reg, eps_null)
-        q1 = q + _atv(Zt, y)
+        h1, c1, _ = level_diagonal(U1, s1, V1, r, d1, damping, lam, lam_max, mu, beta, zq, eps_reg, eps_null)
+        q1 = q + _atv(Zt, _atv(V1, c1 / h1))
         if not (_finite(q1) and _inside(q1, lb, ub, margin)):
-            return q, LEVEL0, sigma0, lam0, Vt
+            if not (bounds and _positive(h1)):
+                return q, LEVEL0, sigma0, lam0, Vt, iters
+            step, ok1, it1 = _level1_rows(h1, c1, V1, Zt, q, lb, ub, slack)
+            if not ok1:
+                return q, LEVEL0, sigma0, lam0, Vt, iters
+            q1 = q + step
+            iters += it1
+            if not _finite(q1):
+                return q, LEVEL0, sigma0, lam0, Vt, iters
         q = q1
-    return q, DONE, sigma0, lam0, Vt
+    q, ok = _into_box(q, lb, ub, bound_tol)
+    if not ok:
+        return zero, DECLINED, 0.0, 0.0, Vt, 0
+    return q, DONE, sigma0, lam0, Vt, iters

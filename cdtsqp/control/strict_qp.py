@@ -1,22 +1,27 @@
-"""The strict QP's two levels without a solver when no inequality is active (cdtsqp/control/qp.py).
+"""The strict QP's two levels on the box in one compiled call (cdtsqp/control/qp.py).
 
 Level ℓ's QP is ``min ½‖A_ℓ q̇ − b_ℓ‖² + ½ q̇ᵀD q̇`` (level 1 on ``q̇ = q̇₀ + Z y``); H is positive
 definite, so when the unconstrained optimum of each level lies inside the box (by
 SHORTCUT_MARGIN) it is that level's solution (the argument of cdtsqp/control/optimum.py, level
 by level). :func:`cdtsqp.control.strict_kernel.strict_qp` computes both in one compiled call: the
-warm SVD of A₀, Z, ``A₁ Z``, its SVD, both optima. Tested against the solver path to the
-solver's tolerance (tests/test_strict_kernel.py).
+warm SVD of A₀, Z, ``A₁ Z``, its SVD, both optima; a level whose optimum leaves the box is
+solved there by the active set (cdtsqp/control/active_set.py), when the configured solver is an
+active-set one (daqp, quadprog: their answer, to round-off). An iterative solver the user chose
+(osqp, proxqp, ...) still solves those levels. Tested against the solver path to the solver's
+tolerance (tests/test_strict_kernel.py).
 """
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
 
 from cdtsqp.control.base import Command
 from cdtsqp.control.inversions import Dls, Sri, intrinsic_index
-from cdtsqp.control.optimum import EPS_NULL, EPS_REG, SHORTCUT_MARGIN
+from cdtsqp.control.optimum import BOUND_TOL, EPS_NULL, EPS_REG, SHORTCUT_MARGIN, STRICT_SLACK
+from cdtsqp.control.solvers import EXACT
 from cdtsqp.control.strict_kernel import DONE, LEVEL0, NONE, QP_DLS, QP_SRI, strict_qp
 
 
@@ -31,9 +36,10 @@ def damping_code(method: Dls | Sri | None) -> tuple[int, float, float, float, fl
 
 def strict_shortcut(ctrl: Any, levels: list, chi: float, lb: np.ndarray, ub: np.ndarray
                     ) -> tuple[Command | tuple | None, list]:
-    """``(result, filled)``. result: the strict command of two levels when no bound is active at
-    either; when only level 1 has an active bound, level 0's ``(q̇₀, Z, σ_min, λ, d₀)`` for the
-    solver path to go on from; else None (the solver path runs from level 0). filled: the levels'
+    """``(result, filled)``. result: the strict command of two levels (bounds active or not, with
+    an active-set solver configured); when level 1 is left to the solver, level 0's
+    ``(q̇₀, Z, σ_min, λ, d₀)`` for the solver path to go on from; else None (the solver path runs
+    from level 0). filled: the levels'
     stacks as filled here (views), so the solver path does not fill them again. ``ctrl`` is the
     calling QpController (cdtsqp/control/qp.py, not imported here: it imports this module); its
     stacks and level-0 warm SVD are used as its own path does."""
@@ -49,13 +55,19 @@ def strict_shortcut(ctrl: Any, levels: list, chi: float, lb: np.ndarray, ub: np.
     m, n = A0.shape
     d0 = intrinsic_index(dof0, m, n)
     A0, Vt = ctrl._svd.seed(A0)
-    q, code, sigma, lam, V = strict_qp(A0, b0, d0, Vt, ctrl._svd.reorth, A1, b1, int(dof1), lb, ub,
-                                       *damping_code(ctrl.method), EPS_REG, EPS_NULL, SHORTCUT_MARGIN)
+    t0 = time.perf_counter_ns()
+    q, code, sigma, lam, V, iters = strict_qp(
+        A0, b0, d0, Vt, ctrl._svd.reorth, A1, b1, int(dof1), lb, ub, *damping_code(ctrl.method), EPS_REG, EPS_NULL,
+        SHORTCUT_MARGIN, STRICT_SLACK, BOUND_TOL, ctrl.config.solver in EXACT)
+    solve_us = (time.perf_counter_ns() - t0) * 1e-3 if iters else 0.0  # (the active set is the solver here)
     if code == LEVEL0:
         ctrl._svd.accept(Vt)
         return (q, V[d0:].T, float(sigma), float(lam), d0), filled
     if code != DONE:
         return None, filled
     ctrl._svd.accept(Vt)
-    ctrl.shortcut_ticks += 1
-    return Command(q, float(sigma), float(lam), "ok", False, 0.0, 0), filled
+    if iters:
+        ctrl.active_set_ticks += 1
+    else:
+        ctrl.shortcut_ticks += 1
+    return Command(q, float(sigma), float(lam), "ok", False, solve_us, int(iters)), filled

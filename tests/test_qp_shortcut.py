@@ -53,6 +53,12 @@ def test_shortcut_equals_the_solver(damping, priority, n_secondary):
     # merged soft stack without damping (H = AᵀA + ε₁I) is left to the solver
     if n_secondary == 0 or (priority == "soft" and damping != "none"):
         assert hits >= N_CASES // 3
+    # the bounded cases of one DLS / SRI level, and of two strict levels, were answered by the
+    # compiled active set (cdtsqp/control/active_set.py), not by the solver
+    if (n_secondary == 0 and damping != "none") or (priority == "strict" and n_secondary > 0):
+        assert on.active_set_ticks >= N_CASES // 8, on.active_set_ticks
+    else:
+        assert on.active_set_ticks == 0
 
 
 @pytest.mark.parametrize("damping", ["sri", "dls"])

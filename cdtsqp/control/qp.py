@@ -99,7 +99,7 @@ from cdtsqp.control.optimum import (  # noqa: F401 - SHORTCUT_MARGIN: re-exporte
 )
 from cdtsqp.control.relax import RELAXED, least_relaxation
 from cdtsqp.control.solvers import DaqpSolver, QpResult, QpSolver, make_solver
-from cdtsqp.control.strict_qp import strict_shortcut
+from cdtsqp.control.strict_qp import box_level, compiled_levels, strict_shortcut
 from cdtsqp.errors import InputError
 from cdtsqp.limits.constraint import (
     StackedRows,
@@ -151,7 +151,7 @@ class QpController:
         self.config = config
         self.reference = reference  # True: strict levels always through the Python path below (the reference)
         self.shortcut_ticks = 0  # strict ticks solved without a solver (cdtsqp/control/strict_qp.py)
-        self.active_set_ticks = 0  # strict ticks with an active bound solved by the compiled active set (same module)
+        self.active_set_ticks = 0  # ticks with an active bound solved by the compiled active set (same module)
         self.method = config.method()  # None, Dls or Sri
         self._factory = solver_factory or (lambda: make_solver(config.solver, config.tolerance))
         self._fallback = Dls(config.lambda_)
@@ -295,6 +295,10 @@ class QpController:
             x, sigma_min, lam = fused_optimum(self._svd, A0, dof0, self.method, b)
             if admissible(x, lb, ub, rows):
                 return Command(x, sigma_min, lam, "ok", False, 0.0, 0)
+            if rows is None and compiled_levels(self):  # a bound active: the compiled active set
+                cmd = box_level(self, A0, b0, dof0, lb, ub)
+                if cmd is not None:
+                    return cmd
         d0 = intrinsic_index(dof0, A0.shape[0], n)
         needs_reg = self._needs_reg
         if isinstance(self.method, Sri) or (needs_reg and len(levels) == 1):

@@ -7,8 +7,9 @@ by level). :func:`cdtsqp.control.strict_kernel.strict_qp` computes both in one c
 warm SVD of A₀, Z, ``A₁ Z``, its SVD, both optima; a level whose optimum leaves the box is
 solved there by the active set (cdtsqp/control/active_set.py), when the configured solver is an
 active-set one (daqp, quadprog: their answer, to round-off). An iterative solver the user chose
-(osqp, proxqp, ...) still solves those levels. Tested against the solver path to the solver's
-tolerance (tests/test_strict_kernel.py).
+(osqp, proxqp, ...) still solves those levels. One soft level on the box is the same QP as
+strict level 0 alone (:func:`box_level`). Tested against the solver path to the solver's
+tolerance (tests/test_strict_kernel.py, tests/test_qp_shortcut.py).
 """
 
 from __future__ import annotations
@@ -32,6 +33,30 @@ def damping_code(method: Dls | Sri | None) -> tuple[int, float, float, float, fl
     if isinstance(method, Sri):
         return QP_SRI, 0.0, method.lambda_max, method.mu, method.beta
     return NONE, 0.0, 0.0, 0.0, 0.0
+
+
+def compiled_levels(ctrl: Any) -> bool:
+    """Whether ``ctrl`` (a QpController) solves levels with active bounds by the compiled active set:
+    shortcut on, not the reference, and an active-set solver configured (its answer, to round-off)."""
+    return ctrl.config.shortcut and not ctrl.reference and ctrl.config.solver in EXACT
+
+
+def box_level(ctrl: Any, A: np.ndarray, b: np.ndarray, dof: int, lb: np.ndarray, ub: np.ndarray) -> Command | None:
+    """One soft level on the box (no general rows) by :func:`strict_qp` as a level 0 alone: the
+    command, or None when the kernel declines (the solver path then runs)."""
+    m, n = A.shape
+    d = intrinsic_index(dof, m, n)
+    A, Vt = ctrl._svd.seed(A)
+    t0 = time.perf_counter_ns()
+    q, code, sigma, lam, _, iters = strict_qp(
+        A, b, d, Vt, ctrl._svd.reorth, np.zeros((0, n)), np.zeros(0), 0, lb, ub, *damping_code(ctrl.method), EPS_REG,
+        EPS_NULL, SHORTCUT_MARGIN, STRICT_SLACK, BOUND_TOL, True)
+    if code != DONE:
+        return None
+    ctrl._svd.accept(Vt)
+    ctrl.active_set_ticks += iters > 0
+    return Command(q, float(sigma), float(lam), "ok", False, (time.perf_counter_ns() - t0) * 1e-3 if iters else 0.0,
+                   int(iters))
 
 
 def strict_shortcut(ctrl: Any, levels: list, chi: float, lb: np.ndarray, ub: np.ndarray
@@ -58,7 +83,7 @@ def strict_shortcut(ctrl: Any, levels: list, chi: float, lb: np.ndarray, ub: np.
     t0 = time.perf_counter_ns()
     q, code, sigma, lam, V, iters = strict_qp(
         A0, b0, d0, Vt, ctrl._svd.reorth, A1, b1, int(dof1), lb, ub, *damping_code(ctrl.method), EPS_REG, EPS_NULL,
-        SHORTCUT_MARGIN, STRICT_SLACK, BOUND_TOL, ctrl.config.solver in EXACT)
+        SHORTCUT_MARGIN, STRICT_SLACK, BOUND_TOL, compiled_levels(ctrl))
     solve_us = (time.perf_counter_ns() - t0) * 1e-3 if iters else 0.0  # (the active set is the solver here)
     if code == LEVEL0:
         ctrl._svd.accept(Vt)

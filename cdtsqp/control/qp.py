@@ -43,46 +43,38 @@ returned: the configured fallback is (dls: closed-form DLS clipped to the box; z
 with the solver status. The fallback ignores the general rows (it is the closed-form law).
 Box violations ≤ BOUND_TOL (iterative solvers' tolerance) are clipped into the box.
 
-Shortcut (QpConfig.shortcut, on by default): H is positive definite, so when the unconstrained
-optimum −H⁻¹g satisfies the box and every row with a margin (``optimum.admissible``) it is the
-QP's solution and no solver is called (solve_us = 0, status "ok"). It is computed by one of
-three routes, each one function of cdtsqp/control/optimum.py: ``fused_optimum`` (one soft DLS or
-SRI level: law (7) on the warm SVD, one compiled call), ``optimum_from_svd`` (strict level 0, or
-one soft level with the regulariser: the SVD made for D) and ``optimum_from_cholesky`` (a merged
-soft stack with λ²I or β²I in D). It agrees with the solvers to their own accuracy
-(tests/test_qp_shortcut.py, tests/test_constraints.py).
-
-Strict shortcut: with two levels and no general rows, both levels' unconstrained optima (level 1's
-on its projected ``A₁ Z``, with its damping and regulariser) are one compiled call
-(cdtsqp/control/strict_qp.py); when both lie inside the box by SHORTCUT_MARGIN they are the
-levels' QP solutions and no solver runs. A level whose optimum leaves the box is solved in the
-same call by the compiled active set (cdtsqp/control/active_set.py) when the solver is an
-active-set one (daqp, quadprog); else, or if the active set gives up, the levels go to the
-solvers as written above (``QpController(reference=True)`` always does: the reference the
-compiled path is tested against; docs/design.md §5.4).
+Shortcut (QpConfig.shortcut, on by default; docs/design.md §5.4): H is positive definite, so when
+the unconstrained optimum −H⁻¹g satisfies the box and every row with a margin
+(``optimum.admissible``) it is the QP's solution and no solver runs (solve_us = 0, status "ok");
+cdtsqp/control/optimum.py computes it by one of three routes. Two strict levels without general
+rows, and one soft DLS / SRI level, are one compiled call (cdtsqp/control/strict_qp.py): each
+level's optimum, or where it leaves the box and the solver is an active-set one (daqp,
+quadprog), the level solved there by the compiled active set (cdtsqp/control/active_set.py).
+Otherwise, or if the kernel gives up, the solvers run as written above; ``reference=True``
+always takes that path (the reference the compiled one is tested against).
 
 Per tick, only what changes is computed: buffers are kept per level, and where H is level 0's
-own ``AᵀA + D`` its spectrum is known from the SVD (``_cond``), so daqp may skip its refinement
-step (cdtsqp/solvers.py). Every other operation is the same as written above, bit for bit.
+own ``AᵀA + D`` its spectrum is known from the SVD (``damping.cond_bound``), so daqp may skip its refinement
+step (cdtsqp/control/solvers.py). Every other operation is the same as written above, bit for bit.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Callable, NamedTuple, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
 from cdtsqp.control.assembly import LevelStack, all_finite, valid_box
 from cdtsqp.control.base import Command, ControlProblem, check_levels, zero_command
 from cdtsqp.control.config import QpConfig
+from cdtsqp.control.damping import LevelWork, add_damping, level_work
 from cdtsqp.control.inversions import (
     Dls,
     Sri,
     apply_inverse,
     intrinsic_index,
     singular_values,
-    sri_damping,
     svd,
 )
 from cdtsqp.control.jacobi import WarmSvd
@@ -109,7 +101,6 @@ from cdtsqp.limits.constraint import (
 )
 from cdtsqp.tasks.terms import TaskTerms
 
-NO_REG = (0.0, 0.0, None)
 BAD_BOX = "invalid velocity box (need lb ≤ ub, shape (n,))"
 RELAX_LEVEL = -1  # the solver slot of the relaxed QP (control/relax.py)
 
@@ -117,25 +108,6 @@ RELAX_LEVEL = -1  # the solver slot of the relaxed QP (control/relax.py)
 def _marked(cmd: Command, status: str) -> Command:
     """A solved command keeps the status RELAXED when its rows were relaxed (the summary counts it)."""
     return cmd._replace(status=RELAXED) if status == RELAXED and not cmd.fallback else cmd
-
-
-class _Work(NamedTuple):
-    """Per-level buffers kept across ticks."""
-
-    H: np.ndarray  # (k, k) the level's Hessian
-    diag: np.ndarray  # a view on H's diagonal
-    vv: np.ndarray  # (k, k) scratch for λ_SRI² v vᵀ
-
-
-def _cond(s: np.ndarray, d: int, k: int, floor: float, lam2: float) -> float:
-    """Upper bound of cond(H) for ``H = MᵀM + D``, M with k columns, singular values s (descending,
-    σ_i = 0 past len(s)), intrinsic index d, D = floor·I + lam2·v_d v_dᵀ (dls: λ², 0; sri: β², λ_SRI²).
-    In the basis of M's right singular vectors H is diagonal, ``σ_i² + floor + lam2 [i = d]``."""
-    last = float(s[k - 1]) if s.shape[0] >= k else 0.0  # σ_k
-    low = last * last + floor
-    if d == k and lam2 > 0:  # σ_k is the damped one: σ_{k−1}² + floor may be lower
-        low = low + lam2 if k == 1 else min(low + lam2, float(s[k - 2]) ** 2 + floor)
-    return (float(s[0]) ** 2 + floor + lam2) / low
 
 
 class QpController:
@@ -149,7 +121,7 @@ class QpController:
                  reference: bool = False):
         self.name = name
         self.config = config
-        self.reference = reference  # True: strict levels always through the Python path below (the reference)
+        self.reference = reference  # True: strict levels and active bounds always through the Python path below (the reference)
         self.shortcut_ticks = 0  # strict ticks solved without a solver (cdtsqp/control/strict_qp.py)
         self.active_set_ticks = 0  # ticks with an active bound solved by the compiled active set (same module)
         self.method = config.method()  # None, Dls or Sri
@@ -165,7 +137,7 @@ class QpController:
     def reset(self) -> None:
         self._solvers: dict[int, QpSolver] = {}
         self._stacks: dict[int, LevelStack] = {}
-        self._H: dict[int, _Work] = {}
+        self._H: dict[int, LevelWork] = {}
         self._svd = WarmSvd()  # the first level's SVD, seeded by the previous tick's
 
     # -- pieces -------------------------------------------------------------------------------
@@ -195,49 +167,15 @@ class QpController:
             stack = self._stacks[level] = LevelStack()
         return stack
 
-    def _damping(self, s: np.ndarray, Vt: np.ndarray | None, d: int, w: _Work,
+    def _damping(self, s: np.ndarray, Vt: np.ndarray | None, d: int, w: LevelWork,
                  null_reg: bool = True) -> tuple[float, float, tuple, float]:
-        """Add D (and the regulariser where H would be singular) to H = w.H in place.
+        """D (and the regulariser) added to ``w.H`` (cdtsqp/control/damping.py ``add_damping``)."""
+        return add_damping(self.method, s, Vt, d, w, null_reg)
 
-        Returns (σ_min, λ on v_min, reg, cond) with reg = (ε₁, ε₂, W) of the regulariser
-        ``ε₁ I + ε₂ W Wᵀ`` added (ε₁ = 0 if none), W = the level's directions past its rank, and
-        cond an upper bound of cond(H) when H is MᵀM + D of the level's own M (inf otherwise).
-        """
-        H, diag = w.H, w.diag
-        k = H.shape[0]
-        sigma_min = float(s[d - 1]) if d > 0 else 0.0
-        m = self.method
-        if isinstance(m, Dls):
-            lam2 = m.lam * m.lam
-            diag += lam2
-            return sigma_min, m.lam, NO_REG, _cond(s, d, k, lam2, 0.0)
-        lam = 0.0
-        if isinstance(m, Sri):
-            lam = sri_damping(sigma_min, m)
-            if lam > 0:  # H += λ_SRI² v vᵀ, through a preallocated k×k buffer
-                v, vv = Vt[d - 1], w.vv
-                np.multiply.outer(v, v, out=vv)
-                vv *= lam * lam
-                H += vv
-            if m.beta > 0:
-                beta2 = m.beta * m.beta
-                diag += beta2
-                return sigma_min, lam, NO_REG, _cond(s, d, k, beta2, lam * lam)
-        # none (or sri with β = 0): H is singular on a redundant level
-        eps1 = EPS_REG * max(float(diag.sum()) / k, 1e-300)
-        diag += eps1
-        if Vt is None or d >= k or not null_reg:
-            return sigma_min, lam, (eps1, 0.0, None), math.inf
-        W = Vt[d:].T
-        eps2 = EPS_NULL * float(s[0]) ** 2
-        H += eps2 * (W @ W.T)
-        return sigma_min, lam, (eps1, eps2, W), math.inf
-
-    def _work(self, key: int, k: int) -> _Work:
+    def _work(self, key: int, k: int) -> LevelWork:
         w = self._H.get(key)
         if w is None or w.H.shape[0] != k:
-            H = np.empty((k, k))
-            w = self._H[key] = _Work(H, H.reshape(-1)[:: k + 1], np.empty((k, k)))
+            w = self._H[key] = level_work(k)
         return w
 
     @staticmethod

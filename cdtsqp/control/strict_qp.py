@@ -21,7 +21,13 @@ import numpy as np
 
 from cdtsqp.control.base import Command
 from cdtsqp.control.inversions import Dls, Sri, intrinsic_index
-from cdtsqp.control.optimum import BOUND_TOL, EPS_NULL, EPS_REG, SHORTCUT_MARGIN, STRICT_SLACK
+from cdtsqp.control.optimum import (
+    BOUND_TOL,
+    EPS_NULL,
+    EPS_REG,
+    SHORTCUT_MARGIN,
+    STRICT_SLACK,
+)
 from cdtsqp.control.solvers import EXACT
 from cdtsqp.control.strict_kernel import DONE, LEVEL0, NONE, QP_DLS, QP_SRI, strict_qp
 

@@ -131,7 +131,7 @@ class UdpListener:
         bound = self.socket.getsockname()
         self.endpoint = f"udp://{'[' + bound[0] + ']' if family == socket.AF_INET6 else bound[0]}:{bound[1]}"
         self.max_frame = max_frame
-        self._buf = bytearray(max_frame + 1)
+        self._buf = bytearray(min(max_frame, 65535) + 1)  # no UDP payload is longer (MSG_TRUNC tells its size)
         self._view = memoryview(self._buf)
         self._poll = select.poll()
         self._poll.register(self.socket.fileno(), select.POLLIN)

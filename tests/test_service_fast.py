@@ -1,4 +1,4 @@
-"""The service's hot path for ticks (``protocol.fast_tick``) against the full validation it skips.
+"""The service's hot path for ticks (``fastpath.fast_tick``) against the full validation it skips.
 
 ``fast_tick`` may only accept a map that the full path (NaN check, then the ``Tick`` model)
 accepts with the same field values; everything else must go to the full path, so its reply (code
@@ -12,7 +12,8 @@ import random
 
 from pydantic import ValidationError
 
-from cdtsqp.service.protocol import Tick, fast_tick, non_finite_field
+from cdtsqp.service.fastpath import fast_tick
+from cdtsqp.service.protocol import Tick, non_finite_field
 
 _VALUES = [0.0, -1.5, 2.0, 3, True, False, None, "x", math.nan, math.inf, -math.inf, 1e308, 2**63, -1,
            [1.0], {"a": 1.0}, b"raw"]

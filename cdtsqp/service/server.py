@@ -46,7 +46,6 @@ from cdtsqp.service.protocol import (
     REQUESTS,
     SUPPORTED_VERSIONS,
     Bye,
-    FastTick,
     FrameError,
     Hello,
     SetTargets,
@@ -54,9 +53,9 @@ from cdtsqp.service.protocol import (
     Tick,
     decode,
     encode,
-    fast_tick,
     non_finite_field,
 )
+from cdtsqp.service.fastpath import FastTick, fast_tick
 from cdtsqp.service.session import Refused, Session
 from cdtsqp.service.transport import Incoming, listen
 
@@ -209,7 +208,7 @@ class Service:
         try:
             raw = decode(payload, self.config.max_frame)
             kind = raw.get("type")
-            if kind == "tick":  # the hot path: a plainly well-formed tick skips the model (protocol.fast_tick)
+            if kind == "tick":  # the hot path: a plainly well-formed tick skips the model (fastpath.fast_tick)
                 fast = fast_tick(raw)
                 if fast is not None:
                     return self._tick(fast, time.monotonic())

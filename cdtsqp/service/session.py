@@ -30,7 +30,8 @@ from cdtsqp.run.runner import run_meta
 from cdtsqp.scenario.retarget import NonFiniteTarget, retargeted
 from cdtsqp.scenario.scenario import Scenario
 from cdtsqp.scenario.spec import Target
-from cdtsqp.service.protocol import MAX_TARGET_VALUE, MAX_TIME_S, WORKSPACE_M, FastTick, Status, Tick
+from cdtsqp.service.fastpath import FastTick
+from cdtsqp.service.protocol import MAX_TARGET_VALUE, MAX_TIME_S, WORKSPACE_M, Status, Tick
 from cdtsqp.tasks.base import Task
 from cdtsqp.tasks.primitive import PrimitiveTask, target_coefficients
 from cdtsqp.tasks.trajectory import Held, Shifted
@@ -213,7 +214,7 @@ class Session:
 
     def tick(self, msg: Tick | FastTick, now: float) -> dict:
         """The ``command`` reply to a tick (Refused if the tick is bad; then nothing changed).
-        A FastTick's targets (plain ones, protocol.fast_targets) go through their coefficients."""
+        A FastTick's targets (plain ones, fastpath.fast_targets) go through their coefficients."""
         q = self._checked_q(msg)
         tasks = None
         if msg.targets:

@@ -160,3 +160,19 @@ def test_cli_serves_udp_and_runs_via_it(short_tray, tmp_path):
         assert proc.wait(60) == 0
     r = CliRunner().invoke(app, ["run", str(spec), "-c", "qp-sri", "--no-log", "--via", "udp://127.0.0.1"])
     assert r.exit_code == 2 and "--via" in r.output
+
+
+def test_udp_clients_are_their_address_for_the_limits(serving, short_tray):
+    """Two UDP sockets of this machine are one client (127.0.0.1): the per-client session limit holds."""
+    svc = serving("udp://127.0.0.1:*", max_sessions_per_client=1)
+    a, b = Client(svc.endpoint, timeout=5), Client(svc.endpoint, timeout=5)
+    try:
+        a.hello(short_tray.robot.name, short_tray.robot.joint_names)
+        with pytest.raises(ServiceError) as exc:
+            b.hello(short_tray.robot.name, short_tray.robot.joint_names)
+        assert exc.value.status == Status.CLIENT_LIMIT
+        a.bye()
+        b.hello(short_tray.robot.name, short_tray.robot.joint_names)  # the slot is free again
+        assert b.set_targets({"hands_apart": {"distance": 0.25}})["hands_apart"][0] == pytest.approx(0.0625)
+    finally:
+        a.close(), b.close()

@@ -198,25 +198,22 @@ def test_fast_tick_with_targets_accepts_only_what_the_model_accepts_unchanged():
 _TIMES = ("compute_us", "service_us", "solve_us")
 
 
-def test_ticks_with_targets_reply_as_the_full_path(monkeypatch):
-    """Two services, one answering through fast_tick, one with fast_tick off (the full validation
-    for every tick), get the same random ticks with targets: the same reply, field by field (q̇ bit
-    for bit; the same error code and text), and the same session state after each."""
-    from pathlib import Path
-
+def _both_paths(monkeypatch, s, controller: str, targets_of, ticks: int, seed: int) -> tuple[int, int, int, int]:
+    """Two services on scenario ``s``, one answering through fast_tick, one with fast_tick off (the
+    full validation for every tick), get the same random ticks with targets (``targets_of(rng)``):
+    the same reply, field by field (q̇ bit for bit; the same error code and text), and the same task
+    targets after each. Returns (commands, errors, ticks taken fast, targets applied as coefficients)."""
     import numpy as np
 
     import cdtsqp.service.server as server
-    from cdtsqp.scenario.scenario import load_scenario
     from cdtsqp.service.protocol import encode
     from cdtsqp.service.server import Service, ServiceConfig
 
-    s = load_scenario(Path(__file__).resolve().parents[1] / "tasks" / "nao_tray.yaml")
-    cfg = ServiceConfig(bind="tcp://127.0.0.1:*", record=False, controller="qp-sri")
+    cfg = ServiceConfig(bind="tcp://127.0.0.1:*", record=False, controller=controller)
     fast, full = Service(s, cfg), Service(s, cfg)
     hello = encode({"type": "hello", "version": 2, "robot": s.robot.name, "joint_names": list(s.robot.joint_names)})
     sid = {svc: svc._reply(hello)["session"] for svc in (fast, full)}
-    rng, nrng = random.Random(31), np.random.default_rng(31)
+    rng, nrng = random.Random(seed), np.random.default_rng(seed)
     q = s.theta0.copy()
     commands = errors = took_fast = 0
     calls = []
@@ -226,8 +223,8 @@ def test_ticks_with_targets_reply_as_the_full_path(monkeypatch):
     real_plain = session._plain_targets
     monkeypatch.setattr(session, "_plain_targets", lambda t: plain.append(real_plain(t)) or plain[-1])
     try:
-        for seq in range(500):
-            targets = _random_targets(rng, fit=0.9)
+        for seq in range(ticks):
+            targets = targets_of(rng)
             raw = {"type": "tick", "seq": seq, "t": seq * s.dt, "q": (q + nrng.normal(0, 0.01, q.size)).tolist(),
                    "targets": targets, "ref": seq}
             a = fast._reply(encode({**raw, "session": sid[fast]}))
@@ -250,5 +247,51 @@ def test_ticks_with_targets_reply_as_the_full_path(monkeypatch):
                 assert np.array_equal(np.atleast_1d(x.target), np.atleast_1d(y.target))
     finally:
         fast.close(), full.close()
-    applied = sum(p is not None for p in plain)  # ticks whose targets went through their coefficients
+    return commands, errors, took_fast, sum(p is not None for p in plain)
+
+
+def test_ticks_with_targets_reply_as_the_full_path(monkeypatch):
+    from pathlib import Path
+
+    from cdtsqp.scenario.scenario import load_scenario
+
+    s = load_scenario(Path(__file__).resolve().parents[1] / "tasks" / "nao_tray.yaml")
+    commands, errors, took_fast, applied = _both_paths(monkeypatch, s, "qp-sri", lambda rng: _random_targets(rng, 0.9),
+                                                       500, 31)
     assert commands > 130 and errors > 100 and took_fast > 130 and applied > 60, (commands, errors, took_fast, applied)
+
+
+def test_hand_and_frame_targets_reply_as_the_full_path(monkeypatch, tmp_path):
+    """The dual Panda's hand (arm1_pose), frame (frame_orientation on an elbow) and absolute
+    translation tasks, streamed plain targets: the coefficients path keeps the task's primitive
+    (its frame), the full path builds a new one; the replies must still be equal."""
+    from cdtsqp.scenario.scenario import load_scenario
+
+    path = tmp_path / "s.yaml"
+    path.write_text("""
+robot: panda_dual
+dt: 0.01
+duration: 1.0
+tasks:
+  - {name: hand, primitive: arm1_pose, target: {position: [0.0, 0.0, 0.0], rpy: [0.0, 0.0, 0.0], relative: true}, gain: 2.0}
+  - {name: middle, primitive: absolute_translation, target: {position: [0.0, 0.0, 0.0], relative: true}, gain: 2.0}
+  - {name: elbow, primitive: frame_orientation, frame: arm1_link4, target: {quaternion: [1.0, 0.0, 0.0, 0.0],
+     relative: true}, gain: 1.0, priority: 2}
+controllers:
+  qp: {type: qp, damping: dls, lambda: 1.0e-4}
+""")
+    s = load_scenario(path)
+
+    def targets(rng: random.Random) -> dict:
+        def quat() -> list:
+            v = [rng.gauss(0, 1) for _ in range(4)]
+            return [x / math.sqrt(sum(y * y for y in v)) for x in v]
+        rotation = ("quaternion", quat()) if rng.random() < 0.5 else ("rpy", [rng.uniform(-3, 3) for _ in range(3)])
+        out = {"hand": {"position": [rng.uniform(0.2, 0.6), rng.uniform(-0.3, 0.3), rng.uniform(0.2, 0.6)],
+                        rotation[0]: rotation[1]},
+               "middle": {"position": [rng.uniform(0.2, 0.6), 0.0, rng.uniform(0.2, 0.6)]},
+               "elbow": {"quaternion": quat()}}
+        return {k: v for k, v in out.items() if rng.random() < 0.7} or {"middle": out["middle"]}
+
+    commands, errors, took_fast, applied = _both_paths(monkeypatch, s, "qp", targets, 60, 37)
+    assert commands == took_fast == applied == 60 and errors == 0, (commands, errors, took_fast, applied)

@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "cdtsqp"
 # Layers from the bottom up: a module may import its own layer or lower ones, never higher.
 LAYERS = [
-    {"errors", "dq", "data", "version"},
+    {"errors", "dq", "data", "version", "jit"},
     {"robot"},
     {"cdts"},
     {"tasks"},

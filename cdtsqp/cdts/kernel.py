@@ -17,9 +17,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from cdtsqp import dq
+from cdtsqp.jit import njit
 from cdtsqp.robot.kinematics import dq_poses_into
 
 

@@ -20,7 +20,8 @@ caller then runs the solvers).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from cdtsqp.jit import njit
 
 MAX_ITER_FACTOR = 4  # iterations allowed per row and coordinate before giving up  [1]
 PIVOT_TOL = 1e-13  # a Cholesky pivot below this × the largest diagonal entry: the rows are dependent  [1]

@@ -12,8 +12,8 @@ import math
 from typing import NamedTuple, Sequence
 
 import numpy as np
-from numba import njit
 
+from cdtsqp.jit import njit
 from cdtsqp.tasks.terms import TaskTerms
 
 

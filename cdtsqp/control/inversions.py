@@ -28,10 +28,10 @@ from dataclasses import dataclass
 from typing import NamedTuple, Union
 
 import numpy as np
-from numba import njit
 from scipy.linalg import lapack
 
 from cdtsqp.errors import InputError, NumericalError
+from cdtsqp.jit import njit
 
 # Relative rank tolerance of the Moore–Penrose inverse: σ_i ≤ RCOND·σ_1 counts as zero  # [1]
 RCOND = 1e-12

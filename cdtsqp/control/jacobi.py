@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from cdtsqp.control.inversions import (
     Applied,
@@ -37,6 +36,7 @@ from cdtsqp.control.inversions import (
     method_code,
     svd,
 )
+from cdtsqp.jit import njit
 
 # A pair of columns counts as orthogonal when |bᵢ·bⱼ| ≤ TOL·‖bᵢ‖‖bⱼ‖ (≈ LAPACK dgesvj's m·ε)  [1]
 TOL = 1e-14

@@ -20,11 +20,11 @@ reports it (fallbacks, zero commands) exactly as before.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from cdtsqp.control.active_set import active_set_qp
 from cdtsqp.control.inversions import PINV, RCOND, TSVD, filter_code, filtered_product
 from cdtsqp.control.jacobi import MAX_SWEEPS, TOL, abt, jacobi_svd
+from cdtsqp.jit import njit
 
 # rank tolerance of (N_s P)⁺: N_s V_null counts as zero when max|N_s V_null| ≤ SECONDARY_RCOND·max|N_s|  [1]
 SECONDARY_RCOND = 1e-10

@@ -21,9 +21,9 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
-from numba import njit
 
 from cdtsqp.errors import InputError
+from cdtsqp.jit import njit
 from cdtsqp.robot.model import Robot
 
 

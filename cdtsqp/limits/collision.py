@@ -14,8 +14,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from numba import njit
 
+from cdtsqp.jit import njit
 from cdtsqp.limits.bodies import BodyKinematics, Capsule, point_rows
 from cdtsqp.limits.damper import Damper, DistanceConstraint
 from cdtsqp.limits.distance import capsule_box, capsule_pair_into

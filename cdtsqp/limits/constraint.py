@@ -17,9 +17,9 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, NamedTuple, Protocol, Sequence
 
 import numpy as np
-from numba import njit
 
 from cdtsqp.errors import InputError
+from cdtsqp.jit import njit
 
 if TYPE_CHECKING:  # (cdtsqp.cdts imports nothing from here; the annotation alone needs it)
     from cdtsqp.cdts.space import Cdts

@@ -16,7 +16,8 @@ of a constraint.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from cdtsqp.jit import njit
 
 EPS = 1e-12  # squared length below which a segment is a point  [m²]
 

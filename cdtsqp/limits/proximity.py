@@ -8,7 +8,8 @@ a smoothstep in between (scenario ``chi: {type: joint_limit_proximity}``).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from cdtsqp.jit import njit
 
 
 @njit(cache=True, nogil=True)

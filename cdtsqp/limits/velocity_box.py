@@ -16,9 +16,9 @@ the QP infeasible (pink #206).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from cdtsqp.errors import InputError
+from cdtsqp.jit import njit
 
 
 @njit(cache=True, nogil=True)

@@ -22,9 +22,9 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pinocchio as pin
-from numba import njit
 
 from cdtsqp import dq
+from cdtsqp.jit import njit
 from cdtsqp.robot.model import set_theta
 
 if TYPE_CHECKING:

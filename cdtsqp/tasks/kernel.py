@@ -22,10 +22,10 @@ import math
 from typing import NamedTuple, Sequence
 
 import numpy as np
-from numba import njit
 
 from cdtsqp import dq
 from cdtsqp.cdts.kernel import TICK_LAYOUT
+from cdtsqp.jit import njit
 from cdtsqp.tasks.base import Task
 from cdtsqp.tasks.plan import DIFFERENCE, DISTANCE, INVARIANT, POSTURE, Plan  # else: CENTERING
 from cdtsqp.tasks.terms import TaskTerms

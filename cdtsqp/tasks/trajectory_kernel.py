@@ -11,9 +11,10 @@ call, written into a level kernel's input arrays (docs/design.md §4.1).
 from __future__ import annotations
 
 import math
-import numpy as np
-from numba import njit
 
+import numpy as np
+
+from cdtsqp.jit import njit
 from cdtsqp.tasks.trajectory import Circle, Held, Shifted, Waypoints
 
 KIND = {"pose": 0, "orientation": 1, "translation": 2, "distance": 3}

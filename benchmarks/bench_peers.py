@@ -20,7 +20,10 @@ tool in the left one), costs 1, ``lm_damping`` 1, gain 1. cdtsqp: the same motio
 targets (absolute and relative pose, set each tick with ``ControlStep.set_target``), QP-SRI,
 K = 1/dt = 200 /s (what gain 1 means for pink and mink), soft (one level with the posture) and strict (posture on the second level), as
 shipped and with the solver run every tick. Each row also gives the left tool's RMS position
-error against its moving target, so a reader sees the libraries do comparable work.
+error against its moving target, so a reader sees the libraries do comparable work. One more row,
+the case issue 17 sets its strict target on: ``tasks/panda_box.yaml``'s own episode under its
+QP-SRI (strict, the posture on the second level; constant targets, from the spec's start and
+started again every spec duration) against pink's and mink's soft tick above, same run.
 
 **NAO tray, DQ Robotics:** the NAO's two arms as DQ Robotics modified-DH manipulators (checked
 against cdtsqp's poses to 1e-9; see peers_dqrobotics.py), its
@@ -47,6 +50,8 @@ from rich.table import Table
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import peers_dqrobotics  # noqa: E402  (the NAO's DH arms and the DQ Robotics tick)
+
+ROOT = Path(__file__).resolve().parents[1]
 
 import cdtsqp  # noqa: E402
 from cdtsqp import dq  # noqa: E402
@@ -116,6 +121,30 @@ class CdtsqpPanda(Episode):
         T1, _ = panda_targets(self.T1_0, self.T12_0, k * DT)
         self.errors.append(float(np.linalg.norm(self.robot.ee_placements(self.theta)[0].translation - T1.translation)))
         return us
+
+
+class CdtsqpScenario(Episode):
+    """A shipped spec's own episode (``tasks/panda_box.yaml``: the box 10 cm up and turned, the
+    posture on a strict second level), closed loop ``Θ += dt q̇`` from the spec's start, started
+    again every ``duration`` of the spec so the episode never sits converged: issue 17's strict
+    case, against pink's and mink's soft ``solve_ik`` on the same robot in the same run."""
+
+    def __init__(self, spec: str, controller: str):
+        from cdtsqp.scenario.scenario import load_scenario
+
+        sc = load_scenario(ROOT / "tasks" / f"{spec}.yaml")
+        self.name = f"cdtsqp tasks/{spec}.yaml {controller} (its own task)"
+        self.step, self.start, self.dt = sc.control_step(controller), sc.theta0.copy(), sc.dt
+        self.period = max(1, round(sc.spec.duration / sc.dt))  # [ticks]
+        self.theta = self.start.copy()
+
+    def tick(self, k: int) -> float:
+        if k % self.period == 0:
+            self.theta = self.start.copy()
+        t0 = time.perf_counter_ns()
+        res = self.step(self.theta)
+        self.theta = self.theta + self.dt * res.command.qdot
+        return (time.perf_counter_ns() - t0) * 1e-3
 
 
 class PinkPanda(Episode):
@@ -252,7 +281,7 @@ def print_rows(title: str, rows: list[dict], console: Console) -> None:
     for r in rows:
         t.add_row(r["case"], f"{r['median_us']:.1f}", f"{r['p90_us']:.1f}",
                   *(f"{r['ratios'][x]:.2f}" if x in r["ratios"] else "" for x in refs),
-                  *([f"{r['rms_left_mm']:.2f}"] if tracked else []))
+                  *([f"{r['rms_left_mm']:.2f}" if r["rms_left_mm"] is not None else "—"] if tracked else []))
     console.print(t)
 
 
@@ -273,6 +302,7 @@ def main() -> None:
              CdtsqpPanda("QP-SRI soft, solved every tick", cdtsqp.QpConfig(**soft, shortcut=False), False),
              CdtsqpPanda("QP-SRI strict, as shipped", cdtsqp.QpConfig(**strict), True),
              CdtsqpPanda("QP-SRI strict, solved every tick", cdtsqp.QpConfig(**strict, shortcut=False), True),
+             CdtsqpScenario("panda_box", "qp-sri"),
              pink_ep, mink_ep]
     times = interleave(panda, args.ticks, args.block)
     out = {"panda_pose_agreement": agree, "panda": table_rows(panda, times, settle=200)}

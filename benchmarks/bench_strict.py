@@ -8,7 +8,10 @@ episodes from the spec's start, ``Θ ← Θ + dt q̇``: one with the controller 
 when no bound is active, cdtsqp/control/strict_qp.py) and one with ``reference=True`` (the
 Python path). They alternate in blocks of ``--block`` ticks so both see the same phases of a
 noisy machine; the table gives the median tick [µs] (``ControlStep`` call: tasks, law) and the
-ratio compiled ÷ reference of this run, plus the largest difference of the compiled command
+ratio compiled ÷ reference of this run, the compiled tick ÷ the soft NAO tray tick
+(``tasks/nao_tray.yaml`` closed-form SRI, a third episode interleaved in the same blocks: issue
+17's "nao_tray_priority ≤ 100 µs" was set where that tick took 52–55 µs, i.e. ≈ 1.9× it), plus
+the largest difference of the compiled command
 from the reference's at the same Θ over the first block (a third, untimed reference step fed
 the compiled episode's Θ: the two episodes themselves drift apart where the law is sensitive).
 """
@@ -61,17 +64,22 @@ def run_case(spec: str, controller: str, ticks: int, block: int, warmup: int = 1
     fast = Episode(spec, controller, False)
     ref = Episode(spec, controller, True)
     shadow = Episode(spec, controller, True).step
-    times = {"fast": [], "ref": []}
+    soft = Episode("nao_tray", "cf-sri", False)
+    for _ in range(warmup):
+        soft.tick()
+    soft = Episode("nao_tray", "cf-sri", False)
+    times = {"fast": [], "ref": [], "soft": []}
     gc.disable()
     try:
         for b in range(0, ticks, block):
-            for name, ep in (("fast", fast), ("ref", ref)):
+            for name, ep in (("fast", fast), ("ref", ref), ("soft", soft)):
                 times[name].extend(ep.tick(shadow if b == 0 and ep is fast else None) for _ in range(block))
     finally:
         gc.enable()
     diff = max(fast.q)
-    mf, mr = statistics.median(times["fast"]), statistics.median(times["ref"])
-    return {"case": f"{spec} {controller}", "compiled_us": mf, "reference_us": mr, "ratio": mf / mr, "diff": diff}
+    mf, mr, ms = (statistics.median(times[k]) for k in ("fast", "ref", "soft"))
+    return {"case": f"{spec} {controller}", "compiled_us": mf, "reference_us": mr, "ratio": mf / mr,
+            "soft_us": ms, "per_soft": mf / ms, "diff": diff}
 
 
 def main() -> None:
@@ -79,11 +87,12 @@ def main() -> None:
     ap.add_argument("--ticks", type=int, default=1500)
     ap.add_argument("--block", type=int, default=50)
     args = ap.parse_args()
-    t = Table("case", "compiled [µs]", "reference [µs]", "ratio", "max |Δq̇| (first block, relative)")
+    t = Table("case", "compiled [µs]", "reference [µs]", "ratio", "soft NAO tick [µs]", "compiled ÷ soft NAO",
+              "max |Δq̇| (first block, relative)")
     for spec, ctrl in CASES:
         r = run_case(spec, ctrl, args.ticks, args.block)
         t.add_row(r["case"], f"{r['compiled_us']:.1f}", f"{r['reference_us']:.1f}", f"{r['ratio']:.2f}",
-                  f"{r['diff']:.1e}")
+                  f"{r['soft_us']:.1f}", f"{r['per_soft']:.2f}", f"{r['diff']:.1e}")
     Console(width=160).print(t)
 
 

@@ -68,7 +68,10 @@ class QpConfig(BaseModel):
     limit_gain: float = Field(0.5, gt=0, strict=True, allow_inf_nan=False, le=1, description="γ of the position bounds in velocity_box [1]")
     tolerance: float = Field(1e-10, gt=0, strict=True, allow_inf_nan=False, le=1e-3, description="tolerance of iterative solvers (≤ 1e-9 advised) [1]")
     shortcut: bool = Field(True, description="skip the solver when the unconstrained optimum (closed form from "
-                           "the level's SVD) lies inside the box: it is then the QP's solution")
+                           "the level's SVD) lies inside the box: it is then the QP's solution; with daqp or "
+                           "quadprog, a strict level or one soft level with a bound active is solved by the "
+                           "compiled active set instead (their answer, docs/design.md §5.4); false: the solver "
+                           "runs on every tick")
     feedforward: bool = Field(True, strict=True, description="moving targets: add the feed-forward of "
                               "ḣ_des (docs/design.md §4.1); false: track like a constant target")
 

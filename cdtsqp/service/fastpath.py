@@ -54,7 +54,8 @@ def fast_targets(raw: Any) -> dict[str, Target] | None:
         return None
     out = {}
     for name, v in raw.items():
-        if type(name) is not str or type(v) is not dict or not v.keys() <= _TARGET_KEYS or v.get("relative", False)                 is not False:
+        if type(name) is not str or type(v) is not dict or not v.keys() <= _TARGET_KEYS \
+                or v.get("relative", False) is not False:
             return None
         p, quat, rpy, d = v.get("position"), v.get("quaternion"), v.get("rpy"), v.get("distance")
         if (p is not None and not _floats(p, 3, WORKSPACE_M)) or (rpy is not None and not _floats(rpy, 3, ANGLE_MAX)) \

@@ -43,16 +43,21 @@ def _random_tick(rng: random.Random) -> dict:
     return raw
 
 
+def _full_path(raw: dict) -> Tick | None:
+    """What the full path makes of ``raw``: the Tick model after the NaN walk, or None (refused)."""
+    try:
+        return Tick.model_validate(raw) if non_finite_field(raw) is None else None
+    except ValidationError:
+        return None
+
+
 def test_fast_tick_accepts_only_what_the_model_accepts_unchanged():
     rng = random.Random(17)
     taken = refused_by_model = 0
     for _ in range(4000):
         raw = _random_tick(rng)
         fast = fast_tick(raw)
-        try:
-            full = Tick.model_validate(raw) if non_finite_field(raw) is None else None
-        except ValidationError:
-            full = None
+        full = _full_path(raw)
         if fast is None:
             refused_by_model += full is None
             continue
@@ -179,10 +184,7 @@ def test_fast_tick_with_targets_accepts_only_what_the_model_accepts_unchanged():
         raw = {"type": "tick", "session": "0123abcd", "seq": 1, "t": 0.5, "q": [0.1] * 10,
                "targets": _random_targets(rng)}
         fast = fast_tick(raw)
-        try:
-            full = Tick.model_validate(raw) if non_finite_field(raw) is None else None
-        except ValidationError:
-            full = None
+        full = _full_path(raw)
         if fast is None:
             refused += full is None
             continue

@@ -1,7 +1,7 @@
 """One strict QP level with active bounds, solved in a compiled call (docs/design.md §5.8).
 
 A strict level's QP (cdtsqp/control/qp.py) is diagonal in the right singular vectors of its
-matrix (cdtsqp/control/strict_kernel.py ``level_optimum``): with ``x = Vᵀ z``,
+matrix (cdtsqp/control/strict_kernel.py ``level_diagonal``): with ``x = Vᵀ z``,
 
     min ½ Σ h_i z_i² − cᵀz    s.t.   lo ≤ G z ≤ hi,
 

@@ -227,13 +227,6 @@ def level_diagonal(U, s, Vt, r, d, damping, lam, lam_max, mu, beta, zq, eps_reg,
 
 
 @njit(cache=True, nogil=True)
-def level_optimum(U, s, Vt, r, d, damping, lam, lam_max, mu, beta, zq, eps_reg, eps_null):
-    """``(y, λ on v_min)``: the unconstrained optimum ``Vtᵀ (c / h)`` of :func:`level_diagonal`'s QP."""
-    h, c, lam_out = level_diagonal(U, s, Vt, r, d, damping, lam, lam_max, mu, beta, zq, eps_reg, eps_null)
-    return _atv(Vt, c / h), lam_out
-
-
-@njit(cache=True, nogil=True)
 def _inside(x, lb, ub, margin):
     for i in range(x.shape[0]):
         if not (x[i] - lb[i] >= margin and ub[i] - x[i] >= margin):
@@ -242,12 +235,12 @@ def _inside(x, lb, ub, margin):
 
 
 @njit(cache=True, nogil=True)
-def _level0_box(h, c, Vt, lb, ub):
+def _level0_box(h, c, Vt, q, lb, ub):
     """``(q̇, ok, iterations)``: level 0's QP on the box ``lb ≤ Vtᵀ z ≤ ub`` by the active set
-    (cdtsqp/control/active_set.py), from its optimum clipped into the box, the clipped joints
-    in the first working set."""
+    (cdtsqp/control/active_set.py), from its optimum ``q = Vtᵀ (c / h)`` clipped into the box,
+    the clipped joints in the first working set."""
     n = Vt.shape[1]
-    q = _atv(Vt, c / h)
+    q = q.copy()
     start = np.zeros(n, dtype=np.int64)
     for j in range(n):
         if q[j] < lb[j]:
@@ -269,12 +262,7 @@ def _level1_rows(h, c, V1, Zt, q, lb, ub, slack):
         lo[j] = min(lb[j] - q[j], 0.0) - slack
         hi[j] = max(ub[j] - q[j], 0.0) + slack
     k = h.shape[0]
-    G = np.zeros((n, k))  # (Vt₁ Zᵀ)ᵀ: row j of Z in the level's singular basis (y = Vt₁ᵀ z)
-    for i in range(k):
-        for a in range(k):
-            v = V1[i, a]
-            for j in range(n):
-                G[j, i] += v * Zt[a, j]
+    G = abt(Zt.T.copy(), V1)  # Z Vt₁ᵀ (n, k): row j of Z in the level's singular basis (y = Vt₁ᵀ z)
     z, ok, it = active_set_qp(h, c, G, lo, hi, np.zeros(k), np.zeros(n, dtype=np.int64))
     return _atv(Zt, _atv(V1, z)), ok, it
 
@@ -330,7 +318,7 @@ def strict_qp(A0, b0, d0, Vt_state, reorth, A1, b1, dof1, lb, ub,
     if not _inside(q, lb, ub, margin):
         if not (bounds and _positive(h)):
             return zero, DECLINED, 0.0, 0.0, Vt, 0
-        q, ok, iters = _level0_box(h, c, Vt, lb, ub)
+        q, ok, iters = _level0_box(h, c, Vt, q, lb, ub)
         if not (ok and _finite(q)):
             return zero, DECLINED, 0.0, 0.0, Vt, 0
     sigma0 = s[d0 - 1]

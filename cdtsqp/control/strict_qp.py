@@ -47,22 +47,33 @@ def compiled_levels(ctrl: Any) -> bool:
     return ctrl.config.shortcut and not ctrl.reference and ctrl.config.solver in EXACT
 
 
+def _solve(ctrl: Any, A0, b0, dof0: int, A1, b1, dof1: int, lb, ub, bounds: bool):
+    """:func:`strict_qp` on the controller's warm SVD of A0: ``(code, q̇, Z, σ_min, λ, d₀, command)``,
+    the command (the kernel's time as solve_us when the active set ran) when code is DONE; the
+    warm SVD takes the new V unless the kernel declined."""
+    m, n = A0.shape
+    d0 = intrinsic_index(dof0, m, n)
+    A0, Vt = ctrl._svd.seed(A0)
+    t0 = time.perf_counter_ns()
+    q, code, sigma, lam, V, iters = strict_qp(
+        A0, b0, d0, Vt, ctrl._svd.reorth, A1, b1, int(dof1), lb, ub, *damping_code(ctrl.method), EPS_REG, EPS_NULL,
+        SHORTCUT_MARGIN, STRICT_SLACK, BOUND_TOL, bounds)
+    solve_us = (time.perf_counter_ns() - t0) * 1e-3 if iters else 0.0  # (the active set is the solver here)
+    if code != DONE and code != LEVEL0:
+        return code, None, None, 0.0, 0.0, d0, None
+    ctrl._svd.accept(Vt)
+    sigma, lam = float(sigma), float(lam)
+    if code == LEVEL0:
+        return code, q, V[d0:].T, sigma, lam, d0, None
+    ctrl.active_set_ticks += iters > 0
+    return code, q, None, sigma, lam, d0, Command(q, sigma, lam, "ok", False, solve_us, int(iters))
+
+
 def box_level(ctrl: Any, A: np.ndarray, b: np.ndarray, dof: int, lb: np.ndarray, ub: np.ndarray) -> Command | None:
     """One soft level on the box (no general rows) by :func:`strict_qp` as a level 0 alone: the
     command, or None when the kernel declines (the solver path then runs)."""
-    m, n = A.shape
-    d = intrinsic_index(dof, m, n)
-    A, Vt = ctrl._svd.seed(A)
-    t0 = time.perf_counter_ns()
-    q, code, sigma, lam, _, iters = strict_qp(
-        A, b, d, Vt, ctrl._svd.reorth, np.zeros((0, n)), np.zeros(0), 0, lb, ub, *damping_code(ctrl.method), EPS_REG,
-        EPS_NULL, SHORTCUT_MARGIN, STRICT_SLACK, BOUND_TOL, True)
-    if code != DONE:
-        return None
-    ctrl._svd.accept(Vt)
-    ctrl.active_set_ticks += iters > 0
-    return Command(q, float(sigma), float(lam), "ok", False, (time.perf_counter_ns() - t0) * 1e-3 if iters else 0.0,
-                   int(iters))
+    n = A.shape[1]
+    return _solve(ctrl, A, b, dof, np.zeros((0, n)), np.zeros(0), 0, lb, ub, True)[-1]
 
 
 def strict_shortcut(ctrl: Any, levels: list, chi: float, lb: np.ndarray, ub: np.ndarray
@@ -70,8 +81,8 @@ def strict_shortcut(ctrl: Any, levels: list, chi: float, lb: np.ndarray, ub: np.
     """``(result, filled)``. result: the strict command of two levels (bounds active or not, with
     an active-set solver configured); when level 1 is left to the solver, level 0's
     ``(q̇₀, Z, σ_min, λ, d₀)`` for the solver path to go on from; else None (the solver path runs
-    from level 0). filled: the levels'
-    stacks as filled here (views), so the solver path does not fill them again. ``ctrl`` is the
+    from level 0). filled: the levels' stacks as filled here (views), so the solver path does not
+    fill them again. ``ctrl`` is the
     calling QpController (cdtsqp/control/qp.py, not imported here: it imports this module); its
     stacks and level-0 warm SVD are used as its own path does."""
     s0, s1 = ctrl._stack(0), ctrl._stack(1)
@@ -83,22 +94,9 @@ def strict_shortcut(ctrl: Any, levels: list, chi: float, lb: np.ndarray, ub: np.
     A1, b1, dof1 = filled[1]
     if dof1 > 0 and not s1.finite():
         return None, filled
-    m, n = A0.shape
-    d0 = intrinsic_index(dof0, m, n)
-    A0, Vt = ctrl._svd.seed(A0)
-    t0 = time.perf_counter_ns()
-    q, code, sigma, lam, V, iters = strict_qp(
-        A0, b0, d0, Vt, ctrl._svd.reorth, A1, b1, int(dof1), lb, ub, *damping_code(ctrl.method), EPS_REG, EPS_NULL,
-        SHORTCUT_MARGIN, STRICT_SLACK, BOUND_TOL, compiled_levels(ctrl))
-    solve_us = (time.perf_counter_ns() - t0) * 1e-3 if iters else 0.0  # (the active set is the solver here)
+    code, q, Z, sigma, lam, d0, cmd = _solve(ctrl, A0, b0, dof0, A1, b1, dof1, lb, ub, compiled_levels(ctrl))
     if code == LEVEL0:
-        ctrl._svd.accept(Vt)
-        return (q, V[d0:].T, float(sigma), float(lam), d0), filled
-    if code != DONE:
-        return None, filled
-    ctrl._svd.accept(Vt)
-    if iters:
-        ctrl.active_set_ticks += 1
-    else:
+        return (q, Z, sigma, lam, d0), filled
+    if cmd is not None and not cmd.iterations:
         ctrl.shortcut_ticks += 1
-    return Command(q, float(sigma), float(lam), "ok", False, solve_us, int(iters)), filled
+    return cmd, filled

@@ -14,7 +14,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 
 from cdtsqp.jit import njit
-from cdtsqp.tasks.terms import TaskTerms
+from cdtsqp.tasks.terms import StackedTerms, TaskTerms
 
 
 @njit(cache=True, nogil=True)
@@ -61,6 +61,25 @@ def inside(x: np.ndarray, lb: np.ndarray, ub: np.ndarray, margin: float) -> bool
     return True
 
 
+@njit(cache=True, nogil=True)
+def _scale_blocks(e, N, bounds, sc, outN, outKe):
+    """``outN = [s_k N_k]``, ``outKe = [t_k e_k]`` for the row blocks ``bounds[k]:bounds[k + 1]``
+    of e (M,) and N (M, n), ``sc = [s_1 … s_K, t_1 … t_K]``; True when no output is NaN or ±inf."""
+    K = bounds.shape[0] - 1
+    acc = 0.0
+    for k in range(K):
+        sN, sK = sc[k], sc[K + k]
+        for i in range(bounds[k], bounds[k + 1]):
+            x = e[i] * sK
+            outKe[i] = x
+            acc += x * 0.0
+            for j in range(N.shape[1]):
+                y = N[i, j] * sN
+                outN[i, j] = y
+                acc += y * 0.0
+    return acc == 0.0
+
+
 class StackedView(NamedTuple):
     """``N = [s_1 N_1; …]`` (m, n) and ``Ke = [s_1 K_1 e_1; …]`` (m,), views into the buffers."""
 
@@ -81,6 +100,8 @@ class LevelStack:
         self.raw_dof = 0  # sum of the tasks' dof (of those with weight > 0 if weighted), uncapped
         self._rows: list[int] = []  # rows of each task
         self._single: TaskTerms | None = None  # the last fill's one pre-scaled task, used as it is
+        self._finite: bool | None = None  # the last fill's finiteness when it was known while filling
+        self._sc = np.empty(0)  # per block: [√(w_k·scale_k)…, √(w_k·scale_k)·K_k…] (_fill_blocks)
 
     def fill(
         self,
@@ -103,6 +124,9 @@ class LevelStack:
                 self.raw_dof = t.dof
                 return StackedView(N, e, min(t.dof, N.shape[1]))
         self._single = None
+        if type(terms) is StackedTerms and terms.intact():
+            return self._fill_blocks(terms, weighted, scale)
+        self._finite = None
         # what the buffers and row scales depend on
         key = (weighted, None if scale is None else list(scale),
                [(t.N.shape, t.e.shape, t.gain, t.weight, t.dof) for t in terms])
@@ -119,11 +143,42 @@ class LevelStack:
         Ke *= self._row_Ke
         return self._view
 
+    def _fill_blocks(self, terms: StackedTerms, weighted: bool, scale: Sequence[float] | None) -> StackedView:
+        """``fill`` of a level already laid out as one pair of arrays: the same row scales and
+        values, bit for bit, in one compiled pass that also checks finiteness."""
+        K = len(terms)
+        sc = self._sc
+        if sc.shape[0] != 2 * K:
+            sc = self._sc = np.empty(2 * K)
+        dof = 0
+        for k, t in enumerate(terms):
+            if weighted:
+                w = t.weight * (1.0 if scale is None else scale[k])
+                sw = math.sqrt(w) if w >= 0 else math.nan  # (as _row_scales)
+                dof += t.dof if w > 0 else 0
+            else:
+                sw = 1.0
+                dof += t.dof
+            sc[k] = sw
+            sc[K + k] = sw * t.gain
+        N, Ke, _ = self._view
+        if N.shape != terms.N.shape:
+            m, n = terms.N.shape
+            self._data = np.empty(m * n + m)
+            N, Ke = self._data[: m * n].reshape(m, n), self._data[m * n:]
+        self._finite = _scale_blocks(terms.e, terms.N, terms.bounds, sc, N, Ke)
+        self._key = None  # the task-by-task path recomputes its row scales (and dof) next time
+        self.raw_dof = dof
+        self._view = StackedView(N, Ke, min(dof, N.shape[1]))
+        return self._view
+
     def finite(self) -> bool:
         """True when the last ``fill`` holds no NaN or ±inf (in N or Ke)."""
         t = self._single
         if t is not None:
             return _terms_finite(t.e, t.N)
+        if self._finite is not None:
+            return self._finite
         return all_finite(self._data)
 
     def _layout(self, terms: Sequence[TaskTerms]) -> None:

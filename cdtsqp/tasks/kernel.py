@@ -28,7 +28,7 @@ from cdtsqp.cdts.kernel import TICK_LAYOUT
 from cdtsqp.jit import njit
 from cdtsqp.tasks.base import Task
 from cdtsqp.tasks.plan import DIFFERENCE, DISTANCE, INVARIANT, POSTURE, Plan  # else: CENTERING
-from cdtsqp.tasks.terms import TaskTerms
+from cdtsqp.tasks.terms import StackedTerms, TaskTerms
 from cdtsqp.tasks.trajectory_kernel import invariant_map_into, track_into
 
 _CONJ8 = np.diag(dq.C8)  # H⁻(h) C = H⁻(h) with its columns scaled by C's diagonal
@@ -189,6 +189,7 @@ class LevelKernel:
         self._plans = list(plans)
         self._scaled = bool(weighted and any(g[1] != 1.0 for g in G))
         self._rows = [(int(p[2]), int(p[2] + p[1])) for p in P]
+        self._bounds = np.array([a for a, _ in self._rows] + [r0], dtype=np.int64)  # (StackedTerms)
         self._meta = [(t.name, float(t.gain), float(t.weight), int(t.dof)) for t in tasks]
         # the merged level's rank: a zero-weight task adds rows of zeros, no rank
         self.dof = sum(int(t.dof) for t in tasks if t.weight > 0 or not weighted)
@@ -277,7 +278,7 @@ class LevelKernel:
         merged = TaskTerms(self.name, buf[sl_ke], buf[sl_A].reshape(self._shape), 1.0, 1.0, self.dof)
         return LevelOut(merged, buf[sl_err], buf)
 
-    def split(self, out: LevelOut) -> list[TaskTerms]:
+    def split(self, out: LevelOut) -> StackedTerms:
         """Each task's own TaskTerms (views into ``out``), as ``task.terms`` gives them."""
         M, n = self.M, self.n
         e, N = out.buf[:M], out.buf[M:M + M * n].reshape(M, n)
@@ -286,8 +287,8 @@ class LevelKernel:
             for k, ((a, b), (_, gain, _, _)) in enumerate(zip(self._rows, self._meta)):
                 if self._G[k, 2] != 0.0:
                     e[a:b] += out.buf[out.buf.shape[0] - M + a:out.buf.shape[0] - M + b] / gain
-        return [TaskTerms(name, e[a:b], N[a:b], gain, weight, dof)
-                for (a, b), (name, gain, weight, dof) in zip(self._rows, self._meta)]
+        return StackedTerms([TaskTerms(name, e[a:b], N[a:b], gain, weight, dof)
+                             for (a, b), (name, gain, weight, dof) in zip(self._rows, self._meta)], e, N, self._bounds)
 
 
 @njit(cache=True, nogil=True)
@@ -334,13 +335,15 @@ class Grouping:
         self._perm = np.array(perm, dtype=np.int64)
         self._se, self._sn = np.array(se, dtype=float), np.array(sn, dtype=float)
         self._out = out
+        self._bounds = np.array([o[1] for o in out] + [r], dtype=np.int64)  # (StackedTerms)
         self._kernel = kernel
 
-    def __call__(self, out: LevelOut) -> list[TaskTerms]:
+    def __call__(self, out: LevelOut) -> StackedTerms:
         """The grouped level's TaskTerms (the same values as ``ControlStep._grouped(kernel.split(out))``)."""
         k = self._kernel
         e, N = _regroup(out.buf, k.M, k.n, self._perm, self._se, self._sn)
-        return [TaskTerms(name, e[a:b], N[a:b], gain, weight, dof) for name, a, b, gain, weight, dof in self._out]
+        return StackedTerms([TaskTerms(name, e[a:b], N[a:b], gain, weight, dof)
+                             for name, a, b, gain, weight, dof in self._out], e, N, self._bounds)
 
 
 def _invariant_map(h: np.ndarray) -> np.ndarray:

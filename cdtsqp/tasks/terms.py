@@ -6,6 +6,7 @@ Every task obeys the paper's error dynamics ``ė = −N q̇`` (docs/design.md §
 
 from __future__ import annotations
 
+from operator import is_
 from typing import NamedTuple, Sequence
 
 import numpy as np
@@ -30,6 +31,25 @@ class TaskTerms(NamedTuple):
     gain: float
     weight: float = 1.0
     dof: int = 1
+
+
+class StackedTerms(list):
+    """A level's tasks (a list of TaskTerms) whose ``e`` and ``N`` are consecutive row blocks of
+    the two arrays ``e`` (M,) and ``N`` (M, n), block k being rows ``bounds[k]:bounds[k + 1]``
+    (the level kernels' output, cdtsqp/tasks/kernel.py). A controller may then stack the level
+    from ``e`` and ``N`` in one pass (cdtsqp/control/assembly.py) instead of copying the tasks;
+    a list whose items were replaced since (:meth:`intact` False) is stacked task by task."""
+
+    __slots__ = ("e", "N", "bounds", "_items")
+
+    def __init__(self, items: Sequence[TaskTerms], e: np.ndarray, N: np.ndarray, bounds: np.ndarray):
+        super().__init__(items)
+        self._items = tuple(items)
+        self.e, self.N, self.bounds = e, N, bounds
+
+    def intact(self) -> bool:
+        """True while the list holds exactly the tasks it was built with."""
+        return len(self) == len(self._items) and all(map(is_, self, self._items))
 
 
 class Stacked(NamedTuple):

@@ -1,0 +1,82 @@
+"""The strict tick's glue folded into compiled calls is the same computation, bit for bit.
+
+- ``LevelStack.fill`` of a level kernel's :class:`~cdtsqp.tasks.terms.StackedTerms` (one compiled
+  pass, docs/design.md §5.3 "Assembly") ≡ the task-by-task fill of the same TaskTerms, for the
+  χ weights of eq. (9), zero and NaN weights, weighted or not, on one LevelStack used both ways;
+- a StackedTerms whose items were replaced is stacked task by task.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from cdtsqp.control.assembly import LevelStack
+from cdtsqp.scenario.scenario import load_scenario
+from cdtsqp.tasks.terms import StackedTerms, TaskTerms
+
+TASKS = __import__("pathlib").Path(__file__).resolve().parents[1] / "tasks"
+
+
+@pytest.fixture(scope="module")
+def nao():
+    return load_scenario(TASKS / "nao_tray_priority.yaml")
+
+
+def level_terms(step, theta):
+    """Level 1 of the step at Θ from its kernel: grouped (StackedTerms) and split (StackedTerms)."""
+    c = step.tracker.track(step.robot, theta)
+    kern = step._level_kernels(step.tasks)[1]
+    out = kern(c.tick, theta, 0.0)
+    return step._group(1, kern, out), kern.split(out)
+
+
+def same(a, b):
+    assert a.N.shape == b.N.shape and a.Ke.shape == b.Ke.shape
+    assert np.array_equal(a.N, b.N, equal_nan=True) and np.array_equal(a.Ke, b.Ke, equal_nan=True)
+    assert a.dof == b.dof
+
+
+def test_stacked_fill_is_the_task_by_task_fill(nao):
+    step = nao.control_step("qp-sri")
+    rng = np.random.default_rng(17)
+    lo, hi = nao.robot.q_min, nao.robot.q_max
+    reused = LevelStack()  # one stack alternating between both paths keeps them consistent
+    for i in range(60):
+        theta = lo + (hi - lo) * rng.uniform(0.05, 0.95, lo.shape[0])
+        for terms in level_terms(step, theta):
+            assert type(terms) is StackedTerms and terms.intact()
+            chi = (0.0, 1.0, float(rng.uniform()))[i % 3]
+            scale = [chi, 1.0 - chi] + [1.0] * (len(terms) - 2)
+            for weighted in (True, False):
+                fast, slow = LevelStack(), LevelStack()
+                a = fast.fill(terms, weighted=weighted, scale=scale)
+                b = slow.fill(list(terms), weighted=weighted, scale=scale)
+                same(a, b)
+                assert fast.raw_dof == slow.raw_dof
+                assert fast.finite() and slow.finite()
+                same(reused.fill(terms, weighted, scale), b)
+                same(reused.fill(list(terms), weighted, scale), b)
+                assert reused.raw_dof == slow.raw_dof
+
+
+def test_stacked_fill_reports_non_finite_and_edited_lists(nao):
+    step = nao.control_step("qp-sri")
+    grouped, _ = level_terms(step, nao.theta0)
+    bad = grouped.N.copy()
+    bad[-1, 3] = np.nan
+    nan = StackedTerms([TaskTerms(t.name, t.e, bad[a:b], t.gain, t.weight, t.dof)
+                        for t, a, b in zip(grouped, grouped.bounds[:-1], grouped.bounds[1:])],
+                       grouped.e, bad, grouped.bounds)
+    for terms, scale in ((nan, [0.5, 0.5]), (grouped, [math.nan, 1.0])):  # a NaN entry; a NaN weight
+        fast, slow = LevelStack(), LevelStack()
+        same(fast.fill(terms, True, scale), slow.fill(list(terms), True, scale))
+        assert not fast.finite() and not slow.finite()
+    # an edited list (a task replaced) is no longer the arrays it was built from: task by task
+    edited = StackedTerms(list(grouped), grouped.e, grouped.N, grouped.bounds)
+    t = edited[1]
+    edited[1] = TaskTerms(t.name, 2.0 * t.e, 3.0 * t.N, t.gain, t.weight, t.dof)
+    assert not edited.intact()
+    same(LevelStack().fill(edited, True, [0.3, 0.7]), LevelStack().fill(list(edited), True, [0.3, 0.7]))
+    assert np.array_equal(LevelStack().fill(edited, True, [0.3, 0.7]).N[grouped.bounds[1]:],
+                          (3.0 * t.N) * math.sqrt(0.7))

@@ -80,3 +80,21 @@ def test_stacked_fill_reports_non_finite_and_edited_lists(nao):
     same(LevelStack().fill(edited, True, [0.3, 0.7]), LevelStack().fill(list(edited), True, [0.3, 0.7]))
     assert np.array_equal(LevelStack().fill(edited, True, [0.3, 0.7]).N[grouped.bounds[1]:],
                           (3.0 * t.N) * math.sqrt(0.7))
+
+
+@pytest.mark.parametrize("level", [0, 1])
+def test_non_finite_level_reported_as_by_the_reference(nao, level):
+    """The strict shortcut leaves a NaN in level 0 to its kernel (which declines it) and checks
+    level 1 while stacking it: the command and status are the reference path's."""
+    fast, ref = nao.control_step("qp-sri"), nao.control_step("qp-sri")
+    ref.controller.reference = True
+    theta = nao.theta0
+    prob, _ = fast.problem(fast.tracker.track(fast.robot, theta), theta)
+    t = prob.levels[level][-1]
+    bad = t._replace(N=np.where(np.arange(t.N.size).reshape(t.N.shape) == 7, np.nan, t.N))
+    levels = [list(lv) for lv in prob.levels]
+    levels[level][-1] = bad
+    broken = prob._replace(levels=levels)
+    a, b = fast.controller.compute(broken), ref.controller.compute(broken)
+    assert a.fallback and b.fallback and a.status == b.status and f"level {level}" in a.status
+    assert np.array_equal(a.qdot, b.qdot)

@@ -47,21 +47,31 @@ def compiled_levels(ctrl: Any) -> bool:
     return ctrl.config.shortcut and not ctrl.reference and ctrl.config.solver in EXACT
 
 
+def _damping(ctrl: Any) -> tuple[int, float, float, float, float]:
+    """:func:`damping_code` of ``ctrl.method``, cached on ``ctrl`` while its method is the same object."""
+    cached = getattr(ctrl, "_strict_args", None)
+    if cached is None or cached[0] is not ctrl.method:
+        cached = ctrl._strict_args = (ctrl.method, damping_code(ctrl.method))
+    return cached[1]
+
+
 def _solve(ctrl: Any, A0, b0, dof0: int, A1, b1, dof1: int, lb, ub, bounds: bool):
     """:func:`strict_qp` on the controller's warm SVD of A0: ``(code, q̇, Z, σ_min, λ, d₀, command)``,
     the command (the kernel's time as solve_us when the active set ran) when code is DONE; the
     warm SVD takes the new V unless the kernel declined."""
     m, n = A0.shape
-    d0 = intrinsic_index(dof0, m, n)
-    A0, Vt = ctrl._svd.seed(A0)
+    d0 = min(dof0, m, n) if type(dof0) is int and dof0 >= 1 else intrinsic_index(dof0, m, n)
+    svd = ctrl._svd
+    A0, Vt = svd.seed(A0)
+    kind, lam, lam_max, mu, beta = _damping(ctrl)
     t0 = time.perf_counter_ns()
     q, code, sigma, lam, V, iters = strict_qp(
-        A0, b0, d0, Vt, ctrl._svd.reorth, A1, b1, int(dof1), lb, ub, *damping_code(ctrl.method), EPS_REG, EPS_NULL,
+        A0, b0, d0, Vt, svd.reorth, A1, b1, int(dof1), lb, ub, kind, lam, lam_max, mu, beta, EPS_REG, EPS_NULL,
         SHORTCUT_MARGIN, STRICT_SLACK, BOUND_TOL, bounds)
     solve_us = (time.perf_counter_ns() - t0) * 1e-3 if iters else 0.0  # (the active set is the solver here)
     if code != DONE and code != LEVEL0:
         return code, None, None, 0.0, 0.0, d0, None
-    ctrl._svd.accept(Vt)
+    svd.accept(Vt)
     sigma, lam = float(sigma), float(lam)
     if code == LEVEL0:
         return code, q, V[d0:].T, sigma, lam, d0, None
@@ -86,10 +96,10 @@ def strict_shortcut(ctrl: Any, levels: list, chi: float, lb: np.ndarray, ub: np.
     calling QpController (cdtsqp/control/qp.py, not imported here: it imports this module); its
     stacks and level-0 warm SVD are used as its own path does."""
     s0, s1 = ctrl._stack(0), ctrl._stack(1)
-    filled = [s0.fill(levels[0], weighted=True, scale=ctrl._scales(0, levels[0], chi))]
+    filled = [s0.fill(levels[0], weighted=True)]  # (level 0 has no χ weights: QpController._scales)
     A0, b0, dof0 = filled[0]
-    if not s0.finite():
-        return None, filled
+    # A non-finite level 0 is not checked here: the kernel's SVD and optimum carry a NaN or ±inf
+    # of A0 or b0 into q̇, which it declines (DECLINED), and the solver path reports the terms.
     filled.append(s1.fill(levels[1], weighted=True, scale=ctrl._scales(1, levels[1], chi)))
     A1, b1, dof1 = filled[1]
     if dof1 > 0 and not s1.finite():

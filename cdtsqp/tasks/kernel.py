@@ -40,14 +40,16 @@ _CONJ4 = np.diag(dq.C4)
 
 
 @njit(cache=True, nogil=True)
-def _level(v, Js, theta, P, G, tgt, NC, rate, NCd, M, scaled, t, R):
-    """``(finite, buf)`` with ``buf = [e (M), N (M·n), Ke (M), ‖e_k‖ (k), if scaled A (M·n), f (M)]``:
+def _level(v, Js, theta, P, G, tgt, NC, rate, NCd, M, scaled, t, R, perm, se, sn):
+    """``(finite, buf, grouped)`` with ``buf = [e (M), N (M·n), Ke (M), ‖e_k‖ (k), if scaled A (M·n), f (M)]``:
     the unscaled errors and task matrices stacked, ``Ke = s_k (K_k e_k + f_k)`` and ``A = s_k N_k``
     (``G[k] = (K_k, s_k, feed-forward on)``), f_k the feed-forward of a moving target
     (docs/design.md §4.1: ``−σ H⁻(ḣ_des) C h`` for an invariant error, ``ḣ_des`` otherwise, from
     ``NCd[k] = H⁻(ḣ_des) C`` and ``rate``, laid out as ``tgt``). ``finite`` is False if any output
     is NaN or ±inf. A task k with a moving target (``R[k, 0] != 0``: a reference packed by
-    tasks/trajectory_kernel.py) first gets h_des(t), ḣ_des(t) written into those inputs."""
+    tasks/trajectory_kernel.py) first gets h_des(t), ḣ_des(t) written into those inputs.
+    ``grouped = [e' (M), N' (M·n)]``: e and N regrouped by ``(perm, se, sn)`` as :func:`_regroup`
+    does (:class:`Grouping`), when ``perm`` is not empty (else empty)."""
     n = theta.shape[0]
     K = P.shape[0]
     h, hd = np.empty(8), np.empty(8)
@@ -132,15 +134,23 @@ def _level(v, Js, theta, P, G, tgt, NC, rate, NCd, M, scaled, t, R):
             for i in range(P[k, 2], P[k, 2] + P[k, 1]):
                 for c in range(n):
                     A[i, c] = sw * N[i, c]
-    return np.isfinite(total), buf
+    grouped = np.empty(M + MN if perm.shape[0] > 0 else 0)
+    if perm.shape[0] > 0:
+        for i in range(M):
+            p = perm[i]
+            grouped[i] = se[i] * e[p]
+            for c in range(n):
+                grouped[M + i * n + c] = sn[i] * N[p, c]
+    return np.isfinite(total), buf, grouped
 
 
 class LevelOut(NamedTuple):
     """One level at one tick."""
 
-    merged: TaskTerms  # the whole level as one task: N = [s_k N_k], e = [s_k K_k e_k], gain 1, weight 1
+    merged: TaskTerms | None  # the whole level as one task: N = [s_k N_k], e = [s_k K_k e_k], gain 1, weight 1
     err: np.ndarray  # (k,) ‖e_k‖ per task, in the level's order
     buf: np.ndarray  # the kernel's output (LevelKernel.split reads the tasks' own e and N from it)
+    grouped: np.ndarray  # [e' (M), N' (M·n)] of the kernel's Grouping, or empty (Grouping.__call__)
 
 
 def _plans(tasks: Sequence[Task], n: int) -> list[Plan] | None:
@@ -199,6 +209,7 @@ class LevelKernel:
                         slice(2 * M + MN + K, 2 * M + 2 * MN + K) if self._scaled else slice(M, M + MN),
                         slice(2 * M + MN, 2 * M + MN + K))
         self._shape = (M, n)
+        self._grouping = (np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0))  # (perm, se, sn): Grouping
 
     @classmethod
     def build(cls, tasks: Sequence[Task], n: int, weighted: bool) -> LevelKernel | None:
@@ -267,16 +278,20 @@ class LevelKernel:
         """The packed reference task ``k`` tracks, or None."""
         return self._installed[k]
 
-    def __call__(self, tick: tuple[np.ndarray, np.ndarray], theta: np.ndarray, t: float = 0.0) -> LevelOut | None:
+    def __call__(self, tick: tuple[np.ndarray, np.ndarray], theta: np.ndarray, t: float = 0.0,
+                 merged: bool = True) -> LevelOut | None:
         """The level at Θ [rad] from the tick arrays ``(v, Js)``, moving targets at time t [s];
-        None if a value is not finite."""
-        finite, buf = _level(tick[0], tick[1], theta, self._P, self._G, self._tgt, self._NC, self._rate, self._NCd,
-                             self.M, self._scaled, float(t), self._R)
+        None if a value is not finite. ``merged`` False: no merged task (a lower level, which the
+        controllers read task by task or grouped)."""
+        finite, buf, grouped = _level(tick[0], tick[1], theta, self._P, self._G, self._tgt, self._NC, self._rate,
+                                      self._NCd, self.M, self._scaled, float(t), self._R, *self._grouping)
         if not finite:
             return None
         sl_ke, sl_A, sl_err = self._slices
-        merged = TaskTerms(self.name, buf[sl_ke], buf[sl_A].reshape(self._shape), 1.0, 1.0, self.dof)
-        return LevelOut(merged, buf[sl_err], buf)
+        if not merged:
+            return LevelOut(None, buf[sl_err], buf, grouped)
+        one = TaskTerms(self.name, buf[sl_ke], buf[sl_A].reshape(self._shape), 1.0, 1.0, self.dof)
+        return LevelOut(one, buf[sl_err], buf, grouped)
 
     def split(self, out: LevelOut) -> StackedTerms:
         """Each task's own TaskTerms (views into ``out``), as ``task.terms`` gives them."""
@@ -337,11 +352,16 @@ class Grouping:
         self._out = out
         self._bounds = np.array([o[1] for o in out] + [r], dtype=np.int64)  # (StackedTerms)
         self._kernel = kernel
+        kernel._grouping = (self._perm, self._se, self._sn)  # the kernel's calls regroup from now on
 
     def __call__(self, out: LevelOut) -> StackedTerms:
         """The grouped level's TaskTerms (the same values as ``ControlStep._grouped(kernel.split(out))``)."""
         k = self._kernel
-        e, N = _regroup(out.buf, k.M, k.n, self._perm, self._se, self._sn)
+        g = out.grouped
+        if g.shape[0] == k.M * (k.n + 1) and k._grouping[0] is self._perm:  # regrouped inside the kernel's call
+            e, N = g[:k.M], g[k.M:].reshape(k.M, k.n)
+        else:
+            e, N = _regroup(out.buf, k.M, k.n, self._perm, self._se, self._sn)
         return StackedTerms([TaskTerms(name, e[a:b], N[a:b], gain, weight, dof)
                              for name, a, b, gain, weight, dof in self._out], e, N, self._bounds)
 

@@ -98,3 +98,13 @@ def test_non_finite_level_reported_as_by_the_reference(nao, level):
     a, b = fast.controller.compute(broken), ref.controller.compute(broken)
     assert a.fallback and b.fallback and a.status == b.status and f"level {level}" in a.status
     assert np.array_equal(a.qdot, b.qdot)
+
+
+def test_step_chi_is_the_scenario_chi(nao):
+    step = nao.control_step("qp-sri")
+    rng = np.random.default_rng(18)
+    r = nao.robot
+    for _ in range(50):
+        theta = r.q_min + (r.q_max - r.q_min) * rng.uniform(-0.05, 1.05, r.n)
+        assert step._chi_of(theta) == nao.chi(theta)
+    assert np.isnan(step._chi_of(np.full(r.n, np.nan)))

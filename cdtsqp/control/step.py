@@ -93,6 +93,7 @@ class ControlStep:
         self._flat = self._levels == [list(range(len(self.tasks)))] and not self._grouping[0]
         self._level_index = [np.array(idx, dtype=np.intp) for idx in self._levels]
         self._in_order = sum(self._levels, []) == list(range(len(self.tasks)))  # ‖e‖ per task = levels' ‖e‖ in turn
+        self._offsets = [idx[0] for idx in self._levels]  # (where each level's norms go when in order)
         self._slot = {i: (lv, j) for lv, idx in enumerate(self._levels) for j, i in enumerate(idx)}  # task -> level, place
         self._slot_of: dict[str, int] = {}  # task name -> its position, as last found (set_target)
         # the levels' compiled kernels (cdtsqp/tasks/kernel.py) for the task list they hold
@@ -251,13 +252,15 @@ class ControlStep:
             if out is not None:
                 return ControlProblem([[out.merged]], lb, ub, chi, rows), out.err
         elif kernels is not None:
-            outs = [k(c.tick, theta, self.time, lv == 0) if k is not None else None for lv, k in enumerate(kernels)]
-            if None not in outs and self._in_order:  # every level compiled, tasks in level order
+            norms = np.empty(len(tasks)) if self._in_order else None  # (written by the kernels in turn)
+            outs = [k(c.tick, theta, self.time, lv == 0, norms, self._offsets[lv]) if k is not None else None
+                    for lv, k in enumerate(kernels)]
+            if norms is not None and None not in outs:  # every level compiled, tasks in level order
                 levels = [[outs[0].merged]]
                 for lv in range(1, len(outs)):
                     kern, o = kernels[lv], outs[lv]
                     levels.append(self._group(lv, kern, o) if self._grouping[lv] else kern.split(o))
-                return ControlProblem(levels, lb, ub, chi, rows), np.concatenate([o.err for o in outs])
+                return ControlProblem(levels, lb, ub, chi, rows), norms
             if any(o is not None for o in outs):
                 terms, perr = (None, None) if all(o is not None for o in outs) else \
                     self._moving.terms(tasks, c, theta, self.time)

@@ -61,7 +61,7 @@ class Scenario:
         if controller not in spec.controllers:
             raise SpecError(self.path, "controllers",
                             f"one of the spec's controllers: {', '.join(spec.controllers)}", repr(controller))
-        chi = self.chi if isinstance(spec.chi, ChiSpec) else float(spec.chi)
+        chi = _ProximityChi(self.robot, spec.chi) if isinstance(spec.chi, ChiSpec) else float(spec.chi)
         return ControlStep(self.robot, self.tasks, make_controller(controller, spec.controllers[controller]),
                            self.dt, chi=chi, groups=self.groups, constraints=self.constraints)
 
@@ -171,3 +171,15 @@ def build_scenario(spec: Spec, path: Path, robot: Robot | None = None) -> Scenar
                                        "(the paper's laws (8) and (9–10)); tasks sharing a 'group' count once",
                         f"{len(secondary)} groups")
     return scenario
+
+
+class _ProximityChi:
+    """:meth:`Scenario.chi` of a ``joint_limit_proximity`` χ with its constants bound (one call per tick)."""
+
+    __slots__ = ("_args",)
+
+    def __init__(self, robot: Robot, c: ChiSpec):
+        self._args = (robot.q_min, robot.q_max, c.near, c.far)
+
+    def __call__(self, theta: np.ndarray) -> float:
+        return proximity_chi(np.asarray(theta, dtype=np.float64), *self._args)

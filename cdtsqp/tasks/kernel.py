@@ -40,7 +40,7 @@ _CONJ4 = np.diag(dq.C4)
 
 
 @njit(cache=True, nogil=True)
-def _level(v, Js, theta, P, G, tgt, NC, rate, NCd, M, scaled, t, R, perm, se, sn):
+def _level(v, Js, theta, P, G, tgt, NC, rate, NCd, M, scaled, t, R, perm, se, sn, norms, off):
     """``(finite, buf, grouped)`` with ``buf = [e (M), N (M·n), Ke (M), ‖e_k‖ (k), if scaled A (M·n), f (M)]``:
     the unscaled errors and task matrices stacked, ``Ke = s_k (K_k e_k + f_k)`` and ``A = s_k N_k``
     (``G[k] = (K_k, s_k, feed-forward on)``), f_k the feed-forward of a moving target
@@ -49,7 +49,8 @@ def _level(v, Js, theta, P, G, tgt, NC, rate, NCd, M, scaled, t, R, perm, se, sn
     is NaN or ±inf. A task k with a moving target (``R[k, 0] != 0``: a reference packed by
     tasks/trajectory_kernel.py) first gets h_des(t), ḣ_des(t) written into those inputs.
     ``grouped = [e' (M), N' (M·n)]``: e and N regrouped by ``(perm, se, sn)`` as :func:`_regroup`
-    does (:class:`Grouping`), when ``perm`` is not empty (else empty)."""
+    does (:class:`Grouping`), when ``perm`` is not empty (else empty). ``norms[off + k] = ‖e_k‖``
+    too when ``off ≥ 0`` (the step's per-task norms of every level, filled in turn)."""
     n = theta.shape[0]
     K = P.shape[0]
     h, hd = np.empty(8), np.empty(8)
@@ -124,6 +125,8 @@ def _level(v, Js, theta, P, G, tgt, NC, rate, NCd, M, scaled, t, R, perm, se, sn
             acc += e[i] * e[i]
             Ke[i] = sw * (gain * e[i] + F[i]) if scaled else gain * e[i] + F[i]
         err[k] = np.sqrt(acc)
+        if off >= 0:
+            norms[off + k] = err[k]
     total = 0.0
     for i in range(2 * M + MN + K):
         total += buf[i]
@@ -142,6 +145,9 @@ def _level(v, Js, theta, P, G, tgt, NC, rate, NCd, M, scaled, t, R, perm, se, sn
             for c in range(n):
                 grouped[M + i * n + c] = sn[i] * N[p, c]
     return np.isfinite(total), buf, grouped
+
+
+_NO_NORMS = np.zeros(0)
 
 
 class LevelOut(NamedTuple):
@@ -279,12 +285,13 @@ class LevelKernel:
         return self._installed[k]
 
     def __call__(self, tick: tuple[np.ndarray, np.ndarray], theta: np.ndarray, t: float = 0.0,
-                 merged: bool = True) -> LevelOut | None:
+                 merged: bool = True, norms: np.ndarray | None = None, off: int = 0) -> LevelOut | None:
         """The level at Θ [rad] from the tick arrays ``(v, Js)``, moving targets at time t [s];
         None if a value is not finite. ``merged`` False: no merged task (a lower level, which the
-        controllers read task by task or grouped)."""
+        controllers read task by task or grouped). ``norms``: ‖e_k‖ also written to ``norms[off + k]``."""
         finite, buf, grouped = _level(tick[0], tick[1], theta, self._P, self._G, self._tgt, self._NC, self._rate,
-                                      self._NCd, self.M, self._scaled, float(t), self._R, *self._grouping)
+                                      self._NCd, self.M, self._scaled, float(t), self._R, *self._grouping,
+                                      _NO_NORMS if norms is None else norms, -1 if norms is None else off)
         if not finite:
             return None
         sl_ke, sl_A, sl_err = self._slices

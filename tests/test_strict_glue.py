@@ -108,3 +108,21 @@ def test_step_chi_is_the_scenario_chi(nao):
         theta = r.q_min + (r.q_max - r.q_min) * rng.uniform(-0.05, 1.05, r.n)
         assert step._chi_of(theta) == nao.chi(theta)
     assert np.isnan(step._chi_of(np.full(r.n, np.nan)))
+
+
+@pytest.mark.parametrize("bad", ["crossed", "nan"])
+def test_invalid_box_reported_as_by_the_reference(nao, bad):
+    """The strict shortcut runs before the box check; its kernel declines lb ≰ ub, which the
+    controller then reports as the reference path does."""
+    fast, ref = nao.control_step("qp-sri"), nao.control_step("qp-sri")
+    ref.controller.reference = True
+    theta = nao.theta0
+    prob, _ = fast.problem(fast.tracker.track(fast.robot, theta), theta)
+    lb, ub = prob.lb.copy(), prob.ub.copy()
+    lb[4] = ub[4] + 0.1 if bad == "crossed" else np.nan
+    broken = prob._replace(lb=lb, ub=ub)
+    a, b = fast.controller.compute(broken), ref.controller.compute(broken)
+    assert a.fallback and b.fallback and a.status == b.status and "invalid velocity box" in a.status
+    assert np.array_equal(a.qdot, b.qdot)
+    assert np.array_equal(fast.controller.compute(prob).qdot, ref.controller.compute(prob).qdot) or \
+        np.allclose(fast.controller.compute(prob).qdot, ref.controller.compute(prob).qdot, atol=1e-9)

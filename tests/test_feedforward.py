@@ -272,3 +272,23 @@ def test_the_service_takes_a_feedforward_and_a_trajectory_that_starts_when_set()
 
 
 
+
+
+def test_a_new_target_keeps_the_tasks_feedforward_switch():
+    """A target given in the spec's format (the service's full path, ``retargeted``) rebuilds the
+    task from the spec's format; a task whose spec said ``feedforward: false`` must stay so, as
+    ``with_coefficients`` (the short path) keeps it."""
+    from cdtsqp.data import TASKS_DIR
+    from cdtsqp.scenario.retarget import retargeted
+    from cdtsqp.scenario.scenario import load_scenario
+
+    s = load_scenario(TASKS_DIR / "panda_box.yaml")
+    box = next(t for t in s.tasks if t.name == "box_pose")
+    start = lambda: cdts(arm_poses(s.robot, s.theta0))  # noqa: E731
+    target = Target(quaternion=list(box.target[:4]), position=list(dq.translation(box.target) + [0.0, 0.01, 0.0]))
+    for switch in (False, True):
+        box.feedforward = switch
+        moved = retargeted(s.tasks, {"box_pose": target}, s, start)
+        new = next(t for t in moved if t.name == "box_pose")
+        assert new is not box and new.feedforward is switch
+        assert box.with_coefficients(new.target).feedforward is switch

@@ -111,7 +111,9 @@ class Task:
             type(self).check_target(self.spec_name, target)
         except ValueError as exc:
             raise ctx.error(ctx.source, ctx.field, f"a target for a {self.spec_name} task ({exc})") from None
-        return type(self).from_spec(self.spec_name, self.name, target, self.common(), ctx)
+        fresh = type(self).from_spec(self.spec_name, self.name, target, self.common(), ctx)
+        fresh.feedforward = self.feedforward  # the spec's switch, not the target's (docs/design.md §4.1)
+        return fresh
 
     def feedforward_term(self, c: Cdts, theta: np.ndarray, rate: np.ndarray) -> np.ndarray:
         """The feed-forward f [unit of e / s] of a target moving at ``rate`` = ḣ_des, with this

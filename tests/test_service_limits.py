@@ -21,6 +21,7 @@ from typer.testing import CliRunner
 from cdtsqp.recording.reader import read_recording
 from cdtsqp.service.client import Client, ServiceError
 from cdtsqp.service.protocol import MAX_TIME_S, WORKSPACE_M, Status
+from cdtsqp.scenario.spec import Target
 from cdtsqp.service.session import MAX_EVENTS, Session
 import test_service
 from test_service import LOOPBACK, TRAY, hello_of, inputs, reference
@@ -251,6 +252,25 @@ def test_the_event_list_of_a_session_is_bounded(tray):
     ((log, _),) = s.close()
     assert len(log.events) == MAX_EVENTS + 1 and log.events[-1].text.startswith("7 more events")
     assert len(log._t) == 1  # the compact copy: its rows only
+
+
+def test_a_target_streamed_every_tick_is_one_event_per_run(tray):
+    """A target streamed with every tick records two events (its first tick, and the run of ticks
+    when it ends), not one per tick: the session's bounded event list keeps room for warnings."""
+    from cdtsqp.service.protocol import Tick
+    s = Session("st", tray, "cf-pinv", Path("unused.rrd"), 10**6, 0.0)
+    base = next(t for t in tray.spec.tasks if t.name == "tray_pose").target
+    q = tray.theta0.tolist()
+    for k in range(60):
+        targets = {"tray_pose": Target(position=[base.position[0], base.position[1] + 1e-4 * k, base.position[2]],
+                                       rpy=list(base.rpy))} if k < 50 else None
+        s.tick(Tick(type="tick", session="st", seq=k, t=k * tray.dt, q=q, targets=targets), 0.0)
+    s.set_targets({"tray_pose": Target(position=list(base.position), rpy=list(base.rpy))}, 0.0)
+    ((log, _),) = s.close()
+    texts = [(e.tick, e.text) for e in log.events]
+    assert texts == [(0, "targets changed: tray_pose"),
+                     (49, "targets changed on every tick from 0 to 49: tray_pose"),
+                     (60, "targets changed: tray_pose")], texts
 
 
 def test_serve_refuses_an_unusable_output_at_start(tmp_path):

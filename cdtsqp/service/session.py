@@ -99,6 +99,7 @@ class Session:
         self.ticks = 0
         self._no_stop = np.zeros(self.n, dtype=bool)
         self._dropped_events = 0  # events of the current segment not kept (beyond MAX_EVENTS)
+        self._streamed: tuple[str, int, int] | None = None  # (tasks, first, last tick) of targets changed tick after tick
 
     def _new_log(self) -> RunLog:
         cap = min(self.scenario.ticks, self.segment_ticks, INITIAL_ROWS)
@@ -112,6 +113,7 @@ class Session:
 
     def _finished(self, log: RunLog) -> RunLog:
         """The current segment's log, compact, with the count of events not kept."""
+        self._end_stream()
         if self._dropped_events:
             log.event(max(log.ticks - 1, 0), "warn", f"{self._dropped_events} more events not recorded "
                                                      f"(at most {MAX_EVENTS} per recording)")
@@ -202,8 +204,21 @@ class Session:
             if t.trajectory is not None and not isinstance(t.trajectory, Held):
                 t.trajectory = Shifted(t.trajectory, self.step.time)
         self.scenario.tasks[:] = tasks
-        self._event(tick, "info", "targets changed: " + ", ".join(t.name for t in changed))
+        names = ", ".join(t.name for t in changed)
+        run = self._streamed
+        if run is not None and run[0] == names and tick == run[2] + 1:  # streamed tick after tick: one event per run
+            self._streamed = (names, run[1], tick)
+        else:
+            self._end_stream()
+            self._event(tick, "info", "targets changed: " + names)
+            self._streamed = (names, tick, tick)
         return changed
+
+    def _end_stream(self) -> None:
+        """Close the current run of ticks that changed the same targets (one event for all of it)."""
+        run, self._streamed = self._streamed, None
+        if run is not None and run[2] > run[1]:
+            self._event(run[2], "info", f"targets changed on every tick from {run[1]} to {run[2]}: {run[0]}")
 
     def set_targets(self, targets: Mapping[str, Target], now: float) -> dict:
         """The ``ack`` reply; targets apply from the next tick on."""

@@ -1,7 +1,7 @@
 """Round-trip latency of the controller service on loopback: NAO tray task, QP-SRI, 200 Hz, 1 kHz, 2 kHz.
 
 Run: ``python benchmarks/bench_service.py [--ticks 20000] [--rates 200 1000 2000] [--transport tcp udp ipc]
-[--moving [plain] [full]] [--spin-us 0 800] [--realtime 20] [--json]``.
+[--moving [plain] [full]] [--spin-us 0 800] [--warm-us 0 500] [--realtime 20] [--json]``.
 
 For each rate (and ``--transport``: tcp://127.0.0.1, udp://127.0.0.1, ipc://; a free port) it
 starts ``cdtsqp serve`` (a subprocess) on a copy
@@ -23,7 +23,8 @@ back to back, as ``cdtsqp bench`` times a tick; it checks that its q̇ equals th
 The load average and the yardstick (LAPACK SVD of a 13×10 matrix, ``cdtsqp bench``) are printed
 with the figures. ``--spin-us`` runs the service with ``serve --spin-us`` (after a reply, poll
 without sleeping for up to that long: the core and its caches stay warm; several values run one
-after the other per rate). ``--realtime P`` runs the service (``serve --realtime``) and this
+after the other per rate). ``--warm-us`` runs it with ``serve --warm-us`` (a warm-up step of the
+session's controller that long before each tick is due: cdtsqp/service/warmup.py). ``--realtime P`` runs the service (``serve --realtime``) and this
 client under SCHED_FIFO priority P (needs root or CAP_SYS_NICE).
 """
 
@@ -66,10 +67,10 @@ BINDS = {"tcp": "tcp://127.0.0.1:*", "udp": "udp://127.0.0.1:*", "ipc": "ipc://{
 
 
 def _serve(spec: Path, controller: str, realtime: int | None, spin_us: int = 0,
-           transport: str = "tcp") -> tuple[subprocess.Popen, str]:
+           transport: str = "tcp", warm_us: int = 0) -> tuple[subprocess.Popen, str]:
     cmd = [sys.executable, "-c", "from cdtsqp.cli.main import app; app()", "serve", str(spec), "--bind",
            BINDS[transport].format(dir=spec.parent), "--controller", controller, "--no-log", "--quiet", "--timeout", "30",
-           "--spin-us", str(spin_us)]
+           "--spin-us", str(spin_us), "--warm-us", str(warm_us)]
     cmd += ["--realtime", str(realtime)] if realtime is not None else []
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=ROOT)
     sel = selectors.DefaultSelector()
@@ -97,7 +98,8 @@ def moving_target(s, t: float, full: bool = False) -> dict:
 
 
 def bench(rate: float, ticks: int, controller: str, warmup: int, directory: Path, realtime: int | None = None,
-          spin_us: int = 0, block: int = 200, transport: str = "tcp", moving: str | None = None) -> dict:
+          spin_us: int = 0, block: int = 200, transport: str = "tcp", moving: str | None = None,
+          warm_us: int = 0) -> dict:
     """Round-trip and compute times [µs] of ``ticks`` ticks sent at ``rate`` [Hz], and the same
     ControlStep's tick in this process on the same Θ (replayed back to back after each block).
     ``moving`` ("plain" or "full"): every tick carries a tray_pose target (:func:`moving_target`);
@@ -105,7 +107,7 @@ def bench(rate: float, ticks: int, controller: str, warmup: int, directory: Path
     spec = _spec_at(rate, directory)
     s = load_scenario(spec)
     local = s.control_step(controller)  # the service's controller, in this process
-    proc, endpoint = _serve(spec, controller, realtime, spin_us, transport)
+    proc, endpoint = _serve(spec, controller, realtime, spin_us, transport, warm_us)
     aim = (lambda t: moving_target(s, t, moving == "full")) if moving else (lambda t: None)
 
     def local_tick(theta, t):
@@ -160,7 +162,7 @@ def bench(rate: float, ticks: int, controller: str, warmup: int, directory: Path
         proc.wait(60)
     stats = lambda a: {"p50": float(np.median(a)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
     return {"rate_hz": rate, "ticks": ticks, "controller": controller, "realtime": realtime, "spin_us": spin_us,
-            "transport": transport, "moving": moving,
+            "warm_us": warm_us, "transport": transport, "moving": moving,
             "round_trip_us": stats(rtt),
             "compute_us": stats(compute), "service_us": stats(service), "transport_us": stats(rtt - service),
             "in_process_us": stats(inproc), "step_ratio": float(np.median(compute) / np.median(inproc)),
@@ -178,6 +180,9 @@ def main() -> None:
     parser.add_argument("--realtime", type=int, default=None, help="SCHED_FIFO priority of service and client")
     parser.add_argument("--spin-us", type=int, nargs="+", default=[0],
                         help="the service's --spin-us; several values run one after the other per rate")
+    parser.add_argument("--warm-us", type=int, nargs="+", default=[0],
+                        help="the service's --warm-us (a warm-up step this long before each tick); several values "
+                             "run one after the other per rate")
     parser.add_argument("--transport", nargs="+", default=["tcp"], choices=sorted(BINDS),
                         help="the service's --bind scheme (loopback); several run one after the other per rate")
     parser.add_argument("--moving", nargs="*", choices=["plain", "full"], default=None,
@@ -189,8 +194,9 @@ def main() -> None:
     yard = yardstick_us()
     with tempfile.TemporaryDirectory() as tmp:
         moving = [None] if args.moving is None else (args.moving or ["plain"])
-        rows = [bench(r, args.ticks, args.controller, args.warmup, Path(tmp), args.realtime, spin, args.block, tr, mv)
-                for r in args.rates for tr in args.transport for spin in args.spin_us for mv in moving]
+        rows = [bench(r, args.ticks, args.controller, args.warmup, Path(tmp), args.realtime, spin, args.block, tr, mv, warm)
+                for r in args.rates for tr in args.transport for spin in args.spin_us for warm in args.warm_us
+                for mv in moving]
     yard_end = yardstick_us()
     if args.json:
         print(json.dumps({"spec": str(SPEC), "loopback": True, "yardstick_us": [yard, yard_end], "results": rows},
@@ -200,13 +206,13 @@ def main() -> None:
     rt += ", a tray_pose target every tick (--moving)" if args.moving is not None else ""
     t = Table(title=f"cdtsqp serve round trip on loopback: nao_tray, {args.controller}, {args.ticks} ticks per rate{rt}; "
                     f"yardstick {yard:.1f} / {yard_end:.1f} µs (start / end)")
-    for col in ("rate [Hz]", "transport", "targets", "spin [µs]", "round trip p50 / p99 / max [µs]", "compute p50 / p99 [µs]",
+    for col in ("rate [Hz]", "transport", "targets", "spin [µs]", "warm [µs]", "round trip p50 / p99 / max [µs]", "compute p50 / p99 [µs]",
                 "in-process step p50 / p99 [µs]", "in-service ÷ in-process", "service p50 / p99 [µs]",
                 "transport p50 / p99 [µs]", "late sends", "achieved [Hz]", "load"):
         t.add_column(col, justify="right")
     for r in rows:
         a, c, i, v, x = (r[k] for k in ("round_trip_us", "compute_us", "in_process_us", "service_us", "transport_us"))
-        t.add_row(f"{r['rate_hz']:g}", r["transport"], r["moving"] or "none", str(r["spin_us"]), f"{a['p50']:.0f} / {a['p99']:.0f} / {a['max']:.0f}",
+        t.add_row(f"{r['rate_hz']:g}", r["transport"], r["moving"] or "none", str(r["spin_us"]), str(r["warm_us"]), f"{a['p50']:.0f} / {a['p99']:.0f} / {a['max']:.0f}",
                   f"{c['p50']:.0f} / {c['p99']:.0f}", f"{i['p50']:.0f} / {i['p99']:.0f}", f"{r['step_ratio']:.2f}",
                   f"{v['p50']:.0f} / {v['p99']:.0f}", f"{x['p50']:.0f} / {x['p99']:.0f}", str(r["late_sends"]),
                   f"{r['achieved_hz']:.1f}", f"{r['load'][0]:.1f}–{r['load'][1]:.1f}")

@@ -44,6 +44,9 @@ def serve(
                                                     "(1-99; Linux, needs root or CAP_SYS_NICE)")] = None,
     spin_us: Annotated[int, typer.Option("--spin-us", min=0, max=100_000, help="after each reply, poll without "
                                          "sleeping for up to this many µs (keeps a core busy; 0: off)")] = 0,
+    warm_us: Annotated[int, typer.Option("--warm-us", min=0, max=100_000, help="this many µs before a session's "
+                                         "next tick is due, run its controller once (result dropped) to bring "
+                                         "the caches back; for rates of 500 Hz and less (0: off)")] = 0,
 ) -> None:
     """Serve a spec's controllers over ZeroMQ or UDP + MessagePack (protocol: docs/protocol.md).
 
@@ -62,7 +65,8 @@ def serve(
         cfg = ServiceConfig(bind=bind, allow_remote=allow_remote, controller=controller, timeout=timeout,
                             max_sessions=max_sessions, max_frame=max_frame, record=not no_log, output=output,
                             max_sessions_per_client=max_sessions_per_client, hello_rate=hello_rate,
-                            hello_burst=hello_burst, token=token, spin_us=spin_us)
+                            hello_burst=hello_burst, token=token, spin_us=spin_us,
+                            warm_us=warm_us)
         service = Service(s, cfg, log=None if quiet else (lambda m: err.print(m, markup=False, soft_wrap=True)))
         if realtime is not None:
             try:
@@ -80,7 +84,8 @@ def serve(
     report = service.serve()
     closed = ", ".join(f"{n} {why}" for why, n in report.closed.items()) or "none"
     err.print(f"stopped: {report.sessions} sessions (closed: {closed}), {report.ticks} ticks, "
-              f"{sum(report.errors.values())} error replies, {len(report.recordings)} recordings written",
+              f"{sum(report.errors.values())} error replies, {len(report.recordings)} recordings written"
+              + (f", {report.warm_ups} warm-up steps" if report.warm_ups else ""),
               markup=False, soft_wrap=True)
     for f in report.failed_recordings:
         err.print(f"recording not written: {f}", markup=False, soft_wrap=True)

@@ -58,6 +58,7 @@ from cdtsqp.service.protocol import (
 from cdtsqp.service.fastpath import FastTick, fast_tick
 from cdtsqp.service.session import Refused, Session
 from cdtsqp.service.transport import Incoming, listen
+from cdtsqp.service.warmup import next_warm_up, warm_up
 
 DEFAULT_BIND = "tcp://127.0.0.1:5555"
 
@@ -77,6 +78,7 @@ class ServiceConfig:
     segment_ticks: int = 1_000_000  # a session's log is written and restarted every this many ticks
     poll_ms: int = 50  # [ms] longest wait between sweeps / stop checks
     spin_us: int = 0  # [µs] after a reply, poll without sleeping this long before blocking (0: block at once)
+    warm_us: int = 0  # [µs] run a session's controller this long before its next tick is due (service/warmup.py; 0: off)
     max_sessions_per_client: int = 16  # sessions one client (peer IP, else routing identity) may hold
     hello_rate: float = 20.0  # [1/s] hellos one client may send, sustained (token bucket)
     hello_burst: int = 40  # hellos one client may send at once (bucket size)
@@ -96,6 +98,7 @@ class ServiceReport(NamedTuple):
     errors: dict[str, int]  # Status name -> error replies
     recordings: list[Path]  # recordings written
     failed_recordings: list[str]  # "path: why" for recordings that could not be written
+    warm_ups: int = 0  # warm-up steps run (serve --warm-us)
 
 
 @dataclass
@@ -104,6 +107,7 @@ class _Counts:
     ticks: int = 0
     closed: dict[str, int] = field(default_factory=dict)
     errors: dict[str, int] = field(default_factory=dict)
+    warm_ups: int = 0
 
 
 class Service:
@@ -129,6 +133,8 @@ class Service:
         if config.hello_burst < 1 or config.max_sessions_per_client < 1:
             raise InputError("--hello-burst/--max-sessions-per-client", "", "at least 1",
                              f"{config.hello_burst}/{config.max_sessions_per_client}")
+        if not 0 <= config.warm_us <= 100_000 or not 0 <= config.spin_us <= 100_000:
+            raise InputError("--warm-us/--spin-us", "", "0 to 100000 µs", f"{config.warm_us}/{config.spin_us}")
         if config.token is not None and not config.token:
             raise InputError("--token-file", "", "a non-empty token", "an empty one")
         self.scenario, self.config = scenario, config
@@ -159,11 +165,14 @@ class Service:
                 previous[sig] = signal.signal(sig, lambda *_: self._stop.set())
         sweep_every = min(self.config.timeout / 4, 0.25)  # [s]
         next_sweep = time.monotonic() + sweep_every
-        link, spin_s = self.transport, self.config.spin_us * 1e-6
+        link, spin_s, lead = self.transport, self.config.spin_us * 1e-6, self.config.warm_us * 1e-6
         gc.freeze()  # what exists now (models, solvers) is never collected: shorter GC pauses on ticks
         try:
             while not self._stop.is_set():
-                if link.wait(self.config.poll_ms):
+                timeout, due = self.config.poll_ms, None
+                if lead > 0 and (due := next_warm_up(self.sessions.values(), lead)) is not None:
+                    timeout = min(timeout, max(int((due[0] - time.perf_counter()) * 1000), 0))  # [ms], rounded down
+                if link.wait(timeout):
                     for _ in range(256):  # drain what is queued, then sweep
                         incoming = link.receive()
                         if incoming is None:
@@ -175,6 +184,8 @@ class Service:
                         deadline = time.perf_counter() + spin_s
                         while not link.wait(0) and time.perf_counter() < deadline:
                             pass
+                elif due is not None and time.perf_counter() >= due[0] - 1e-3:  # within the poll's 1 ms grain
+                    self._warm_up(due[1], lead)
                 now = time.monotonic()
                 if now >= next_sweep:
                     self._sweep(now)
@@ -186,6 +197,11 @@ class Service:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
         return self._shutdown()
+
+    def _warm_up(self, s: Session, lead: float) -> None:
+        """Session ``s``'s warm-up step before its next tick (:mod:`cdtsqp.service.warmup`)."""
+        if not warm_up(s, lead, lambda: self.transport.wait(0)):
+            self._log(f"session {s.id}: warm-up steps off ({s.warm_step.failed})")
 
     def _serve_one(self, incoming: Incoming) -> None:
         t0 = time.perf_counter_ns()
@@ -319,7 +335,7 @@ class Service:
         sid = secrets.token_hex(8)
         stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
         path = self.output / f"{self.scenario.name}-{name}-{sid}-{stamp}.rrd" if self.config.record else None
-        s = Session(sid, self.scenario, name, path, self.config.segment_ticks, now)
+        s = Session(sid, self.scenario, name, path, self.config.segment_ticks, now, warm=self.config.warm_us > 0)
         s.client = key
         client.sessions += 1
         self.sessions[sid] = s
@@ -339,6 +355,7 @@ class Service:
         if c is not None:
             c.sessions -= 1
         self._counts.closed[reason] = self._counts.closed.get(reason, 0) + 1
+        self._counts.warm_ups += s.warm_ups
         self._write_all(s.close())
         self._log(f"session {s.id} closed ({reason}) after {s.ticks} ticks"
                   + ("" if s.written or s.recording is None else ", no tick: no recording"))
@@ -368,7 +385,7 @@ class Service:
         done = self._writer.close() if self._writer is not None else None
         c = self._counts
         return ServiceReport(c.sessions, dict(c.closed), c.ticks, dict(c.errors),
-                             done.written if done else [], done.failed if done else [])
+                             done.written if done else [], done.failed if done else [], c.warm_ups)
 
 
 @dataclass

@@ -32,6 +32,7 @@ from cdtsqp.scenario.scenario import Scenario
 from cdtsqp.scenario.spec import Target
 from cdtsqp.service.fastpath import FastTick
 from cdtsqp.service.protocol import MAX_TARGET_VALUE, MAX_TIME_S, WORKSPACE_M, Status, Tick
+from cdtsqp.service.warmup import Pace, WarmStep
 from cdtsqp.tasks.base import Task
 from cdtsqp.tasks.primitive import PrimitiveTask, target_coefficients
 from cdtsqp.tasks.trajectory import Held, Shifted
@@ -80,7 +81,7 @@ class Session:
     """Controller state of one robot connection (see the module docstring)."""
 
     def __init__(self, sid: str, scenario: Scenario, controller: str, recording: Path | None,
-                 segment_ticks: int, now: float):
+                 segment_ticks: int, now: float, warm: bool = False):
         self.id, self.controller = sid, controller
         self.client = b""  # key of the client that opened it (the service's per-client limit)
         self.scenario = dataclasses.replace(scenario, tasks=list(scenario.tasks))  # own task list
@@ -99,6 +100,8 @@ class Session:
         self.ticks = 0
         self._no_stop = np.zeros(self.n, dtype=bool)
         self._dropped_events = 0  # events of the current segment not kept (beyond MAX_EVENTS)
+        self.pace = Pace()  # the tick period, for warm-up steps (service/warmup.py)
+        self.warm_step = WarmStep(self.scenario.control_step(controller)) if warm else None
         self._streamed: tuple[str, int, int] | None = None  # (tasks, first, last tick) of targets changed tick after tick
 
     def _new_log(self) -> RunLog:
@@ -230,6 +233,7 @@ class Session:
     def tick(self, msg: Tick | FastTick, now: float) -> dict:
         """The ``command`` reply to a tick (Refused if the tick is bad; then nothing changed).
         A FastTick's targets (plain ones, fastpath.fast_targets) go through their coefficients."""
+        arrived = time.perf_counter()  # [s] (the warm-up's clock: service/warmup.py)
         q = self._checked_q(msg)
         tasks = None
         if msg.targets:
@@ -254,6 +258,7 @@ class Session:
         compute_us = (time.perf_counter_ns() - t0) * 1e-3
         self.last_seq, self.last_q, self.last_seen = msg.seq, q, now
         self.ticks += 1
+        self.pace.arrived(arrived)
         if why is None:
             c = res.cdts
             qdot, err, chi = cmd.qdot, res.err_norms, res.chi
@@ -288,6 +293,11 @@ class Session:
         """Log segments that reached ``segment_ticks`` (to be written now, freeing their memory)."""
         out, self.segments = self.segments, []
         return [(log, p) for log, p in out if p is not None]
+
+    @property
+    def warm_ups(self) -> int:
+        """Warm-up steps run for this session (serve --warm-us)."""
+        return self.warm_step.count if self.warm_step is not None else 0
 
     @property
     def written(self) -> bool:

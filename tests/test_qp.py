@@ -14,6 +14,7 @@ from cdtsqp.control.qp import QpController
 from cdtsqp.control.solvers import (
     EXACT,
     NATIVE,
+    PROXQP_MAX_ITER,
     QpResult,
     available_solvers,
     make_solver,
@@ -181,6 +182,10 @@ def test_qp_respects_the_box_and_drives_an_outside_joint_back(solver, priority):
         assert out.qdot[j] * np.sign(q[j]) < 0  # back towards the range
     if solver in EXACT and (priority == "soft" or solver == "quadprog"):
         assert fallbacks == 0
+    if solver == "proxqp":  # a solve is bounded: at its defaults (10000 × 1500 iterations) one of these took 9 s
+        qps = [getattr(s, "inner", s)._qp for s in c._solvers.values()]  # iterative solvers run whitened
+        assert {q.settings.max_iter_in for q in qps} == {PROXQP_MAX_ITER[1]}
+        assert {q.settings.max_iter for q in qps} == {PROXQP_MAX_ITER[0]}
 
 
 class Failing:

@@ -32,6 +32,7 @@ from cdtsqp.errors import InputError
 
 BIG = 1e20  # stand-in for ±inf where a solver needs finite bounds  [rad/s]
 EXACT = ("daqp", "quadprog")  # active-set solvers: exact once the active set is right
+PROXQP_MAX_ITER = (1000, 50)  # proxqp's outer and inner iterations per solve (then the §5.6 fallback)  [1]
 REFINE_COND = 1e6  # daqp refines unless cond(H) ≤ this is known (its error ≈ cond·eps·10 ≤ 2e-9)  [1]
 
 
@@ -109,6 +110,7 @@ class ProxqpSolver(_Stateful):
             qp = proxqp.dense.QP(g.shape[0], 0, key[2], box)
             s = qp.settings
             s.eps_abs, s.eps_rel, s.verbose = self.tolerance, 0.0, False
+            s.max_iter, s.max_iter_in = PROXQP_MAX_ITER  # a tick's bound (its defaults, 10000 × 1500, took 9 s)
             s.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
             if box:
                 qp.init(H, g, None, None, C, l, u, l_box, u_box)

@@ -34,12 +34,13 @@ def test_the_pace_learns_the_period_and_wants_a_gap_of_two_leads():
     p.arrived(t)  # a pause of 50 ms: one long gap, the median period does not move
     assert p.period == pytest.approx(0.005) and p.next == pytest.approx(t + 0.005)
     for k in range(1, 7):
-        p.arrived(t + 0.002 * k)  # a new rate: the median follows within half of ARRIVALS ticks
+        p.arrived(t + 0.002 * k)  # a new rate: the median follows within half of GAPS ticks
     assert p.period == pytest.approx(0.002) and p.next == pytest.approx(t + 0.014)
 
 
 @pytest.mark.parametrize("spec, controller", [("nao_tray", "qp-sri"), ("nao_tray_priority", "qp-sri"),
-                                              ("nao_tray_table", "qp-dls"), ("panda_circle", "qp-sri")])
+                                              ("nao_tray_table", "qp-dls"), ("panda_circle", "qp-sri"),
+                                              ("panda_swap", "qp-dls")])
 def test_warm_up_steps_between_ticks_change_no_command(spec, controller):
     """The warm-up step runs the same controller on a second ControlStep over the session's task
     list (a trajectory, velocity dampers, a strict QP): the session's commands stay bit for bit

@@ -1,9 +1,9 @@
 """Warm-up steps: a session's controller run once just before its next tick is due.
 
 Between two ticks at 200 Hz the other processes of a shared machine evict the control step's code
-and data from the caches, and the next step then costs 2.7–4.5× a step run back to back (one shared
-machine, 2026-12-18), whether the
-service slept or spun meanwhile (``benchmarks/bench_idle.py``; docs/protocol.md, "Latency").
+and data from the caches, and the next step then costs 2.7–4.5× a step run back to back (one
+shared machine, 2026-12-18), whether the service slept or spun meanwhile
+(``benchmarks/bench_idle.py``; docs/protocol.md, "Latency").
 With ``serve --warm-us LEAD`` the service learns each session's tick period from its arrivals and,
 ``LEAD`` µs before the next tick is due, runs the session's controller once on a second
 ControlStep (its result dropped) at the last Θ, then polls without sleeping until the tick arrives

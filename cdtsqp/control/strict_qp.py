@@ -49,9 +49,9 @@ def compiled_levels(ctrl: Any) -> bool:
 
 def _damping(ctrl: Any) -> tuple[int, float, float, float, float]:
     """:func:`damping_code` of ``ctrl.method``, cached on ``ctrl`` while its method is the same object."""
-    cached = getattr(ctrl, "_strict_args", None)
+    cached = getattr(ctrl, "_strict_damping", None)
     if cached is None or cached[0] is not ctrl.method:
-        cached = ctrl._strict_args = (ctrl.method, damping_code(ctrl.method))
+        cached = ctrl._strict_damping = (ctrl.method, damping_code(ctrl.method))
     return cached[1]
 
 

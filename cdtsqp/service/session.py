@@ -100,8 +100,8 @@ class Session:
         self.ticks = 0
         self._no_stop = np.zeros(self.n, dtype=bool)
         self._dropped_events = 0  # events of the current segment not kept (beyond MAX_EVENTS)
-        self.pace = Pace()  # the tick period, for warm-up steps (service/warmup.py)
-        self.warm_step = WarmStep(self.scenario.control_step(controller)) if warm else None
+        # warm-up steps (service/warmup.py): the tick period, and a ControlStep of their own
+        self.pace, self.warm_step = (Pace(), WarmStep(self.scenario.control_step(controller))) if warm else (None, None)
         self._streamed: tuple[str, int, int] | None = None  # (tasks, first, last tick) of targets changed tick after tick
 
     def _new_log(self) -> RunLog:
@@ -258,7 +258,8 @@ class Session:
         compute_us = (time.perf_counter_ns() - t0) * 1e-3
         self.last_seq, self.last_q, self.last_seen = msg.seq, q, now
         self.ticks += 1
-        self.pace.arrived(arrived)
+        if self.pace is not None:
+            self.pace.arrived(arrived)
         if why is None:
             c = res.cdts
             qdot, err, chi = cmd.qdot, res.err_norms, res.chi

@@ -3,7 +3,10 @@
 - ``LevelStack.fill`` of a level kernel's :class:`~cdtsqp.tasks.terms.StackedTerms` (one compiled
   pass, docs/design.md §5.3 "Assembly") ≡ the task-by-task fill of the same TaskTerms, for the
   χ weights of eq. (9), zero and NaN weights, weighted or not, on one LevelStack used both ways;
-- a StackedTerms whose items were replaced is stacked task by task.
+- a StackedTerms whose items were replaced is stacked task by task;
+- the strict kernel's own scaling of level 1 (``strict_qp_stacked``) ≡ LevelStack's, and a
+  non-finite level 1 found there is reported as the reference path reports it;
+- a level kernel's merged level 0 (MergedTerms) is stacked as it is.
 """
 
 import math
@@ -126,3 +129,69 @@ def test_invalid_box_reported_as_by_the_reference(nao, bad):
     assert np.array_equal(a.qdot, b.qdot)
     assert np.array_equal(fast.controller.compute(prob).qdot, ref.controller.compute(prob).qdot) or \
         np.allclose(fast.controller.compute(prob).qdot, ref.controller.compute(prob).qdot, atol=1e-9)
+
+
+def test_strict_kernel_scales_level_1_as_the_stack_does(nao):
+    """Level 1 as StackedTerms, scaled inside the strict kernel, gives the command (bit for bit) and
+    counters of the same level stacked by LevelStack first (a plain list takes that path), over
+    random Θ and χ of eq. (9) including 0 and 1."""
+    fast, slow = nao.control_step("qp-sri"), nao.control_step("qp-sri")
+    rng = np.random.default_rng(19)
+    r = nao.robot
+    for i in range(60):
+        theta = r.q_min + (r.q_max - r.q_min) * rng.uniform(0.02, 0.98, r.n)
+        prob, _ = fast.problem(fast.tracker.track(fast.robot, theta), theta)
+        assert type(prob.levels[1]) is StackedTerms and prob.levels[1].intact()
+        prob = prob._replace(chi=(0.0, 1.0, float(rng.uniform()))[i % 3])
+        listed = prob._replace(levels=[prob.levels[0], list(prob.levels[1])])
+        a, b = fast.controller.compute(prob), slow.controller.compute(listed)
+        assert np.array_equal(a.qdot, b.qdot) and a.status == b.status
+        assert (a.sigma_min, a.damping, a.iterations, a.fallback) == (b.sigma_min, b.damping, b.iterations, b.fallback)
+    for name in ("shortcut_ticks", "active_set_ticks"):
+        assert getattr(fast.controller, name) == getattr(slow.controller, name)
+    assert fast.controller._svd.calls == slow.controller._svd.calls
+
+
+@pytest.mark.parametrize("where", ["entry", "weight"])
+def test_strict_kernel_non_finite_level_1_reported_as_by_the_reference(nao, where):
+    """A NaN in level 1's StackedTerms (an entry, or a negative weight: √w NaN) found by the strict kernel while it
+    scales the level: nothing solved there, the solver path reports it as the reference path does."""
+    fast, ref = nao.control_step("qp-sri"), nao.control_step("qp-sri")
+    ref.controller.reference = True
+    theta = nao.theta0
+    prob, _ = fast.problem(fast.tracker.track(fast.robot, theta), theta)
+    g = prob.levels[1]
+    bad = g.N.copy()
+    if where == "entry":
+        bad[-1, 3] = np.nan
+    w = [-1.0 if where == "weight" and k == 0 else t.weight for k, t in enumerate(g)]  # (√w is NaN)
+    lv1 = StackedTerms([TaskTerms(t.name, t.e, bad[a:b], t.gain, wk, t.dof)
+                        for t, wk, a, b in zip(g, w, g.bounds[:-1], g.bounds[1:])], g.e, bad, g.bounds)
+    broken = prob._replace(levels=[prob.levels[0], lv1], chi=0.5)
+    from cdtsqp.control.strict_kernel import NONFINITE1
+    from cdtsqp.control.strict_qp import _solve
+
+    A0, b0, dof0 = LevelStack().fill(prob.levels[0], weighted=True)
+    assert _solve(fast.controller, A0, b0, dof0, None, None, 0, prob.lb, prob.ub, True, (lv1, [0.5, 0.5]))[0] == NONFINITE1
+    listed = nao.control_step("qp-sri")  # the same level as a plain list: stacked and checked before the kernel
+    a, b = fast.controller.compute(broken), ref.controller.compute(broken)
+    c = listed.controller.compute(broken._replace(levels=[broken.levels[0], list(broken.levels[1])]))
+    assert a.fallback and b.fallback and a.status == b.status == c.status and "level 1" in a.status
+    assert np.array_equal(a.qdot, b.qdot) and np.array_equal(a.qdot, c.qdot)
+    assert fast.controller._svd.calls == listed.controller._svd.calls
+
+
+def test_merged_level_is_taken_as_it_is(nao):
+    """A level kernel's merged level 0 (MergedTerms) is stacked without copies or checks; a copy
+    with a changed field is a plain TaskTerms again, stacked (and scaled) as any task."""
+    from cdtsqp.tasks.terms import MergedTerms
+
+    step = nao.control_step("qp-sri")
+    prob, _ = step.problem(step.tracker.track(step.robot, nao.theta0), nao.theta0)
+    t = prob.levels[0][0]
+    assert type(t) is MergedTerms and t.gain == 1.0 and t.weight == 1.0
+    v = LevelStack().fill([t], weighted=True)
+    assert v.N is t.N and v.Ke is t.e and v.dof == min(t.dof, t.N.shape[1])
+    t2 = t._replace(gain=2.0)
+    assert type(t2) is TaskTerms
+    assert np.array_equal(LevelStack().fill([t2], weighted=True).Ke, 2.0 * t.e)

@@ -14,7 +14,7 @@ from typing import NamedTuple, Sequence
 import numpy as np
 
 from cdtsqp.jit import njit
-from cdtsqp.tasks.terms import StackedTerms, TaskTerms
+from cdtsqp.tasks.terms import MergedTerms, StackedTerms, TaskTerms
 
 
 @njit(cache=True, nogil=True)
@@ -112,12 +112,17 @@ class LevelStack:
         """Copy the tasks in; row block k is multiplied by √(w_k·scale_k) if weighted, else 1.
 
         One task with gain 1 (and weight 1 if weighted) is already in stacked form (a level merged
-        by the caller, cdtsqp/tasks/kernel.py): its own arrays are returned, not copied. (The dtype
+        by the caller, cdtsqp/tasks/kernel.py, as a MergedTerms whose form is not checked again):
+        its own arrays are returned, not copied. (The dtype
         is checked by its type: numba's arrays carry their own dtype objects.)
         """
         if len(terms) == 1 and scale is None:
             t = terms[0]
             N, e = t.N, t.e
+            if type(t) is MergedTerms:  # (its form guaranteed by the level kernel: no checks)
+                self._single = t
+                self.raw_dof = t.dof
+                return StackedView(N, e, min(t.dof, N.shape[1]))
             if (t.gain == 1.0 and (t.weight == 1.0 or not weighted) and N.dtype.type is np.float64 and e.dtype.type is np.float64
                     and N.ndim == 2 and e.shape[0] == N.shape[0] and e.ndim == 1):
                 self._single = t

@@ -168,7 +168,8 @@ def strict_law(N, Ke, Vt_state, reorth, d, kind, p0, p1, p2,
 
 # ---------------------------------------------------------------------------- the strict QP
 NONE, QP_DLS, QP_SRI = 0, 1, 2  # the QP's damping (QpController.method: None, Dls, Sri)
-DONE, LEVEL0, DECLINED = 0, 1, 2  # strict_qp: both levels solved; level 0 only; neither
+DONE, LEVEL0, DECLINED, NONFINITE1 = 0, 1, 2, 3  # strict_qp: both levels solved; level 0 only; neither;
+# (strict_qp_stacked) level 1 not finite, nothing solved
 
 
 @njit(cache=True, nogil=True)
@@ -350,3 +351,37 @@ def strict_qp(A0, b0, d0, Vt_state, reorth, A1, b1, dof1, lb, ub,
     if not ok:
         return zero, DECLINED, 0.0, 0.0, Vt, 0
     return q, DONE, sigma0, lam0, Vt, iters
+
+
+@njit(cache=True, nogil=True)
+def strict_qp_stacked(A0, b0, d0, Vt_state, reorth, e1, N1, blocks1, meta1, scale1, lb, ub, damping, par, bounds):
+    """:func:`strict_qp` with level 1 as its unscaled row blocks (a StackedTerms, cdtsqp/tasks/terms.py):
+    ``A1 = [s_k N_k]``, ``b1 = [s_k K_k e_k]`` with ``s_k = √(w_k·scale1_k)`` (rows
+    ``blocks1[k]:blocks1[k + 1]``, ``meta1 = [w…, K…, dof…]``) and its dof Σ dof_k over
+    ``w_k·scale1_k > 0``, bit for bit the weighted ``LevelStack.fill`` (cdtsqp/control/assembly.py);
+    ``par = (λ_DLS, λ_Max, μ, β, eps_reg, eps_null, margin, slack, bound_tol)``. Code NONFINITE1
+    (nothing solved, ``Vt_state`` untouched) when that dof is > 0 and A1 or b1 holds NaN or ±inf."""
+    K = blocks1.shape[0] - 1
+    m, n = N1.shape
+    A1 = np.empty((m, n))
+    b1 = np.empty(m)
+    acc = 0.0
+    dof = 0
+    for k in range(K):
+        w = meta1[k] * scale1[k]
+        sN = np.sqrt(w) if w >= 0 else np.nan
+        if w > 0:
+            dof += int(meta1[2 * K + k])
+        sK = sN * meta1[K + k]
+        for i in range(blocks1[k], blocks1[k + 1]):
+            x = e1[i] * sK
+            b1[i] = x
+            acc += x * 0.0
+            for j in range(n):
+                y = N1[i, j] * sN
+                A1[i, j] = y
+                acc += y * 0.0
+    if dof > 0 and not acc == 0.0:
+        return np.zeros(A0.shape[1]), NONFINITE1, 0.0, 0.0, Vt_state, 0
+    return strict_qp(A0, b0, d0, Vt_state, reorth, A1, b1, min(dof, n), lb, ub, damping, par[0], par[1], par[2],
+                     par[3], par[4], par[5], par[6], par[7], par[8], bounds)

@@ -29,7 +29,8 @@ from cdtsqp.control.optimum import (
     STRICT_SLACK,
 )
 from cdtsqp.control.solvers import EXACT
-from cdtsqp.control.strict_kernel import DONE, LEVEL0, NONE, QP_DLS, QP_SRI, strict_qp
+from cdtsqp.control.strict_kernel import DONE, LEVEL0, NONE, NONFINITE1, QP_DLS, QP_SRI, strict_qp, strict_qp_stacked
+from cdtsqp.tasks.terms import StackedTerms
 
 
 def damping_code(method: Dls | Sri | None) -> tuple[int, float, float, float, float]:
@@ -47,27 +48,53 @@ def compiled_levels(ctrl: Any) -> bool:
     return ctrl.config.shortcut and not ctrl.reference and ctrl.config.solver in EXACT
 
 
-def _damping(ctrl: Any) -> tuple[int, float, float, float, float]:
-    """:func:`damping_code` of ``ctrl.method``, cached on ``ctrl`` while its method is the same object."""
+def _damping(ctrl: Any) -> tuple[tuple[int, float, float, float, float], np.ndarray]:
+    """:func:`damping_code` of ``ctrl.method`` and strict_qp_stacked's ``par`` from it, cached on
+    ``ctrl`` while its method is the same object."""
     cached = getattr(ctrl, "_strict_damping", None)
     if cached is None or cached[0] is not ctrl.method:
-        cached = ctrl._strict_damping = (ctrl.method, damping_code(ctrl.method))
-    return cached[1]
+        code = damping_code(ctrl.method)
+        par = np.array([*code[1:], EPS_REG, EPS_NULL, SHORTCUT_MARGIN, STRICT_SLACK, BOUND_TOL])
+        cached = ctrl._strict_damping = (ctrl.method, code, par)
+    return cached[1], cached[2]
 
 
-def _solve(ctrl: Any, A0, b0, dof0: int, A1, b1, dof1: int, lb, ub, bounds: bool):
+def _scale_array(ctrl: Any, scale: list | None, K: int) -> np.ndarray:
+    """``scale`` (None: all 1) in an array kept on ``ctrl`` (for :func:`strict_qp_stacked`)."""
+    a = getattr(ctrl, "_strict_scale", None)
+    if a is None or a.shape[0] != K:
+        a = ctrl._strict_scale = np.ones(K)
+    if scale is None:
+        a.fill(1.0)
+    else:
+        for k in range(K):
+            a[k] = scale[k]
+    return a
+
+
+def _solve(ctrl: Any, A0, b0, dof0: int, A1, b1, dof1: int, lb, ub, bounds: bool,
+           stacked: tuple[StackedTerms, list | None] | None = None):
     """:func:`strict_qp` on the controller's warm SVD of A0: ``(code, q̇, Z, σ_min, λ, d₀, command)``,
     the command (the kernel's time as solve_us when the active set ran) when code is DONE; the
-    warm SVD takes the new V unless the kernel declined."""
+    warm SVD takes the new V unless the kernel declined. ``stacked = (level 1, its χ scales)``:
+    level 1 scaled inside the kernel (:func:`strict_qp_stacked`) instead of ``(A1, b1, dof1)``."""
     m, n = A0.shape
     d0 = min(dof0, m, n) if type(dof0) is int and dof0 >= 1 else intrinsic_index(dof0, m, n)
     svd = ctrl._svd
     A0, Vt = svd.seed(A0)
-    kind, lam, lam_max, mu, beta = _damping(ctrl)
+    (kind, lam, lam_max, mu, beta), par = _damping(ctrl)
     t0 = time.perf_counter_ns()
-    q, code, sigma, lam, V, iters = strict_qp(
-        A0, b0, d0, Vt, svd.reorth, A1, b1, int(dof1), lb, ub, kind, lam, lam_max, mu, beta, EPS_REG, EPS_NULL,
-        SHORTCUT_MARGIN, STRICT_SLACK, BOUND_TOL, bounds)
+    if stacked is None:
+        q, code, sigma, lam, V, iters = strict_qp(
+            A0, b0, d0, Vt, svd.reorth, A1, b1, int(dof1), lb, ub, kind, lam, lam_max, mu, beta, EPS_REG, EPS_NULL,
+            SHORTCUT_MARGIN, STRICT_SLACK, BOUND_TOL, bounds)
+    else:
+        lv1 = stacked[0]
+        q, code, sigma, lam, V, iters = strict_qp_stacked(
+            A0, b0, d0, Vt, svd.reorth, lv1.e, lv1.N, lv1.bounds, lv1.meta, _scale_array(ctrl, stacked[1], len(lv1)),
+            lb, ub, kind, par, bounds)
+        if code == NONFINITE1:
+            svd.calls -= 1  # (nothing was solved: as when level 1 is found non-finite before the kernel)
     solve_us = (time.perf_counter_ns() - t0) * 1e-3 if iters else 0.0  # (the active set is the solver here)
     if code != DONE and code != LEVEL0:
         return code, None, None, 0.0, 0.0, d0, None
@@ -95,16 +122,23 @@ def strict_shortcut(ctrl: Any, levels: list, chi: float, lb: np.ndarray, ub: np.
     fill them again. ``ctrl`` is the
     calling QpController (cdtsqp/control/qp.py, not imported here: it imports this module); its
     stacks and level-0 warm SVD are used as its own path does."""
-    s0, s1 = ctrl._stack(0), ctrl._stack(1)
-    filled = [s0.fill(levels[0], weighted=True)]  # (level 0 has no χ weights: QpController._scales)
+    filled = [ctrl._stack(0).fill(levels[0], weighted=True)]  # (level 0 has no χ weights: QpController._scales)
     A0, b0, dof0 = filled[0]
     # A non-finite level 0 is not checked here: the kernel's SVD and optimum carry a NaN or ±inf
     # of A0 or b0 into q̇, which it declines (DECLINED), and the solver path reports the terms.
-    filled.append(s1.fill(levels[1], weighted=True, scale=ctrl._scales(1, levels[1], chi)))
-    A1, b1, dof1 = filled[1]
-    if dof1 > 0 and not s1.finite():
-        return None, filled
-    code, q, Z, sigma, lam, d0, cmd = _solve(ctrl, A0, b0, dof0, A1, b1, dof1, lb, ub, compiled_levels(ctrl))
+    lv1 = levels[1]
+    if type(lv1) is StackedTerms and lv1.intact():  # scaled (and checked) inside the kernel
+        code, q, Z, sigma, lam, d0, cmd = _solve(ctrl, A0, b0, dof0, None, None, 0, lb, ub, compiled_levels(ctrl),
+                                                 (lv1, ctrl._scales(1, lv1, chi)))
+        if code == NONFINITE1:
+            return None, filled  # (the solver path fills level 1 and reports it)
+    else:
+        s1 = ctrl._stack(1)
+        filled.append(s1.fill(lv1, weighted=True, scale=ctrl._scales(1, lv1, chi)))
+        A1, b1, dof1 = filled[1]
+        if dof1 > 0 and not s1.finite():
+            return None, filled
+        code, q, Z, sigma, lam, d0, cmd = _solve(ctrl, A0, b0, dof0, A1, b1, dof1, lb, ub, compiled_levels(ctrl))
     if code == LEVEL0:
         return (q, Z, sigma, lam, d0), filled
     if cmd is not None and not cmd.iterations:

@@ -28,7 +28,7 @@ from cdtsqp.cdts.kernel import TICK_LAYOUT
 from cdtsqp.jit import njit
 from cdtsqp.tasks.base import Task
 from cdtsqp.tasks.plan import DIFFERENCE, DISTANCE, INVARIANT, POSTURE, Plan  # else: CENTERING
-from cdtsqp.tasks.terms import StackedTerms, TaskTerms
+from cdtsqp.tasks.terms import MergedTerms, StackedTerms, TaskTerms
 from cdtsqp.tasks.trajectory_kernel import invariant_map_into, track_into
 
 _CONJ8 = np.diag(dq.C8)  # H⁻(h) C = H⁻(h) with its columns scaled by C's diagonal
@@ -39,8 +39,30 @@ _CONJ4 = np.diag(dq.C4)
 # (invariant); NCd[k] = H⁻(ḣ_des) C and rate (laid out as tgt): the moving target's rate (docs/design.md §4.1).
 
 
+# The kernel's fixed inputs come packed in two arrays (one numba argument each instead of ten):
+# ip = [K, M, scaled, offsets of G, tgt, NC, rate, NCd, se, sn in fp, len(tgt), len(perm), P (7K), perm]
+# and fp = [G, tgt, NC, rate, NCd, se, sn] (LevelKernel._pack; its arrays are views into fp).
+_HEAD = 12
+
+
 @njit(cache=True, nogil=True)
-def _level(v, Js, theta, P, G, tgt, NC, rate, NCd, M, scaled, t, R, perm, se, sn, norms, off):
+def _level(v, Js, theta, ip, fp, t, R, norms, off):
+    """:func:`_level_of` on the packed inputs ``ip``, ``fp`` (see ``_HEAD``)."""
+    K, M, nt, npm = ip[0], ip[1], ip[10], ip[11]
+    P = ip[_HEAD:_HEAD + 7 * K].reshape(K, 7)
+    perm = ip[_HEAD + 7 * K:_HEAD + 7 * K + npm]
+    G = fp[ip[3]:ip[3] + 3 * K].reshape(K, 3)
+    tgt = fp[ip[4]:ip[4] + nt]
+    NC = fp[ip[5]:ip[5] + 64 * K].reshape(K, 8, 8)
+    rate = fp[ip[6]:ip[6] + nt]
+    NCd = fp[ip[7]:ip[7] + 64 * K].reshape(K, 8, 8)
+    se = fp[ip[8]:ip[8] + npm]
+    sn = fp[ip[9]:ip[9] + npm]
+    return _level_of(v, Js, theta, P, G, tgt, NC, rate, NCd, M, ip[2] != 0, t, R, perm, se, sn, norms, off)
+
+
+@njit(cache=True, nogil=True)
+def _level_of(v, Js, theta, P, G, tgt, NC, rate, NCd, M, scaled, t, R, perm, se, sn, norms, off):
     """``(finite, buf, grouped)`` with ``buf = [e (M), N (M·n), Ke (M), ‖e_k‖ (k), if scaled A (M·n), f (M)]``:
     the unscaled errors and task matrices stacked, ``Ke = s_k (K_k e_k + f_k)`` and ``A = s_k N_k``
     (``G[k] = (K_k, s_k, feed-forward on)``), f_k the feed-forward of a moving target
@@ -153,7 +175,7 @@ _NO_NORMS = np.zeros(0)
 class LevelOut(NamedTuple):
     """One level at one tick."""
 
-    merged: TaskTerms | None  # the whole level as one task: N = [s_k N_k], e = [s_k K_k e_k], gain 1, weight 1
+    merged: MergedTerms | None  # the whole level as one task: N = [s_k N_k], e = [s_k K_k e_k], gain 1, weight 1
     err: np.ndarray  # (k,) ‖e_k‖ per task, in the level's order
     buf: np.ndarray  # the kernel's output (LevelKernel.split reads the tasks' own e and N from it)
     grouped: np.ndarray  # [e' (M), N' (M·n)] of the kernel's Grouping, or empty (Grouping.__call__)
@@ -207,6 +229,8 @@ class LevelKernel:
         self._rows = [(int(p[2]), int(p[2] + p[1])) for p in P]
         self._bounds = np.array([a for a, _ in self._rows] + [r0], dtype=np.int64)  # (StackedTerms)
         self._meta = [(t.name, float(t.gain), float(t.weight), int(t.dof)) for t in tasks]
+        self._blocks = np.array([m[2] for m in self._meta] + [m[1] for m in self._meta] + [m[3] for m in self._meta],
+                                dtype=float)  # (StackedTerms.meta)
         # the merged level's rank: a zero-weight task adds rows of zeros, no rank
         self.dof = sum(int(t.dof) for t in tasks if t.weight > 0 or not weighted)
         self.name = "+".join(t.name for t in tasks)
@@ -216,6 +240,29 @@ class LevelKernel:
                         slice(2 * M + MN, 2 * M + MN + K))
         self._shape = (M, n)
         self._grouping = (np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0))  # (perm, se, sn): Grouping
+        self._pack()
+
+    def _pack(self) -> None:
+        """(Re)build the packed inputs ``_ip``, ``_fp`` of :func:`_level`; ``_G``, ``_tgt``, ``_NC``,
+        ``_rate``, ``_NCd`` become views into ``_fp`` (their values kept), so writes reach the kernel."""
+        perm, se, sn = self._grouping
+        K, nt = self._P.shape[0], self._tgt.shape[0]
+        parts = [self._G.ravel(), self._tgt, self._NC.ravel(), self._rate, self._NCd.ravel(), se, sn]
+        offs = np.cumsum([0] + [p.shape[0] for p in parts])
+        fp = np.concatenate(parts).astype(float)
+        head = [K, self.M, int(self._scaled), *offs[:7], nt, perm.shape[0]]
+        self._ip = np.concatenate([np.array(head, dtype=np.int64), self._P.ravel(), perm]).astype(np.int64)
+        self._fp = fp
+        self._G = fp[offs[0]:offs[1]].reshape(K, 3)
+        self._tgt = fp[offs[1]:offs[2]]
+        self._NC = fp[offs[2]:offs[3]].reshape(K, 8, 8)
+        self._rate = fp[offs[3]:offs[4]]
+        self._NCd = fp[offs[4]:offs[5]].reshape(K, 8, 8)
+
+    def regroup(self, perm: np.ndarray, se: np.ndarray, sn: np.ndarray) -> None:
+        """From now on every call also regroups the level's rows as ``(perm, se, sn)`` (:class:`Grouping`)."""
+        self._grouping = (perm, se, sn)
+        self._pack()
 
     @classmethod
     def build(cls, tasks: Sequence[Task], n: int, weighted: bool) -> LevelKernel | None:
@@ -289,15 +336,14 @@ class LevelKernel:
         """The level at Θ [rad] from the tick arrays ``(v, Js)``, moving targets at time t [s];
         None if a value is not finite. ``merged`` False: no merged task (a lower level, which the
         controllers read task by task or grouped). ``norms``: ‖e_k‖ also written to ``norms[off + k]``."""
-        finite, buf, grouped = _level(tick[0], tick[1], theta, self._P, self._G, self._tgt, self._NC, self._rate,
-                                      self._NCd, self.M, self._scaled, float(t), self._R, *self._grouping,
+        finite, buf, grouped = _level(tick[0], tick[1], theta, self._ip, self._fp, float(t), self._R,
                                       _NO_NORMS if norms is None else norms, -1 if norms is None else off)
         if not finite:
             return None
         sl_ke, sl_A, sl_err = self._slices
         if not merged:
             return LevelOut(None, buf[sl_err], buf, grouped)
-        one = TaskTerms(self.name, buf[sl_ke], buf[sl_A].reshape(self._shape), 1.0, 1.0, self.dof)
+        one = MergedTerms(self.name, buf[sl_ke], buf[sl_A].reshape(self._shape), 1.0, 1.0, self.dof)
         return LevelOut(one, buf[sl_err], buf, grouped)
 
     def split(self, out: LevelOut) -> StackedTerms:
@@ -310,7 +356,8 @@ class LevelKernel:
                 if self._G[k, 2] != 0.0:
                     e[a:b] += out.buf[out.buf.shape[0] - M + a:out.buf.shape[0] - M + b] / gain
         return StackedTerms([TaskTerms(name, e[a:b], N[a:b], gain, weight, dof)
-                             for (a, b), (name, gain, weight, dof) in zip(self._rows, self._meta)], e, N, self._bounds)
+                             for (a, b), (name, gain, weight, dof) in zip(self._rows, self._meta)], e, N, self._bounds,
+                            self._blocks)
 
 
 @njit(cache=True, nogil=True)
@@ -359,7 +406,8 @@ class Grouping:
         self._out = out
         self._bounds = np.array([o[1] for o in out] + [r], dtype=np.int64)  # (StackedTerms)
         self._kernel = kernel
-        kernel._grouping = (self._perm, self._se, self._sn)  # the kernel's calls regroup from now on
+        self._meta = np.array([o[4] for o in out] + [o[3] for o in out] + [o[5] for o in out], dtype=float)
+        kernel.regroup(self._perm, self._se, self._sn)  # the kernel's calls regroup from now on
 
     def __call__(self, out: LevelOut) -> StackedTerms:
         """The grouped level's TaskTerms (the same values as ``ControlStep._grouped(kernel.split(out))``)."""
@@ -370,7 +418,7 @@ class Grouping:
         else:
             e, N = _regroup(out.buf, k.M, k.n, self._perm, self._se, self._sn)
         return StackedTerms([TaskTerms(name, e[a:b], N[a:b], gain, weight, dof)
-                             for name, a, b, gain, weight, dof in self._out], e, N, self._bounds)
+                             for name, a, b, gain, weight, dof in self._out], e, N, self._bounds, self._meta)
 
 
 def _invariant_map(h: np.ndarray) -> np.ndarray:

@@ -33,19 +33,35 @@ class TaskTerms(NamedTuple):
     dof: int = 1
 
 
+class MergedTerms(TaskTerms):
+    """A whole level merged into one task by its level kernel (cdtsqp/tasks/kernel.py): gain 1,
+    weight 1, float64 ``e`` (m,) and C-ordered ``N`` (m, n) of agreeing shapes, so
+    :meth:`cdtsqp.control.assembly.LevelStack.fill` takes it as it is without checking it."""
+
+    __slots__ = ()
+
+    def _replace(self, **changes) -> TaskTerms:  # (a changed task is checked again: a plain TaskTerms)
+        return TaskTerms(*self)._replace(**changes)
+
+
 class StackedTerms(list):
     """A level's tasks (a list of TaskTerms) whose ``e`` and ``N`` are consecutive row blocks of
     the two arrays ``e`` (M,) and ``N`` (M, n), block k being rows ``bounds[k]:bounds[k + 1]``
     (the level kernels' output, cdtsqp/tasks/kernel.py). A controller may then stack the level
     from ``e`` and ``N`` in one pass (cdtsqp/control/assembly.py) instead of copying the tasks;
-    a list whose items were replaced since (:meth:`intact` False) is stacked task by task."""
+    a list whose items were replaced since (:meth:`intact` False) is stacked task by task.
+    ``meta = [w_1 … w_K, K_1 … K_K, dof_1 … dof_K]`` (float64): the blocks' weights, gains [1/s]
+    and dof as the items hold them, for a compiled stacking (cdtsqp/control/strict_kernel.py)."""
 
-    __slots__ = ("e", "N", "bounds", "_items")
+    __slots__ = ("e", "N", "bounds", "meta", "_items")
 
-    def __init__(self, items: Sequence[TaskTerms], e: np.ndarray, N: np.ndarray, bounds: np.ndarray):
+    def __init__(self, items: Sequence[TaskTerms], e: np.ndarray, N: np.ndarray, bounds: np.ndarray,
+                 meta: np.ndarray | None = None):
         super().__init__(items)
         self._items = tuple(items)
         self.e, self.N, self.bounds = e, N, bounds
+        self.meta = meta if meta is not None else \
+            np.array([t.weight for t in items] + [t.gain for t in items] + [t.dof for t in items], dtype=float)
 
     def intact(self) -> bool:
         """True while the list holds exactly the tasks it was built with."""

@@ -171,7 +171,7 @@ def test_iterative_solver_keeps_its_levels(panda):
 
 # ------------------------------------------------------------------ grouping and χ, compiled
 def test_compiled_grouping_is_terms_stack(nao):
-    """The orientation group merged by the level kernel (tasks/kernel.py Grouping) is bit for bit
+    """The orientation group merged by the level kernel (tasks/grouping.py Grouping) is bit for bit
     ``ControlStep._grouped`` of the split tasks (terms.stack, weighted)."""
     step = nao.control_step("cf-sri")
     rng = np.random.default_rng(8)

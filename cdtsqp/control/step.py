@@ -24,7 +24,8 @@ from cdtsqp.limits.velocity_box import VelocityBox
 from cdtsqp.robot.kinematics import arm_poses
 from cdtsqp.robot.model import Robot
 from cdtsqp.tasks.base import BuildContext, Task
-from cdtsqp.tasks.kernel import Grouping, LevelKernel
+from cdtsqp.tasks.grouping import Grouping
+from cdtsqp.tasks.kernel import LevelKernel
 from cdtsqp.tasks.target import Target
 from cdtsqp.tasks.trajectory import Held, Shifted
 from cdtsqp.tasks.terms import TaskTerms, stack
@@ -219,7 +220,7 @@ class ControlStep:
 
     def _group(self, lv: int, kern: LevelKernel, out) -> list[TaskTerms]:
         """Level ``lv``'s secondary groups from its kernel's output: one compiled regrouping
-        (tasks/kernel.py ``Grouping``), or ``_grouped`` of the split tasks when a feed-forward is on."""
+        (tasks/grouping.py ``Grouping``), or ``_grouped`` of the split tasks when a feed-forward is on."""
         if kern._ff:
             return self._grouped(kern.split(out))
         cached = self._groupings.get(lv)

@@ -70,8 +70,9 @@ def _level_of(v, Js, theta, P, G, tgt, NC, rate, NCd, M, scaled, t, R, perm, se,
     ``NCd[k] = H⁻(ḣ_des) C`` and ``rate``, laid out as ``tgt``). ``finite`` is False if any output
     is NaN or ±inf. A task k with a moving target (``R[k, 0] != 0``: a reference packed by
     tasks/trajectory_kernel.py) first gets h_des(t), ḣ_des(t) written into those inputs.
-    ``grouped = [e' (M), N' (M·n)]``: e and N regrouped by ``(perm, se, sn)`` as :func:`_regroup`
-    does (:class:`Grouping`), when ``perm`` is not empty (else empty). ``norms[off + k] = ‖e_k‖``
+    ``grouped = [e' (M), N' (M·n)]``: e and N regrouped by ``(perm, se, sn)`` as
+    tasks/grouping.py's ``_regroup`` does (its ``Grouping``), when ``perm`` is not empty (else
+    empty). ``norms[off + k] = ‖e_k‖``
     too when ``off ≥ 0`` (the step's per-task norms of every level, filled in turn)."""
     n = theta.shape[0]
     K = P.shape[0]
@@ -260,7 +261,7 @@ class LevelKernel:
         self._NCd = fp[offs[4]:offs[5]].reshape(K, 8, 8)
 
     def regroup(self, perm: np.ndarray, se: np.ndarray, sn: np.ndarray) -> None:
-        """From now on every call also regroups the level's rows as ``(perm, se, sn)`` (:class:`Grouping`)."""
+        """From now on every call also regroups the level's rows as ``(perm, se, sn)`` (tasks/grouping.py)."""
         self._grouping = (perm, se, sn)
         self._pack()
 
@@ -358,67 +359,6 @@ class LevelKernel:
         return StackedTerms([TaskTerms(name, e[a:b], N[a:b], gain, weight, dof)
                              for (a, b), (name, gain, weight, dof) in zip(self._rows, self._meta)], e, N, self._bounds,
                             self._blocks)
-
-
-@njit(cache=True, nogil=True)
-def _regroup(buf, M, n, perm, se, sn):
-    """Rows of the level's ``e`` (M) and ``N`` (M, n) in ``buf`` taken in the order ``perm``,
-    row i scaled by ``se[i]`` (e) and ``sn[i]`` (N): ``(e', N')`` of the grouped level."""
-    e = np.empty(M)
-    N = np.empty((M, n))
-    for i in range(M):
-        p = perm[i]
-        e[i] = se[i] * buf[p]
-        for c in range(n):
-            N[i, c] = sn[i] * buf[M + p * n + c]
-    return e, N
-
-
-class Grouping:
-    """How a lower level's tasks merge into secondary groups (ControlStep's ``groups``), as one
-    row permutation and row scales: a group of several tasks is ``terms.stack(weighted=True)``
-    of them, ``N = [√w_k N_k]``, ``e = [√w_k K_k e_k]``, gain 1, weight 1, dof min(Σ dof, n); a
-    group of one task is that task as it is. Groups come in the order of their first task."""
-
-    def __init__(self, kernel: LevelKernel, group_of: Sequence[str]):
-        order: dict[str, list[int]] = {}
-        for k, g in enumerate(group_of):
-            order.setdefault(g, []).append(k)
-        perm, se, sn, out = [], [], [], []
-        r = 0
-        for g, ks in order.items():
-            r0 = r
-            for k in ks:
-                a, b = kernel._rows[k]
-                name, gain, weight, dof = kernel._meta[k]
-                sw = math.sqrt(weight) if len(ks) > 1 else 1.0
-                perm.extend(range(a, b))
-                se.extend([sw * gain if len(ks) > 1 else 1.0] * (b - a))
-                sn.extend([sw if len(ks) > 1 else 1.0] * (b - a))
-                r += b - a
-            if len(ks) > 1:
-                out.append((g, r0, r, 1.0, 1.0, min(sum(kernel._meta[k][3] for k in ks), kernel.n)))
-            else:
-                name, gain, weight, dof = kernel._meta[ks[0]]
-                out.append((name, r0, r, gain, weight, dof))
-        self._perm = np.array(perm, dtype=np.int64)
-        self._se, self._sn = np.array(se, dtype=float), np.array(sn, dtype=float)
-        self._out = out
-        self._bounds = np.array([o[1] for o in out] + [r], dtype=np.int64)  # (StackedTerms)
-        self._kernel = kernel
-        self._meta = np.array([o[4] for o in out] + [o[3] for o in out] + [o[5] for o in out], dtype=float)
-        kernel.regroup(self._perm, self._se, self._sn)  # the kernel's calls regroup from now on
-
-    def __call__(self, out: LevelOut) -> StackedTerms:
-        """The grouped level's TaskTerms (the same values as ``ControlStep._grouped(kernel.split(out))``)."""
-        k = self._kernel
-        g = out.grouped
-        if g.shape[0] == k.M * (k.n + 1) and k._grouping[0] is self._perm:  # regrouped inside the kernel's call
-            e, N = g[:k.M], g[k.M:].reshape(k.M, k.n)
-        else:
-            e, N = _regroup(out.buf, k.M, k.n, self._perm, self._se, self._sn)
-        return StackedTerms([TaskTerms(name, e[a:b], N[a:b], gain, weight, dof)
-                             for name, a, b, gain, weight, dof in self._out], e, N, self._bounds, self._meta)
 
 
 def _invariant_map(h: np.ndarray) -> np.ndarray:

@@ -62,7 +62,7 @@ def inside(x: np.ndarray, lb: np.ndarray, ub: np.ndarray, margin: float) -> bool
 
 
 @njit(cache=True, nogil=True)
-def _scale_blocks(e, N, bounds, sc, outN, outKe):
+def scale_blocks(e, N, bounds, sc, outN, outKe):
     """``outN = [s_k N_k]``, ``outKe = [t_k e_k]`` for the row blocks ``bounds[k]:bounds[k + 1]``
     of e (M,) and N (M, n), ``sc = [s_1 … s_K, t_1 … t_K]``; True when no output is NaN or ±inf."""
     K = bounds.shape[0] - 1
@@ -171,7 +171,7 @@ class LevelStack:
             m, n = terms.N.shape
             self._data = np.empty(m * n + m)
             N, Ke = self._data[: m * n].reshape(m, n), self._data[m * n:]
-        self._finite = _scale_blocks(terms.e, terms.N, terms.bounds, sc, N, Ke)
+        self._finite = scale_blocks(terms.e, terms.N, terms.bounds, sc, N, Ke)
         self._key = None  # the task-by-task path recomputes its row scales (and dof) next time
         self.raw_dof = dof
         self._view = StackedView(N, Ke, min(dof, N.shape[1]))

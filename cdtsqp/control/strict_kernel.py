@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from cdtsqp.control.active_set import active_set_qp
+from cdtsqp.control.assembly import scale_blocks
 from cdtsqp.control.inversions import PINV, RCOND, TSVD, filter_code, filtered_product
 from cdtsqp.control.jacobi import MAX_SWEEPS, TOL, abt, jacobi_svd
 from cdtsqp.jit import njit
@@ -363,25 +364,18 @@ def strict_qp_stacked(A0, b0, d0, Vt_state, reorth, e1, N1, blocks1, meta1, scal
     (nothing solved, ``Vt_state`` untouched) when that dof is > 0 and A1 or b1 holds NaN or ±inf."""
     K = blocks1.shape[0] - 1
     m, n = N1.shape
-    A1 = np.empty((m, n))
-    b1 = np.empty(m)
-    acc = 0.0
+    sc = np.empty(2 * K)  # the row scales of LevelStack._fill_blocks
     dof = 0
     for k in range(K):
         w = meta1[k] * scale1[k]
-        sN = np.sqrt(w) if w >= 0 else np.nan
+        sc[k] = np.sqrt(w) if w >= 0 else np.nan
+        sc[K + k] = sc[k] * meta1[K + k]
         if w > 0:
             dof += int(meta1[2 * K + k])
-        sK = sN * meta1[K + k]
-        for i in range(blocks1[k], blocks1[k + 1]):
-            x = e1[i] * sK
-            b1[i] = x
-            acc += x * 0.0
-            for j in range(n):
-                y = N1[i, j] * sN
-                A1[i, j] = y
-                acc += y * 0.0
-    if dof > 0 and not acc == 0.0:
+    A1 = np.empty((m, n))
+    b1 = np.empty(m)
+    finite = scale_blocks(e1, N1, blocks1, sc, A1, b1)
+    if dof > 0 and not finite:
         return np.zeros(A0.shape[1]), NONFINITE1, 0.0, 0.0, Vt_state, 0
     return strict_qp(A0, b0, d0, Vt_state, reorth, A1, b1, min(dof, n), lb, ub, damping, par[0], par[1], par[2],
                      par[3], par[4], par[5], par[6], par[7], par[8], bounds)

@@ -80,6 +80,22 @@ def scale_blocks(e, N, bounds, sc, outN, outKe):
     return acc == 0.0
 
 
+@njit(cache=True, nogil=True)
+def block_scales(meta, scale, sc):
+    """The weighted row scales of K blocks into ``sc``: ``sc[k] = s_k = √(w_k·scale_k)`` (NaN when
+    that product is negative, as ``_row_scales``), ``sc[K + k] = s_k K_k``, from ``meta = [w…,
+    K…, dof…]`` (a StackedTerms' meta); returns the blocks' dof Σ dof_k over w_k·scale_k > 0."""
+    K = scale.shape[0]
+    dof = 0
+    for k in range(K):
+        w = meta[k] * scale[k]
+        sc[k] = np.sqrt(w) if w >= 0 else np.nan
+        sc[K + k] = sc[k] * meta[K + k]
+        if w > 0:
+            dof += int(meta[2 * K + k])
+    return dof
+
+
 class StackedView(NamedTuple):
     """``N = [s_1 N_1; …]`` (m, n) and ``Ke = [s_1 K_1 e_1; …]`` (m,), views into the buffers."""
 
@@ -155,17 +171,13 @@ class LevelStack:
         sc = self._sc
         if sc.shape[0] != 2 * K:
             sc = self._sc = np.empty(2 * K)
-        dof = 0
-        for k, t in enumerate(terms):
-            if weighted:
-                w = t.weight * (1.0 if scale is None else scale[k])
-                sw = math.sqrt(w) if w >= 0 else math.nan  # (as _row_scales)
-                dof += t.dof if w > 0 else 0
-            else:
-                sw = 1.0
-                dof += t.dof
-            sc[k] = sw
-            sc[K + k] = sw * t.gain
+        meta = terms.meta
+        if weighted:
+            dof = block_scales(meta, np.ones(K) if scale is None else np.asarray(scale, dtype=np.float64), sc)
+        else:
+            sc[:K] = 1.0
+            sc[K:] = meta[K:2 * K]
+            dof = int(meta[2 * K:].sum())
         N, Ke, _ = self._view
         if N.shape != terms.N.shape:
             m, n = terms.N.shape

@@ -168,6 +168,8 @@ class Inversion(NamedTuple):
 
 def intrinsic_index(dof: int, m: int, n: int) -> int:
     """Number of intrinsic singular values: dof capped by min(m, n) (1-based index of σ_min)."""
+    if type(dof) is int and dof >= 1:  # the per-tick case, first
+        return min(dof, m, n)
     if int(dof) != dof or dof < 1:
         raise InputError("task terms", "dof", "an integer ≥ 1", repr(dof))
     return min(int(dof), m, n)

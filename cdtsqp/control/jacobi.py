@@ -324,6 +324,10 @@ class WarmSvd:
         (cdtsqp/control/strict_kernel.py); it hands the new V back with :meth:`accept`."""
         return self._seed(N)
 
+    def withdraw(self) -> None:
+        """The last :meth:`seed` was not used (its caller solved nothing): it does not count as a call."""
+        self.calls -= 1
+
     def accept(self, Vt: np.ndarray) -> None:
         """The compiled caller's converged V (its own array) seeds the next call."""
         self._Vt = Vt

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from cdtsqp.control.active_set import active_set_qp
-from cdtsqp.control.assembly import scale_blocks
+from cdtsqp.control.assembly import block_scales, scale_blocks
 from cdtsqp.control.inversions import PINV, RCOND, TSVD, filter_code, filtered_product
 from cdtsqp.control.jacobi import MAX_SWEEPS, TOL, abt, jacobi_svd
 from cdtsqp.jit import njit
@@ -364,14 +364,8 @@ def strict_qp_stacked(A0, b0, d0, Vt_state, reorth, e1, N1, blocks1, meta1, scal
     (nothing solved, ``Vt_state`` untouched) when that dof is > 0 and A1 or b1 holds NaN or ±inf."""
     K = blocks1.shape[0] - 1
     m, n = N1.shape
-    sc = np.empty(2 * K)  # the row scales of LevelStack._fill_blocks
-    dof = 0
-    for k in range(K):
-        w = meta1[k] * scale1[k]
-        sc[k] = np.sqrt(w) if w >= 0 else np.nan
-        sc[K + k] = sc[k] * meta1[K + k]
-        if w > 0:
-            dof += int(meta1[2 * K + k])
+    sc = np.empty(2 * K)
+    dof = block_scales(meta1, scale1, sc)  # (as LevelStack's weighted fill)
     A1 = np.empty((m, n))
     b1 = np.empty(m)
     finite = scale_blocks(e1, N1, blocks1, sc, A1, b1)

@@ -79,7 +79,7 @@ def _solve(ctrl: Any, A0, b0, dof0: int, A1, b1, dof1: int, lb, ub, bounds: bool
     warm SVD takes the new V unless the kernel declined. ``stacked = (level 1, its χ scales)``:
     level 1 scaled inside the kernel (:func:`strict_qp_stacked`) instead of ``(A1, b1, dof1)``."""
     m, n = A0.shape
-    d0 = min(dof0, m, n) if type(dof0) is int and dof0 >= 1 else intrinsic_index(dof0, m, n)
+    d0 = intrinsic_index(dof0, m, n)
     svd = ctrl._svd
     A0, Vt = svd.seed(A0)
     (kind, lam, lam_max, mu, beta), par = _damping(ctrl)
@@ -94,7 +94,7 @@ def _solve(ctrl: Any, A0, b0, dof0: int, A1, b1, dof1: int, lb, ub, bounds: bool
             A0, b0, d0, Vt, svd.reorth, lv1.e, lv1.N, lv1.bounds, lv1.meta, _scale_array(ctrl, stacked[1], len(lv1)),
             lb, ub, kind, par, bounds)
         if code == NONFINITE1:
-            svd.calls -= 1  # (nothing was solved: as when level 1 is found non-finite before the kernel)
+            svd.withdraw()  # nothing was solved: as when level 1 is found non-finite before the kernel
     solve_us = (time.perf_counter_ns() - t0) * 1e-3 if iters else 0.0  # (the active set is the solver here)
     if code != DONE and code != LEVEL0:
         return code, None, None, 0.0, 0.0, d0, None

@@ -23,6 +23,7 @@ import numpy as np
 
 from cdtsqp.control.active_set import active_set_qp
 from cdtsqp.control.assembly import block_scales, scale_blocks
+from cdtsqp.control.carried import carried_seed, carry
 from cdtsqp.control.inversions import PINV, RCOND, TSVD, filter_code, filtered_product
 from cdtsqp.control.jacobi import MAX_SWEEPS, TOL, abt, jacobi_svd
 from cdtsqp.jit import njit
@@ -294,35 +295,36 @@ def _into_box(q, lb, ub, tol):
 
 
 @njit(cache=True, nogil=True)
-def strict_qp(A0, b0, d0, Vt_state, reorth, A1, b1, dof1, lb, ub,
+def strict_qp(A0, b0, d0, Vt_state, reorth, W1, n1, A1, b1, dof1, lb, ub,
               damping, lam, lam_max, mu, beta, eps_reg, eps_null, margin, slack, bound_tol, bounds):
     """The strict QP of two levels on the box (cdtsqp/control/qp.py) in one call.
 
     Level 0: its optimum from the warm SVD of A0; level 1 (``dof1`` > 0, skipped if 0): the
     projected ``M = A1 Z`` (Z = level 0's V past its rank d0), ``r = b1 − A1 q̇``, its optimum from
-    a Jacobi SVD of M with the level's own damping, ``q̇ += Z y``. A level's optimum inside the box
+    a Jacobi SVD of M seeded by the directions ``(W1, n1)`` carried from the last call
+    (cdtsqp/control/carried.py, which keeps this call's), with the level's own damping, ``q̇ += Z y``. A level's optimum inside the box
     by ``margin`` is its QP solution; otherwise (``bounds`` True) the level's QP is solved by the
     active set (cdtsqp/control/active_set.py), else declined. Returns
-    ``(q̇, code, σ_min, λ, V, iterations)``: code DONE (q̇ the command, clipped into the box as
-    QpController._finish does), LEVEL0 (q̇ level 0's solution, V its right singular vectors:
-    level 1 is left to the solver) or DECLINED (a sweep, an active set or a value failed: the
-    solver path runs from level 0). Unless DECLINED, ``Vt_state`` holds A0's new V."""
+    ``(q̇, code, σ_min, λ, iterations)``: code DONE (q̇ the command, clipped into the box as
+    QpController._finish does), LEVEL0 (q̇ level 0's solution: level 1 is left to the solver) or
+    DECLINED (a sweep, an active set or a value failed: the solver path runs from level 0).
+    Unless DECLINED, ``Vt_state`` holds A0's new V (its right singular vectors, rows)."""
     n = A0.shape[1]
     zero = np.zeros(n)
     U, s, Vt, ok = jacobi_svd(A0, Vt_state, TOL, MAX_SWEEPS, reorth, True)
     if not ok:
-        return zero, DECLINED, 0.0, 0.0, Vt, 0
+        return zero, DECLINED, 0.0, 0.0, 0
     h, c, lam0 = level_diagonal(U, s, Vt, b0, d0, damping, lam, lam_max, mu, beta, np.zeros(n), eps_reg, eps_null)
     q = _atv(Vt, c / h)
     iters = 0
     if not _finite(q):
-        return zero, DECLINED, 0.0, 0.0, Vt, 0
+        return zero, DECLINED, 0.0, 0.0, 0
     if not _inside(q, lb, ub, margin):
         if not (bounds and _positive(h)):
-            return zero, DECLINED, 0.0, 0.0, Vt, 0
+            return zero, DECLINED, 0.0, 0.0, 0
         q, ok, iters = _level0_box(h, c, Vt, q, lb, ub)
         if not (ok and _finite(q)):
-            return zero, DECLINED, 0.0, 0.0, Vt, 0
+            return zero, DECLINED, 0.0, 0.0, 0
     sigma0 = s[d0 - 1]
     Vt_state[:, :] = Vt
     if dof1 > 0 and d0 < n:
@@ -331,31 +333,34 @@ def strict_qp(A0, b0, d0, Vt_state, reorth, A1, b1, dof1, lb, ub,
         M = abt(A1, Zt)  # (m1, k)
         r = b1 - _av(A1, q)
         d1 = min(dof1, M.shape[0], k)
-        U1, s1, V1, ok1 = jacobi_svd(M, np.eye(k), TOL, MAX_SWEEPS, False, True)
+        U1, s1, V1, ok1 = jacobi_svd(M, carried_seed(W1, n1, Zt), TOL, MAX_SWEEPS, False, True)
         if not ok1:
-            return q, LEVEL0, sigma0, lam0, Vt, iters
+            n1[0] = 0  # (the next call starts cold)
+            return q, LEVEL0, sigma0, lam0, iters
+        carry(W1, n1, V1, Zt)
         zq = _av(Zt, q)
         h1, c1, _ = level_diagonal(U1, s1, V1, r, d1, damping, lam, lam_max, mu, beta, zq, eps_reg, eps_null)
         q1 = q + _atv(Zt, _atv(V1, c1 / h1))
         if not (_finite(q1) and _inside(q1, lb, ub, margin)):
             if not (bounds and _positive(h1)):
-                return q, LEVEL0, sigma0, lam0, Vt, iters
+                return q, LEVEL0, sigma0, lam0, iters
             step, ok1, it1 = _level1_rows(h1, c1, V1, Zt, q, lb, ub, slack)
             if not ok1:
-                return q, LEVEL0, sigma0, lam0, Vt, iters
+                return q, LEVEL0, sigma0, lam0, iters
             q1 = q + step
             iters += it1
             if not _finite(q1):
-                return q, LEVEL0, sigma0, lam0, Vt, iters
+                return q, LEVEL0, sigma0, lam0, iters
         q = q1
     q, ok = _into_box(q, lb, ub, bound_tol)
     if not ok:
-        return zero, DECLINED, 0.0, 0.0, Vt, 0
-    return q, DONE, sigma0, lam0, Vt, iters
+        return zero, DECLINED, 0.0, 0.0, 0
+    return q, DONE, sigma0, lam0, iters
 
 
 @njit(cache=True, nogil=True)
-def strict_qp_stacked(A0, b0, d0, Vt_state, reorth, e1, N1, blocks1, meta1, scale1, lb, ub, damping, par, bounds):
+def strict_qp_stacked(A0, b0, d0, Vt_state, reorth, W1, n1, e1, N1, blocks1, meta1, scale1, lb, ub, damping, par,
+                      bounds):
     """:func:`strict_qp` with level 1 as its unscaled row blocks (a StackedTerms, cdtsqp/tasks/terms.py):
     ``A1 = [s_k N_k]``, ``b1 = [s_k K_k e_k]`` with ``s_k = √(w_k·scale1_k)`` (rows
     ``blocks1[k]:blocks1[k + 1]``, ``meta1 = [w…, K…, dof…]``) and its dof Σ dof_k over
@@ -370,6 +375,6 @@ def strict_qp_stacked(A0, b0, d0, Vt_state, reorth, e1, N1, blocks1, meta1, scal
     b1 = np.empty(m)
     finite = scale_blocks(e1, N1, blocks1, sc, A1, b1)
     if dof > 0 and not finite:
-        return np.zeros(A0.shape[1]), NONFINITE1, 0.0, 0.0, Vt_state, 0
-    return strict_qp(A0, b0, d0, Vt_state, reorth, A1, b1, min(dof, n), lb, ub, damping, par[0], par[1], par[2],
+        return np.zeros(A0.shape[1]), NONFINITE1, 0.0, 0.0, 0
+    return strict_qp(A0, b0, d0, Vt_state, reorth, W1, n1, A1, b1, min(dof, n), lb, ub, damping, par[0], par[1], par[2],
                      par[3], par[4], par[5], par[6], par[7], par[8], bounds)

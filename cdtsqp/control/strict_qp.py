@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from cdtsqp.control.base import Command
+from cdtsqp.control.carried import carried_state
 from cdtsqp.control.inversions import Dls, Sri, intrinsic_index
 from cdtsqp.control.optimum import (
     BOUND_TOL,
@@ -59,6 +60,15 @@ def _damping(ctrl: Any) -> tuple[tuple[int, float, float, float, float], np.ndar
     return cached[1], cached[2]
 
 
+def _carried(ctrl: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Level 1's carried singular directions (cdtsqp/control/carried.py), kept on ``ctrl`` with its
+    warm SVD of level 0: ``reset()`` (a new WarmSvd) forgets them as it forgets that one."""
+    c = getattr(ctrl, "_strict_carried", None)
+    if c is None or c[0] is not ctrl._svd or c[1].shape[1] != n:
+        c = ctrl._strict_carried = (ctrl._svd, *carried_state(n))
+    return c[1], c[2]
+
+
 def _scale_array(ctrl: Any, scale: list | None, K: int) -> np.ndarray:
     """``scale`` (None: all 1) in an array kept on ``ctrl`` (for :func:`strict_qp_stacked`)."""
     a = getattr(ctrl, "_strict_scale", None)
@@ -83,16 +93,17 @@ def _solve(ctrl: Any, A0, b0, dof0: int, A1, b1, dof1: int, lb, ub, bounds: bool
     svd = ctrl._svd
     A0, Vt = svd.seed(A0)
     (kind, lam, lam_max, mu, beta), par = _damping(ctrl)
+    W1, n1 = _carried(ctrl, n)
     t0 = time.perf_counter_ns()
     if stacked is None:
-        q, code, sigma, lam, V, iters = strict_qp(
-            A0, b0, d0, Vt, svd.reorth, A1, b1, int(dof1), lb, ub, kind, lam, lam_max, mu, beta, EPS_REG, EPS_NULL,
-            SHORTCUT_MARGIN, STRICT_SLACK, BOUND_TOL, bounds)
+        q, code, sigma, lam, iters = strict_qp(
+            A0, b0, d0, Vt, svd.reorth, W1, n1, A1, b1, int(dof1), lb, ub, kind, lam, lam_max, mu, beta, EPS_REG,
+            EPS_NULL, SHORTCUT_MARGIN, STRICT_SLACK, BOUND_TOL, bounds)
     else:
         lv1 = stacked[0]
-        q, code, sigma, lam, V, iters = strict_qp_stacked(
-            A0, b0, d0, Vt, svd.reorth, lv1.e, lv1.N, lv1.bounds, lv1.meta, _scale_array(ctrl, stacked[1], len(lv1)),
-            lb, ub, kind, par, bounds)
+        q, code, sigma, lam, iters = strict_qp_stacked(
+            A0, b0, d0, Vt, svd.reorth, W1, n1, lv1.e, lv1.N, lv1.bounds, lv1.meta,
+            _scale_array(ctrl, stacked[1], len(lv1)), lb, ub, kind, par, bounds)
         if code == NONFINITE1:
             svd.withdraw()  # nothing was solved: as when level 1 is found non-finite before the kernel
     solve_us = (time.perf_counter_ns() - t0) * 1e-3 if iters else 0.0  # (the active set is the solver here)
@@ -100,8 +111,8 @@ def _solve(ctrl: Any, A0, b0, dof0: int, A1, b1, dof1: int, lb, ub, bounds: bool
         return code, None, None, 0.0, 0.0, d0, None
     svd.accept(Vt)
     sigma, lam = float(sigma), float(lam)
-    if code == LEVEL0:
-        return code, q, V[d0:].T, sigma, lam, d0, None
+    if code == LEVEL0:  # (Vt: the kernel wrote level 0's new V into it; Z an array of its own)
+        return code, q, Vt[d0:].copy().T, sigma, lam, d0, None
     ctrl.active_set_ticks += iters > 0
     return code, q, None, sigma, lam, d0, Command(q, sigma, lam, "ok", False, solve_us, int(iters))
 

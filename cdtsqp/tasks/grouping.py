@@ -13,7 +13,7 @@ import numpy as np
 
 from cdtsqp.jit import njit
 from cdtsqp.tasks.kernel import LevelKernel, LevelOut
-from cdtsqp.tasks.terms import StackedTerms, TaskTerms
+from cdtsqp.tasks.terms import StackedTerms
 
 
 @njit(cache=True, nogil=True)
@@ -73,5 +73,4 @@ class Grouping:
             e, N = g[:k.M], g[k.M:].reshape(k.M, k.n)
         else:
             e, N = _regroup(out.buf, k.M, k.n, self._perm, self._se, self._sn)
-        return StackedTerms([TaskTerms(name, e[a:b], N[a:b], gain, weight, dof)
-                             for name, a, b, gain, weight, dof in self._out], e, N, self._bounds, self._meta)
+        return StackedTerms.of_blocks(e, N, self._bounds, self._meta, self._out)

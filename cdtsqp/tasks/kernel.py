@@ -28,7 +28,7 @@ from cdtsqp.cdts.kernel import TICK_LAYOUT
 from cdtsqp.jit import njit
 from cdtsqp.tasks.base import Task
 from cdtsqp.tasks.plan import DIFFERENCE, DISTANCE, INVARIANT, POSTURE, Plan  # else: CENTERING
-from cdtsqp.tasks.terms import MergedTerms, StackedTerms, TaskTerms
+from cdtsqp.tasks.terms import MergedTerms, StackedTerms
 from cdtsqp.tasks.trajectory_kernel import invariant_map_into, track_into
 
 _CONJ8 = np.diag(dq.C8)  # H⁻(h) C = H⁻(h) with its columns scaled by C's diagonal
@@ -230,6 +230,7 @@ class LevelKernel:
         self._rows = [(int(p[2]), int(p[2] + p[1])) for p in P]
         self._bounds = np.array([a for a, _ in self._rows] + [r0], dtype=np.int64)  # (StackedTerms)
         self._meta = [(t.name, float(t.gain), float(t.weight), int(t.dof)) for t in tasks]
+        self._heads = [(m[0], a, b, *m[1:]) for (a, b), m in zip(self._rows, self._meta)]  # (StackedTerms.of_blocks)
         self._blocks = np.array([m[2] for m in self._meta] + [m[1] for m in self._meta] + [m[3] for m in self._meta],
                                 dtype=float)  # (StackedTerms.meta)
         # the merged level's rank: a zero-weight task adds rows of zeros, no rank
@@ -356,9 +357,7 @@ class LevelKernel:
             for k, ((a, b), (_, gain, _, _)) in enumerate(zip(self._rows, self._meta)):
                 if self._G[k, 2] != 0.0:
                     e[a:b] += out.buf[out.buf.shape[0] - M + a:out.buf.shape[0] - M + b] / gain
-        return StackedTerms([TaskTerms(name, e[a:b], N[a:b], gain, weight, dof)
-                             for (a, b), (name, gain, weight, dof) in zip(self._rows, self._meta)], e, N, self._bounds,
-                            self._blocks)
+        return StackedTerms.of_blocks(e, N, self._bounds, self._blocks, self._heads)
 
 
 def _invariant_map(h: np.ndarray) -> np.ndarray:

@@ -44,6 +44,9 @@ class MergedTerms(TaskTerms):
         return TaskTerms(*self)._replace(**changes)
 
 
+_new = tuple.__new__  # (a NamedTuple's own __new__ is a Python function around it)
+
+
 class StackedTerms(list):
     """A level's tasks (a list of TaskTerms) whose ``e`` and ``N`` are consecutive row blocks of
     the two arrays ``e`` (M,) and ``N`` (M, n), block k being rows ``bounds[k]:bounds[k + 1]``
@@ -62,6 +65,20 @@ class StackedTerms(list):
         self.e, self.N, self.bounds = e, N, bounds
         self.meta = meta if meta is not None else \
             np.array([t.weight for t in items] + [t.gain for t in items] + [t.dof for t in items], dtype=float)
+
+    @classmethod
+    def of_blocks(cls, e: np.ndarray, N: np.ndarray, bounds: np.ndarray, meta: np.ndarray,
+                  heads: Sequence[tuple]) -> StackedTerms:
+        """``StackedTerms([TaskTerms(name, e[a:b], N[a:b], gain, weight, dof) for (name, a, b, gain,
+        weight, dof) in heads], e, N, bounds, meta)``, the same objects, built per tick without the
+        Python-level constructors of TaskTerms and of this class (a level kernel's output)."""
+        items = tuple([_new(TaskTerms, (name, e[a:b], N[a:b], gain, weight, dof))
+                       for name, a, b, gain, weight, dof in heads])
+        self = list.__new__(cls)
+        self.extend(items)
+        self._items = items
+        self.e, self.N, self.bounds, self.meta = e, N, bounds, meta
+        return self
 
     def intact(self) -> bool:
         """True while the list holds exactly the tasks it was built with."""

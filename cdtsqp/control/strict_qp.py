@@ -31,7 +31,7 @@ from cdtsqp.control.optimum import (
 )
 from cdtsqp.control.solvers import EXACT
 from cdtsqp.control.strict_kernel import DONE, LEVEL0, NONE, NONFINITE1, QP_DLS, QP_SRI, strict_qp, strict_qp_stacked
-from cdtsqp.tasks.terms import StackedTerms
+from cdtsqp.tasks.terms import MergedTerms, StackedTerms
 
 
 def damping_code(method: Dls | Sri | None) -> tuple[int, float, float, float, float]:
@@ -133,12 +133,17 @@ def strict_shortcut(ctrl: Any, levels: list, chi: float, lb: np.ndarray, ub: np.
     fill them again. ``ctrl`` is the
     calling QpController (cdtsqp/control/qp.py, not imported here: it imports this module); its
     stacks and level-0 warm SVD are used as its own path does."""
-    filled = [ctrl._stack(0).fill(levels[0], weighted=True)]  # (level 0 has no χ weights: QpController._scales)
-    A0, b0, dof0 = filled[0]
+    lv0, lv1 = levels
+    stacked = type(lv1) is StackedTerms and lv1.intact()  # level 1 scaled (and checked) inside the kernel
+    if stacked and len(lv0) == 1 and type(lv0[0]) is MergedTerms:  # both levels as the level kernels made them
+        t = lv0[0]  # taken as it is, as LevelStack.fill takes it; nothing filled (the solver path fills both)
+        filled, A0, b0, dof0 = [], t.N, t.e, t.dof
+    else:
+        filled = [ctrl._stack(0).fill(lv0, weighted=True)]  # (level 0 has no χ weights: QpController._scales)
+        A0, b0, dof0 = filled[0]
     # A non-finite level 0 is not checked here: the kernel's SVD and optimum carry a NaN or ±inf
     # of A0 or b0 into q̇, which it declines (DECLINED), and the solver path reports the terms.
-    lv1 = levels[1]
-    if type(lv1) is StackedTerms and lv1.intact():  # scaled (and checked) inside the kernel
+    if stacked:
         code, q, Z, sigma, lam, d0, cmd = _solve(ctrl, A0, b0, dof0, None, None, 0, lb, ub, compiled_levels(ctrl),
                                                  (lv1, ctrl._scales(1, lv1, chi)))
         if code == NONFINITE1:

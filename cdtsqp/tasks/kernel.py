@@ -171,6 +171,7 @@ def _level_of(v, Js, theta, P, G, tgt, NC, rate, NCd, M, scaled, t, R, perm, se,
 
 
 _NO_NORMS = np.zeros(0)
+_new = tuple.__new__  # (the NamedTuples below built without their Python-level __new__: the same objects)
 
 
 class LevelOut(NamedTuple):
@@ -344,9 +345,9 @@ class LevelKernel:
             return None
         sl_ke, sl_A, sl_err = self._slices
         if not merged:
-            return LevelOut(None, buf[sl_err], buf, grouped)
-        one = MergedTerms(self.name, buf[sl_ke], buf[sl_A].reshape(self._shape), 1.0, 1.0, self.dof)
-        return LevelOut(one, buf[sl_err], buf, grouped)
+            return _new(LevelOut, (None, buf[sl_err], buf, grouped))
+        one = _new(MergedTerms, (self.name, buf[sl_ke], buf[sl_A].reshape(self._shape), 1.0, 1.0, self.dof))
+        return _new(LevelOut, (one, buf[sl_err], buf, grouped))
 
     def split(self, out: LevelOut) -> StackedTerms:
         """Each task's own TaskTerms (views into ``out``), as ``task.terms`` gives them."""

@@ -72,19 +72,19 @@ def test_seeded_level_1_is_the_cold_start(controller):
         theta = lo + (hi - lo) * rng.uniform(0.05, 0.95, lo.shape[0])
         for _ in range(25):
             a = seeded(theta).command
-            state = getattr(cold.controller, "_strict_carried", None)
+            state = getattr(cold.controller, "_strict_state", None)
             if state is not None:
-                state[2][0] = 0  # forget the carried directions: level 1 from V = I
+                state.n1[0] = 0  # forget the carried directions: level 1 from V = I
             b = cold(theta).command
-            used += int(seeded.controller._strict_carried[2][0] > 0)
+            used += int(seeded.controller._strict_state.n1[0] > 0)
             assert (a.sigma_min, a.damping, a.fallback, a.status) == (b.sigma_min, b.damping, b.fallback, b.status)
             assert np.abs(a.qdot - b.qdot).max() <= 1e-12 * max(1.0, np.abs(b.qdot).max())
             theta = np.clip(theta + 1e-3 * rng.standard_normal(theta.shape[0]), lo, hi)
     assert used >= 140  # the seed is carried (not the cold start in disguise)
     assert seeded.controller.shortcut_ticks + seeded.controller.active_set_ticks == 150
-    from cdtsqp.control.strict_qp import _carried
+    from cdtsqp.control.strict_qp import _state
 
     ctrl = seeded.controller
-    assert _carried(ctrl, sc.robot.n)[1][0] > 0
+    assert _state(ctrl, sc.robot.n).n1[0] > 0
     seeded.reset()  # a new run starts cold, as level 0's warm SVD does
-    assert _carried(ctrl, sc.robot.n)[1][0] == 0
+    assert _state(ctrl, sc.robot.n).n1[0] == 0

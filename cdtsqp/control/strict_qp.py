@@ -34,6 +34,9 @@ from cdtsqp.control.strict_kernel import DONE, LEVEL0, NONE, NONFINITE1, QP_DLS,
 from cdtsqp.tasks.terms import MergedTerms, StackedTerms
 
 
+_new = tuple.__new__  # (Command built without the NamedTuple's Python-level __new__: the same object)
+
+
 def damping_code(method: Dls | Sri | None) -> tuple[int, float, float, float, float]:
     """``(kind, λ_DLS, λ_Max, μ, β)`` of the QP's damping for :func:`strict_qp`."""
     if isinstance(method, Dls):
@@ -49,72 +52,81 @@ def compiled_levels(ctrl: Any) -> bool:
     return ctrl.config.shortcut and not ctrl.reference and ctrl.config.solver in EXACT
 
 
-def _damping(ctrl: Any) -> tuple[tuple[int, float, float, float, float], np.ndarray]:
-    """:func:`damping_code` of ``ctrl.method`` and strict_qp_stacked's ``par`` from it, cached on
-    ``ctrl`` while its method is the same object."""
-    cached = getattr(ctrl, "_strict_damping", None)
-    if cached is None or cached[0] is not ctrl.method:
-        code = damping_code(ctrl.method)
-        par = np.array([*code[1:], EPS_REG, EPS_NULL, SHORTCUT_MARGIN, STRICT_SLACK, BOUND_TOL])
-        cached = ctrl._strict_damping = (ctrl.method, code, par)
-    return cached[1], cached[2]
+class _State:
+    """What one QpController's compiled calls reuse from tick to tick, kept on it (``_strict_state``)
+    while its config, method and warm SVD of level 0 are the same objects (``reset()`` makes a
+    new WarmSvd: the carried level-1 directions are forgotten with it). ``code``:
+    :func:`damping_code`; ``par``: strict_qp_stacked's; ``W1, n1``: level 1's carried directions
+    (cdtsqp/control/carried.py); ``exact``: shortcut on and an active-set solver configured."""
+
+    __slots__ = ("config", "method", "svd", "code", "par", "W1", "n1", "scale", "exact")
+
+    def __init__(self, ctrl: Any, n: int):
+        self.config, self.method, self.svd = ctrl.config, ctrl.method, ctrl._svd
+        self.code = damping_code(ctrl.method)
+        self.par = np.array([*self.code[1:], EPS_REG, EPS_NULL, SHORTCUT_MARGIN, STRICT_SLACK, BOUND_TOL])
+        self.W1, self.n1 = carried_state(n)
+        self.scale = np.ones(0)
+        self.exact = bool(ctrl.config.shortcut and ctrl.config.solver in EXACT)
+
+    def scales(self, scale: list | None, K: int) -> np.ndarray:
+        """``scale`` (None: all 1) in the array kept here (for :func:`strict_qp_stacked`)."""
+        a = self.scale
+        if a.shape[0] != K:
+            a = self.scale = np.ones(K)
+        if scale is None:
+            a.fill(1.0)
+        else:
+            for k in range(K):
+                a[k] = scale[k]
+        return a
 
 
-def _carried(ctrl: Any, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Level 1's carried singular directions (cdtsqp/control/carried.py), kept on ``ctrl`` with its
-    warm SVD of level 0: ``reset()`` (a new WarmSvd) forgets them as it forgets that one."""
-    c = getattr(ctrl, "_strict_carried", None)
-    if c is None or c[0] is not ctrl._svd or c[1].shape[1] != n:
-        c = ctrl._strict_carried = (ctrl._svd, *carried_state(n))
-    return c[1], c[2]
+def _state(ctrl: Any, n: int) -> _State:
+    s = getattr(ctrl, "_strict_state", None)
+    if s is None or s.svd is not ctrl._svd or s.method is not ctrl.method or s.config is not ctrl.config \
+            or s.W1.shape[1] != n:
+        s = ctrl._strict_state = _State(ctrl, n)
+    return s
 
 
-def _scale_array(ctrl: Any, scale: list | None, K: int) -> np.ndarray:
-    """``scale`` (None: all 1) in an array kept on ``ctrl`` (for :func:`strict_qp_stacked`)."""
-    a = getattr(ctrl, "_strict_scale", None)
-    if a is None or a.shape[0] != K:
-        a = ctrl._strict_scale = np.ones(K)
-    if scale is None:
-        a.fill(1.0)
-    else:
-        for k in range(K):
-            a[k] = scale[k]
-    return a
-
-
-def _solve(ctrl: Any, A0, b0, dof0: int, A1, b1, dof1: int, lb, ub, bounds: bool,
+def _solve(ctrl: Any, A0, b0, dof0: int, A1, b1, dof1: int, lb, ub, bounds: bool | None,
            stacked: tuple[StackedTerms, list | None] | None = None):
     """:func:`strict_qp` on the controller's warm SVD of A0: ``(code, q̇, Z, σ_min, λ, d₀, command)``,
     the command (the kernel's time as solve_us when the active set ran) when code is DONE; the
     warm SVD takes the new V unless the kernel declined. ``stacked = (level 1, its χ scales)``:
-    level 1 scaled inside the kernel (:func:`strict_qp_stacked`) instead of ``(A1, b1, dof1)``."""
+    level 1 scaled inside the kernel (:func:`strict_qp_stacked`) instead of ``(A1, b1, dof1)``.
+    ``bounds`` None: :func:`compiled_levels`."""
     m, n = A0.shape
     d0 = intrinsic_index(dof0, m, n)
-    svd = ctrl._svd
+    st = _state(ctrl, n)
+    if bounds is None:
+        bounds = st.exact and not ctrl.reference
+    svd = st.svd
     A0, Vt = svd.seed(A0)
-    (kind, lam, lam_max, mu, beta), par = _damping(ctrl)
-    W1, n1 = _carried(ctrl, n)
+    kind, lam, lam_max, mu, beta = st.code
     t0 = time.perf_counter_ns()
     if stacked is None:
         q, code, sigma, lam, iters = strict_qp(
-            A0, b0, d0, Vt, svd.reorth, W1, n1, A1, b1, int(dof1), lb, ub, kind, lam, lam_max, mu, beta, EPS_REG,
-            EPS_NULL, SHORTCUT_MARGIN, STRICT_SLACK, BOUND_TOL, bounds)
+            A0, b0, d0, Vt, svd.reorth, st.W1, st.n1, A1, b1, int(dof1), lb, ub, kind, lam, lam_max, mu, beta,
+            EPS_REG, EPS_NULL, SHORTCUT_MARGIN, STRICT_SLACK, BOUND_TOL, bounds)
     else:
-        lv1 = stacked[0]
+        lv1, scale = stacked
         q, code, sigma, lam, iters = strict_qp_stacked(
-            A0, b0, d0, Vt, svd.reorth, W1, n1, lv1.e, lv1.N, lv1.bounds, lv1.meta,
-            _scale_array(ctrl, stacked[1], len(lv1)), lb, ub, kind, par, bounds)
+            A0, b0, d0, Vt, svd.reorth, st.W1, st.n1, lv1.e, lv1.N, lv1.bounds, lv1.meta, st.scales(scale, len(lv1)),
+            lb, ub, kind, st.par, bounds)
         if code == NONFINITE1:
             svd.withdraw()  # nothing was solved: as when level 1 is found non-finite before the kernel
     solve_us = (time.perf_counter_ns() - t0) * 1e-3 if iters else 0.0  # (the active set is the solver here)
     if code != DONE and code != LEVEL0:
         return code, None, None, 0.0, 0.0, d0, None
     svd.accept(Vt)
-    sigma, lam = float(sigma), float(lam)
+    # (σ, λ and iterations come out of the kernel as Python float, float and int)
     if code == LEVEL0:  # (Vt: the kernel wrote level 0's new V into it; Z an array of its own)
         return code, q, Vt[d0:].copy().T, sigma, lam, d0, None
-    ctrl.active_set_ticks += iters > 0
-    return code, q, None, sigma, lam, d0, Command(q, sigma, lam, "ok", False, solve_us, int(iters))
+    if iters:
+        ctrl.active_set_ticks += 1
+    return code, q, None, sigma, lam, d0, _new(Command, (q, sigma, lam, "ok", False, solve_us, iters))
 
 
 def box_level(ctrl: Any, A: np.ndarray, b: np.ndarray, dof: int, lb: np.ndarray, ub: np.ndarray) -> Command | None:
@@ -144,7 +156,7 @@ def strict_shortcut(ctrl: Any, levels: list, chi: float, lb: np.ndarray, ub: np.
     # A non-finite level 0 is not checked here: the kernel's SVD and optimum carry a NaN or ±inf
     # of A0 or b0 into q̇, which it declines (DECLINED), and the solver path reports the terms.
     if stacked:
-        code, q, Z, sigma, lam, d0, cmd = _solve(ctrl, A0, b0, dof0, None, None, 0, lb, ub, compiled_levels(ctrl),
+        code, q, Z, sigma, lam, d0, cmd = _solve(ctrl, A0, b0, dof0, None, None, 0, lb, ub, None,
                                                  (lv1, ctrl._scales(1, lv1, chi)))
         if code == NONFINITE1:
             return None, filled  # (the solver path fills level 1 and reports it)

@@ -113,6 +113,27 @@ def test_step_chi_is_the_scenario_chi(nao):
     assert np.isnan(step._chi_of(np.full(r.n, np.nan)))
 
 
+def test_box_and_chi_in_one_call_are_the_two_calls(nao):
+    """VelocityBox.with_chi (the box and the proximity χ in one compiled call, as a QP step asks for
+    both) gives the box's and χ's own values bit for bit, and the box's errors."""
+    from cdtsqp.errors import InputError
+
+    step = nao.control_step("qp-sri")
+    assert step._box_chi is step._chi_of
+    rng = np.random.default_rng(20)
+    r = nao.robot
+    for _ in range(200):
+        theta = r.q_min + (r.q_max - r.q_min) * rng.uniform(-0.05, 1.05, r.n)
+        lb, ub, chi = step.box.with_chi(theta, step._box_chi)
+        lb2, ub2 = step.box(theta)
+        assert np.array_equal(lb, lb2) and np.array_equal(ub, ub2) and chi == nao.chi(theta)
+        prob, _ = step.problem(step.tracker.track(step.robot, theta), theta)
+        assert prob.chi == chi and np.array_equal(prob.lb, lb) and np.array_equal(prob.ub, ub)
+    for bad in (np.full(r.n, np.nan), np.zeros(r.n + 1), np.zeros((2, r.n))):
+        with pytest.raises(InputError, match="joint positions"):
+            step.box.with_chi(bad, step._box_chi)
+
+
 @pytest.mark.parametrize("bad", ["crossed", "nan"])
 def test_invalid_box_reported_as_by_the_reference(nao, bad):
     """The strict shortcut runs before the box check; its kernel declines lb ≰ ub, which the

@@ -20,6 +20,7 @@ from cdtsqp.control.base import Command, ControlProblem, Controller
 from cdtsqp.control.factory import make_controller
 from cdtsqp.control.moving import MovingTargets
 from cdtsqp.errors import InputError
+from cdtsqp.limits.proximity import ProximityChi
 from cdtsqp.limits.velocity_box import VelocityBox
 from cdtsqp.robot.kinematics import arm_poses
 from cdtsqp.robot.model import Robot
@@ -77,6 +78,7 @@ class ControlStep:
         self.box = VelocityBox(robot.q_min, robot.q_max, robot.v_max, self.dt,
                                float(getattr(self.config, "limit_gain", 0.5)))
         self.constraints = tuple(constraints)
+        self._box_chi = chi if isinstance(chi, ProximityChi) else None  # (VelocityBox.with_chi)
         if callable(chi):
             self._chi, self._chi_of = None, chi
         else:
@@ -240,8 +242,11 @@ class ControlStep:
         lower levels split task by task for eq. (9) and the QP's χ weights); any other level, or
         one whose compiled values are not finite, is evaluated task by task in Python (which
         then reports the non-finite value)."""
-        chi = self._chi if self._chi_of is None else float(self._chi_of(theta))
-        lb, ub = self.box(theta) if self.controller.uses_bounds else (None, None)  # (the closed form ignores it)
+        if self._box_chi is not None and self.controller.uses_bounds:  # χ and the box in one compiled call
+            lb, ub, chi = self.box.with_chi(theta, self._box_chi)
+        else:
+            chi = self._chi if self._chi_of is None else float(self._chi_of(theta))
+            lb, ub = self.box(theta) if self.controller.uses_bounds else (None, None)  # (the closed form ignores it)
         rows = _nonempty(k.rows(c, theta) for k in self.constraints) if self.constraints else ()
         tasks = self.tasks
         moving = self._moving.scan(tasks)

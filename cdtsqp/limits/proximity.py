@@ -25,3 +25,20 @@ def proximity_chi(theta: np.ndarray, q_min: np.ndarray, q_max: np.ndarray, near:
     if d != d:
         return d
     return u * u * (3.0 - 2.0 * u)
+
+
+class ProximityChi:
+    """χ of eq. (9) as a function of Θ [rad] (ControlStep's ``chi``) with its constants bound:
+    limits ``q_min``, ``q_max`` (n,) [rad], fractions ``near < far`` [1]. A ControlStep whose
+    controller reads the velocity box computes both in one compiled call
+    (:meth:`cdtsqp.limits.velocity_box.VelocityBox.with_chi`)."""
+
+    __slots__ = ("q_min", "q_max", "near", "far")
+
+    def __init__(self, q_min: np.ndarray, q_max: np.ndarray, near: float, far: float):
+        self.q_min = np.ascontiguousarray(q_min, dtype=np.float64)
+        self.q_max = np.ascontiguousarray(q_max, dtype=np.float64)
+        self.near, self.far = float(near), float(far)
+
+    def __call__(self, theta: np.ndarray) -> float:
+        return proximity_chi(np.asarray(theta, dtype=np.float64), self.q_min, self.q_max, self.near, self.far)

@@ -19,6 +19,7 @@ import numpy as np
 
 from cdtsqp.errors import InputError
 from cdtsqp.jit import njit
+from cdtsqp.limits.proximity import ProximityChi, proximity_chi
 
 
 @njit(cache=True, nogil=True)
@@ -33,6 +34,13 @@ def _tick_box(q, kq_min, kq_max, k, v):
         box[0, i] = min(max(kq_min[i] - kq, -v[i]), v[i])
         box[1, i] = min(max(kq_max[i] - kq, -v[i]), v[i])
     return box
+
+
+@njit(cache=True, nogil=True)
+def _tick_box_chi(q, kq_min, kq_max, k, v, q_min, q_max, near, far):
+    """``(box, χ)``: :func:`_tick_box` and :func:`~cdtsqp.limits.proximity.proximity_chi` at one Θ
+    in one call (box None if Θ is not finite)."""
+    return _tick_box(q, kq_min, kq_max, k, v), proximity_chi(q, q_min, q_max, near, far)
 
 
 class VelocityBox:
@@ -67,12 +75,24 @@ class VelocityBox:
             if box is None:
                 raise InputError("velocity_box", "q", "finite joint positions [rad]", repr(q))
             return box[0], box[1]
-        if not np.isfinite(q.sum()):
+        if not np.isfinite(q.sum()):  # (a trajectory)
             raise InputError("velocity_box", "q", "finite joint positions [rad]", repr(q))
         box = self._kq[:, None, :] - self.k * q  # γ (q_lim − q)/dt, both rows at once
         np.maximum(box, self._minus_v, out=box)
         np.minimum(box, self._v, out=box)
         return box[0], box[1]
+
+    def with_chi(self, q: np.ndarray, chi: ProximityChi) -> tuple[np.ndarray, np.ndarray, float]:
+        """``(lb, ub, χ)`` at one Θ = ``q`` (n,) [rad]: ``self(q)`` and ``chi(q)`` in one compiled
+        call, the same values (InputError as ``self(q)``)."""
+        n = self._v.shape[0]
+        if q.ndim != 1 or q.shape[0] != n or chi.q_min.shape != (n,) or chi.q_max.shape != (n,):
+            raise InputError("velocity_box", "q", f"{n} joint positions [rad] (and χ's limits)", f"shape {q.shape}")
+        box, x = _tick_box_chi(np.asarray(q, dtype=np.float64), self._kq_min, self._kq_max, self.k, self._v,
+                               chi.q_min, chi.q_max, chi.near, chi.far)
+        if box is None:
+            raise InputError("velocity_box", "q", "finite joint positions [rad]", repr(q))
+        return box[0], box[1], x
 
 
 def velocity_box(

@@ -17,7 +17,7 @@ from cdtsqp.cdts.space import Cdts, cdts
 from cdtsqp.control.factory import make_controller
 from cdtsqp.control.step import ControlStep
 from cdtsqp.errors import InputError, RobotError, SpecError
-from cdtsqp.limits.proximity import proximity_chi
+from cdtsqp.limits.proximity import ProximityChi, proximity_chi
 from cdtsqp.robot.kinematics import arm_poses
 from cdtsqp.robot.model import Robot, load_robot
 from cdtsqp.scenario.constraints import build_constraints
@@ -61,7 +61,8 @@ class Scenario:
         if controller not in spec.controllers:
             raise SpecError(self.path, "controllers",
                             f"one of the spec's controllers: {', '.join(spec.controllers)}", repr(controller))
-        chi = _ProximityChi(self.robot, spec.chi) if isinstance(spec.chi, ChiSpec) else float(spec.chi)
+        chi = ProximityChi(self.robot.q_min, self.robot.q_max, spec.chi.near, spec.chi.far) \
+            if isinstance(spec.chi, ChiSpec) else float(spec.chi)
         return ControlStep(self.robot, self.tasks, make_controller(controller, spec.controllers[controller]),
                            self.dt, chi=chi, groups=self.groups, constraints=self.constraints)
 
@@ -171,15 +172,3 @@ def build_scenario(spec: Spec, path: Path, robot: Robot | None = None) -> Scenar
                                        "(the paper's laws (8) and (9–10)); tasks sharing a 'group' count once",
                         f"{len(secondary)} groups")
     return scenario
-
-
-class _ProximityChi:
-    """:meth:`Scenario.chi` of a ``joint_limit_proximity`` χ with its constants bound (one call per tick)."""
-
-    __slots__ = ("_args",)
-
-    def __init__(self, robot: Robot, c: ChiSpec):
-        self._args = (robot.q_min, robot.q_max, c.near, c.far)
-
-    def __call__(self, theta: np.ndarray) -> float:
-        return proximity_chi(np.asarray(theta, dtype=np.float64), *self._args)

@@ -113,6 +113,36 @@ def test_step_chi_is_the_scenario_chi(nao):
     assert np.isnan(step._chi_of(np.full(r.n, np.nan)))
 
 
+@pytest.mark.parametrize("controller", ["qp-sri", "cf-sri"])
+def test_two_levels_in_one_call_are_the_two_calls(nao, controller):
+    """LevelKernel.pair (a two-level step's kernels in one compiled call) gives each level's own
+    call's outputs bit for bit, the per-task norms too, and None for a non-finite level alone."""
+    step = nao.control_step(controller)
+    k0, k1 = step._level_kernels(step.tasks)
+    rng = np.random.default_rng(21)
+    r = nao.robot
+    for i in range(40):
+        theta = r.q_min + (r.q_max - r.q_min) * rng.uniform(0.02, 0.98, r.n)
+        tick = step.tracker.track(step.robot, theta).tick
+        seen = theta.copy()
+        if i % 10 == 9:
+            seen[3] = np.nan  # level 1's joint-limit task reads Θ: that level alone is not finite
+        n_pair, n_own = np.full(5, -1.0), np.full(5, -1.0)
+        got = k0.pair(k1, tick, seen, 0.0, n_pair, step._offsets)
+        want = [k0(tick, seen, 0.0, True, n_own, step._offsets[0]), k1(tick, seen, 0.0, False, n_own, step._offsets[1])]
+        assert np.array_equal(n_pair, n_own, equal_nan=True)
+        assert (got[1] is None) == (want[1] is None) == (i % 10 == 9) and got[0] is not None
+        for a, b in zip(got, want):
+            if b is None:
+                continue
+            assert np.array_equal(a.buf, b.buf) and np.array_equal(a.err, b.err) and np.array_equal(a.grouped, b.grouped)
+            if b.merged is not None:
+                assert np.array_equal(a.merged.e, b.merged.e) and np.array_equal(a.merged.N, b.merged.N)
+                assert (a.merged.name, a.merged.dof, type(a.merged)) == (b.merged.name, b.merged.dof, type(b.merged))
+        assert got[1] is None or [t.name for t in step._group(1, k1, got[1])] == ["joint_limits", "orientation"]
+        assert np.array_equal(k0.pair(k1, tick, seen, 0.0, None, step._offsets)[0].merged.e, want[0].merged.e)
+
+
 def test_box_and_chi_in_one_call_are_the_two_calls(nao):
     """VelocityBox.with_chi (the box and the proximity χ in one compiled call, as a QP step asks for
     both) gives the box's and χ's own values bit for bit, and the box's errors."""

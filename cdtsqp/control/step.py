@@ -259,8 +259,11 @@ class ControlStep:
                 return ControlProblem([[out.merged]], lb, ub, chi, rows), out.err
         elif kernels is not None:
             norms = np.empty(len(tasks)) if self._in_order else None  # (written by the kernels in turn)
-            outs = [k(c.tick, theta, self.time, lv == 0, norms, self._offsets[lv]) if k is not None else None
-                    for lv, k in enumerate(kernels)]
+            if len(kernels) == 2 and kernels[0] is not None and kernels[1] is not None:  # one compiled call
+                outs = kernels[0].pair(kernels[1], c.tick, theta, self.time, norms, self._offsets)
+            else:
+                outs = [k(c.tick, theta, self.time, lv == 0, norms, self._offsets[lv]) if k is not None else None
+                        for lv, k in enumerate(kernels)]
             if norms is not None and None not in outs:  # every level compiled, tasks in level order
                 levels = [[outs[0].merged]]
                 for lv in range(1, len(outs)):

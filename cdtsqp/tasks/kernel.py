@@ -27,17 +27,13 @@ from cdtsqp import dq
 from cdtsqp.cdts.kernel import TICK_LAYOUT
 from cdtsqp.jit import njit
 from cdtsqp.tasks.base import Task
-from cdtsqp.tasks.plan import DIFFERENCE, DISTANCE, INVARIANT, POSTURE, Plan  # else: CENTERING
+from cdtsqp.tasks.level_eval import level_of
+from cdtsqp.tasks.plan import INVARIANT, Plan
 from cdtsqp.tasks.terms import MergedTerms, StackedTerms
-from cdtsqp.tasks.trajectory_kernel import invariant_map_into, track_into
+from cdtsqp.tasks.trajectory_kernel import invariant_map_into
 
 _CONJ8 = np.diag(dq.C8)  # H⁻(h) C = H⁻(h) with its columns scaled by C's diagonal
 _CONJ4 = np.diag(dq.C4)
-
-# The plan of task k: P[k] = (kind, rows, first stacked row, offset in v, slot in Js, first row in
-# that slot, offset in tgt), G[k] = (gain K_k [1/s], row scale s_k, feed-forward 1/0), NC[k] = H⁻(h_des) C
-# (invariant); NCd[k] = H⁻(ḣ_des) C and rate (laid out as tgt): the moving target's rate (docs/design.md §4.1).
-
 
 # The kernel's fixed inputs come packed in two arrays (one numba argument each instead of ten):
 # ip = [K, M, scaled, offsets of G, tgt, NC, rate, NCd, se, sn in fp, len(tgt), len(perm), P (7K), perm]
@@ -46,8 +42,32 @@ _HEAD = 12
 
 
 @njit(cache=True, nogil=True)
+def buf_size(ip, n):
+    """Length of the buffer :func:`~cdtsqp.tasks.level_eval.level_of` writes for packed inputs ``ip``, n joints."""
+    K, M, scaled, npm = ip[0], ip[1], ip[2] != 0, ip[11]
+    return 3 * M + M * n + K + (M * n if scaled else 0) + (M + M * n if npm > 0 else 0)
+
+
+@njit(cache=True, nogil=True)
 def _level(v, Js, theta, ip, fp, t, R, norms, off):
-    """:func:`_level_of` on the packed inputs ``ip``, ``fp`` (see ``_HEAD``)."""
+    """``(finite, buf)``: :func:`~cdtsqp.tasks.level_eval.level_of` on the packed inputs (see ``_HEAD``)."""
+    buf = np.zeros(buf_size(ip, theta.shape[0]))
+    return _level_into(v, Js, theta, ip, fp, t, R, norms, off, buf), buf
+
+
+@njit(cache=True, nogil=True)
+def _levels2(v, Js, theta, ip0, fp0, R0, ip1, fp1, R1, t, norms, off0, off1):
+    """``(finite₀, finite₁, buf)``: two levels' :func:`_level` in one call, their buffers one after
+    the other in ``buf`` (level 0's :func:`buf_size` first)."""
+    s0 = buf_size(ip0, theta.shape[0])
+    buf = np.zeros(s0 + buf_size(ip1, theta.shape[0]))
+    f0 = _level_into(v, Js, theta, ip0, fp0, t, R0, norms, off0, buf[:s0])
+    return f0, _level_into(v, Js, theta, ip1, fp1, t, R1, norms, off1, buf[s0:]), buf
+
+
+@njit(cache=True, nogil=True)
+def _level_into(v, Js, theta, ip, fp, t, R, norms, off, buf):
+    """``finite``: :func:`~cdtsqp.tasks.level_eval.level_of` of the packed inputs into ``buf``."""
     K, M, nt, npm = ip[0], ip[1], ip[10], ip[11]
     P = ip[_HEAD:_HEAD + 7 * K].reshape(K, 7)
     perm = ip[_HEAD + 7 * K:_HEAD + 7 * K + npm]
@@ -58,119 +78,11 @@ def _level(v, Js, theta, ip, fp, t, R, norms, off):
     NCd = fp[ip[7]:ip[7] + 64 * K].reshape(K, 8, 8)
     se = fp[ip[8]:ip[8] + npm]
     sn = fp[ip[9]:ip[9] + npm]
-    return _level_of(v, Js, theta, P, G, tgt, NC, rate, NCd, M, ip[2] != 0, t, R, perm, se, sn, norms, off)
-
-
-@njit(cache=True, nogil=True)
-def _level_of(v, Js, theta, P, G, tgt, NC, rate, NCd, M, scaled, t, R, perm, se, sn, norms, off):
-    """``(finite, buf, grouped)`` with ``buf = [e (M), N (M·n), Ke (M), ‖e_k‖ (k), if scaled A (M·n), f (M)]``:
-    the unscaled errors and task matrices stacked, ``Ke = s_k (K_k e_k + f_k)`` and ``A = s_k N_k``
-    (``G[k] = (K_k, s_k, feed-forward on)``), f_k the feed-forward of a moving target
-    (docs/design.md §4.1: ``−σ H⁻(ḣ_des) C h`` for an invariant error, ``ḣ_des`` otherwise, from
-    ``NCd[k] = H⁻(ḣ_des) C`` and ``rate``, laid out as ``tgt``). ``finite`` is False if any output
-    is NaN or ±inf. A task k with a moving target (``R[k, 0] != 0``: a reference packed by
-    tasks/trajectory_kernel.py) first gets h_des(t), ḣ_des(t) written into those inputs.
-    ``grouped = [e' (M), N' (M·n)]``: e and N regrouped by ``(perm, se, sn)`` as
-    tasks/grouping.py's ``_regroup`` does (its ``Grouping``), when ``perm`` is not empty (else
-    empty). ``norms[off + k] = ‖e_k‖``
-    too when ``off ≥ 0`` (the step's per-task norms of every level, filled in turn)."""
-    n = theta.shape[0]
-    K = P.shape[0]
-    h, hd = np.empty(8), np.empty(8)
-    for k in range(K):
-        if R[k, 0] != 0.0:
-            track_into(t, R[k], k, P[k, 6], G[k, 2] != 0.0, NC, NCd, tgt, rate, h, hd)
-    MN = M * n
-    buf = np.zeros(3 * M + MN + K + (MN if scaled else 0))
-    e = buf[:M]
-    N = buf[M:M + MN].reshape(M, n)
-    Ke = buf[M + MN:2 * M + MN]
-    err = buf[2 * M + MN:2 * M + MN + K]
-    F = buf[buf.shape[0] - M:]
-    for k in range(K):
-        kind, m, r0, vo, slot, jr, to = P[k, 0], P[k, 1], P[k, 2], P[k, 3], P[k, 4], P[k, 5], P[k, 6]
-        if kind == INVARIANT:  # invariant error: he = NC h, e = 1 − σ he, N = σ NC J (σ = −1 when he₀ < 0)
-            he0 = 0.0
-            for j in range(m):
-                he0 += NC[k, 0, j] * v[vo + j]
-            sign = 1.0 if he0 >= 0.0 else -1.0
-            for i in range(m):
-                hi = 0.0
-                for j in range(m):
-                    hi += NC[k, i, j] * v[vo + j]
-                e[r0 + i] = (1.0 if i == 0 else 0.0) - sign * hi
-                if G[k, 2] != 0.0:  # f = −σ H⁻(ḣ_des) C h = −σ vec(h* ḣ_des)
-                    fi = 0.0
-                    for j in range(m):
-                        fi += NCd[k, i, j] * v[vo + j]
-                    F[r0 + i] = -sign * fi
-                for j in range(m):
-                    a = sign * NC[k, i, j]
-                    if a != 0.0:
-                        for c in range(n):
-                            N[r0 + i, c] += a * Js[slot, jr + j, c]
-        elif kind == DIFFERENCE:  # translation: e = p_des − p, N = J_p
-            for i in range(m):
-                e[r0 + i] = tgt[to + i] - v[vo + i]
-                if G[k, 2] != 0.0:
-                    F[r0 + i] = rate[to + i]
-                for c in range(n):
-                    N[r0 + i, c] = Js[slot, jr + i, c]
-        elif kind == DISTANCE:  # squared distance: e = d²_des − ‖p‖², N = 2 pᵀ J_p
-            d2 = 0.0
-            for j in range(4):
-                p = v[vo + j]
-                d2 += p * p
-                if p != 0.0:
-                    for c in range(n):
-                        N[r0, c] += p * Js[slot, jr + j, c]
-            for c in range(n):
-                N[r0, c] *= 2.0
-            e[r0] = tgt[to] - d2
-            if G[k, 2] != 0.0:
-                F[r0] = rate[to]
-        elif kind == POSTURE:  # posture: e = Θ_des − Θ, N = I
-            for i in range(n):
-                e[r0 + i] = tgt[to + i] - theta[i]
-                N[r0 + i, i] = 1.0
-                if G[k, 2] != 0.0:
-                    F[r0 + i] = rate[to + i]
-        else:  # CENTERING: joint-limit centring: d = Θ − Θ̄, e = −½ d·d, N = dᵀ
-            s = 0.0
-            for c in range(n):
-                d = theta[c] - tgt[to + c]
-                s += d * d
-                N[r0, c] = d
-            e[r0] = -0.5 * s
-        gain, sw = G[k, 0], G[k, 1]
-        acc = 0.0
-        for i in range(r0, r0 + m):
-            acc += e[i] * e[i]
-            Ke[i] = sw * (gain * e[i] + F[i]) if scaled else gain * e[i] + F[i]
-        err[k] = np.sqrt(acc)
-        if off >= 0:
-            norms[off + k] = err[k]
-    total = 0.0
-    for i in range(2 * M + MN + K):
-        total += buf[i]
-    if scaled:
-        A = buf[2 * M + MN + K:2 * M + 2 * MN + K].reshape(M, n)
-        for k in range(K):
-            sw = G[k, 1]
-            for i in range(P[k, 2], P[k, 2] + P[k, 1]):
-                for c in range(n):
-                    A[i, c] = sw * N[i, c]
-    grouped = np.empty(M + MN if perm.shape[0] > 0 else 0)
-    if perm.shape[0] > 0:
-        for i in range(M):
-            p = perm[i]
-            grouped[i] = se[i] * e[p]
-            for c in range(n):
-                grouped[M + i * n + c] = sn[i] * N[p, c]
-    return np.isfinite(total), buf, grouped
+    return level_of(v, Js, theta, P, G, tgt, NC, rate, NCd, M, ip[2] != 0, t, R, perm, se, sn, norms, off, buf)
 
 
 _NO_NORMS = np.zeros(0)
+_EMPTY = np.zeros(0)  # (LevelOut.grouped of a level without a Grouping)
 _new = tuple.__new__  # (the NamedTuples below built without their Python-level __new__: the same objects)
 
 
@@ -256,6 +168,10 @@ class LevelKernel:
         head = [K, self.M, int(self._scaled), *offs[:7], nt, perm.shape[0]]
         self._ip = np.concatenate([np.array(head, dtype=np.int64), self._P.ravel(), perm]).astype(np.int64)
         self._fp = fp
+        MN = self.M * self.n  # where level_of writes the feed-forward f and the grouped level
+        self._f0 = 2 * self.M + MN + K + (MN if self._scaled else 0)
+        self._gsl = slice(self._f0 + self.M, self._f0 + 2 * self.M + MN) if perm.shape[0] else None
+        self._size = int(buf_size(self._ip, self.n))
         self._G = fp[offs[0]:offs[1]].reshape(K, 3)
         self._tgt = fp[offs[1]:offs[2]]
         self._NC = fp[offs[2]:offs[3]].reshape(K, 8, 8)
@@ -339,11 +255,25 @@ class LevelKernel:
         """The level at Θ [rad] from the tick arrays ``(v, Js)``, moving targets at time t [s];
         None if a value is not finite. ``merged`` False: no merged task (a lower level, which the
         controllers read task by task or grouped). ``norms``: ‖e_k‖ also written to ``norms[off + k]``."""
-        finite, buf, grouped = _level(tick[0], tick[1], theta, self._ip, self._fp, float(t), self._R,
-                                      _NO_NORMS if norms is None else norms, -1 if norms is None else off)
+        finite, buf = _level(tick[0], tick[1], theta, self._ip, self._fp, float(t), self._R,
+                             _NO_NORMS if norms is None else norms, -1 if norms is None else off)
+        return self._out(finite, buf, merged)
+
+    def pair(self, lower: LevelKernel, tick: tuple[np.ndarray, np.ndarray], theta: np.ndarray, t: float,
+             norms: np.ndarray | None, offs: Sequence[int]) -> list[LevelOut | None]:
+        """``[self(tick, θ, t, True, norms, offs[0]), lower(tick, θ, t, False, norms, offs[1])]`` in one
+        compiled call (a two-level step's tick), the same outputs bit for bit."""
+        no = norms is None
+        f0, f1, buf = _levels2(tick[0], tick[1], theta, self._ip, self._fp, self._R, lower._ip, lower._fp, lower._R,
+                               float(t), _NO_NORMS if no else norms, -1 if no else offs[0], -1 if no else offs[1])
+        s = self._size
+        return [self._out(f0, buf[:s], True), lower._out(f1, buf[s:], False)]
+
+    def _out(self, finite: bool, buf: np.ndarray, merged: bool) -> LevelOut | None:
         if not finite:
             return None
         sl_ke, sl_A, sl_err = self._slices
+        grouped = _EMPTY if self._gsl is None else buf[self._gsl]
         if not merged:
             return _new(LevelOut, (None, buf[sl_err], buf, grouped))
         one = _new(MergedTerms, (self.name, buf[sl_ke], buf[sl_A].reshape(self._shape), 1.0, 1.0, self.dof))
@@ -357,7 +287,7 @@ class LevelKernel:
             e = e.copy()
             for k, ((a, b), (_, gain, _, _)) in enumerate(zip(self._rows, self._meta)):
                 if self._G[k, 2] != 0.0:
-                    e[a:b] += out.buf[out.buf.shape[0] - M + a:out.buf.shape[0] - M + b] / gain
+                    e[a:b] += out.buf[self._f0 + a:self._f0 + b] / gain
         return StackedTerms.of_blocks(e, N, self._bounds, self._blocks, self._heads)
 
 

@@ -1,6 +1,6 @@
 """The strict path compiled against its Python reference, interleaved in one process.
 
-Run: ``python benchmarks/bench_strict.py [--ticks 1500] [--block 50]``.
+Run: ``python benchmarks/bench_strict.py [--ticks 1500] [--block 50] [--case SPEC:CONTROLLER ...]``.
 
 Per case (a shipped scenario and one of its strict controllers), two closed-loop kinematic
 episodes from the spec's start, ``Θ ← Θ + dt q̇``: one with the controller as shipped (laws
@@ -86,10 +86,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ticks", type=int, default=1500)
     ap.add_argument("--block", type=int, default=50)
+    ap.add_argument("--case", action="append", metavar="SPEC:CONTROLLER",
+                    help="only this case (repeatable), e.g. nao_tray_priority:qp-sri; run with another tree's "
+                         "Python to time that tree on the same cases")
     args = ap.parse_args()
+    cases = [tuple(c.split(":", 1)) for c in args.case] if args.case else CASES
     t = Table("case", "compiled [µs]", "reference [µs]", "ratio", "soft NAO tick [µs]", "compiled ÷ soft NAO",
               "max |Δq̇| (first block, relative)")
-    for spec, ctrl in CASES:
+    for spec, ctrl in cases:
         r = run_case(spec, ctrl, args.ticks, args.block)
         t.add_row(r["case"], f"{r['compiled_us']:.1f}", f"{r['reference_us']:.1f}", f"{r['ratio']:.2f}",
                   f"{r['soft_us']:.1f}", f"{r['per_soft']:.2f}", f"{r['diff']:.1e}")

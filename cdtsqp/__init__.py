@@ -34,7 +34,8 @@ _API: dict[str, str] = {  # public name -> module that defines it
     "HandTask": "cdtsqp.tasks.frame", "FrameTask": "cdtsqp.tasks.frame",
     "Waypoints": "cdtsqp.tasks.trajectory", "Circle": "cdtsqp.tasks.trajectory",
     # limits and constraints
-    "VelocityBox": "cdtsqp.limits.velocity_box", "LinearConstraint": "cdtsqp.limits.constraint",
+    "VelocityBox": "cdtsqp.limits.velocity_box", "ProximityChi": "cdtsqp.limits.proximity",
+    "LinearConstraint": "cdtsqp.limits.constraint",
     "Constraint": "cdtsqp.limits.constraint", "FixedRows": "cdtsqp.limits.constraint",
     "Damper": "cdtsqp.limits.damper", "robot_capsules": "cdtsqp.limits.bodies",
     "CapsulePairs": "cdtsqp.limits.collision",  # (the other kinds: limits/collision.py, limits/cdts_bounds.py)
@@ -86,6 +87,7 @@ if TYPE_CHECKING:  # for type checkers and editors; not executed
     from cdtsqp.limits.collision import CapsulePairs  # noqa: F401
     from cdtsqp.limits.constraint import Constraint, FixedRows, LinearConstraint  # noqa: F401
     from cdtsqp.limits.damper import Damper  # noqa: F401
+    from cdtsqp.limits.proximity import ProximityChi  # noqa: F401
     from cdtsqp.limits.velocity_box import VelocityBox  # noqa: F401
     from cdtsqp.recording.reader import read_recording  # noqa: F401
     from cdtsqp.recording.recorder import write_recording  # noqa: F401

@@ -55,7 +55,8 @@ class ControlStep:
         controller: a controller object, or a config (:class:`~cdtsqp.control.config.ClosedFormConfig`,
             :class:`~cdtsqp.control.config.QpConfig`, or a mapping such as ``{"type": "qp"}``).
         dt: control period  # [s]
-        chi: χ of eq. (9), a number in [0, 1] or a function of Θ  # [1]
+        chi: χ of eq. (9), a number in [0, 1] or a function of Θ (a
+            :class:`~cdtsqp.limits.proximity.ProximityChi`: in the velocity box's compiled call)  # [1]
         groups: task name -> secondary group (priority-2 tasks of a group are stacked as one).
         constraints: linear inequalities on q̇ (cdtsqp/limits/), enforced by the QP path only.
         name: labels the controller's outputs when ``controller`` is a config.

@@ -9,17 +9,14 @@ written by a worker process (:mod:`cdtsqp.recording.writer`), off the tick path;
 reading requests, closes every session and waits for every recording before returning, so a
 stopped service loses no tick it answered.
 
-Limits (docs/protocol.md, "Limits"): a client — the peer's IP address (tcp), else its ZeroMQ
-routing identity — may hold ``max_sessions_per_client`` sessions and open them at
-``hello_rate`` per second (token bucket of ``hello_burst``); with a ``token`` every hello must
-carry it. A closed session leaves nothing behind in this process once its log is handed to the
-writer (per-client state is dropped when its last session closes and its bucket is full again).
+Limits (docs/protocol.md, "Limits"): the token, the per-client hello rate and session count
+are :class:`~cdtsqp.service.admission.Admission`'s. A closed session leaves nothing behind in
+this process once its log is handed to the writer.
 """
 
 from __future__ import annotations
 
 import gc
-import hmac
 import math
 import secrets
 import signal
@@ -39,6 +36,7 @@ from cdtsqp.errors import InputError
 from cdtsqp.recording.writer import RecordingWriter
 from cdtsqp.run.runlog import RunLog
 from cdtsqp.scenario.scenario import Scenario
+from cdtsqp.service.admission import Admission
 from cdtsqp.service.host import check_output, is_loopback
 from cdtsqp.service.protocol import (
     MAX_FRAME,
@@ -143,7 +141,7 @@ class Service:
         if config.record:
             check_output(self.output, "--output" if config.output is not None else f"{scenario.path}: output")
         self.sessions: dict[str, Session] = {}
-        self._clients: dict[bytes, _Client] = {}  # client key -> open sessions and hello bucket
+        self._admission = Admission(config.hello_rate, config.hello_burst, config.max_sessions_per_client, config.token)
         self._log = log or (lambda _msg: None)
         self._stop = threading.Event()
         self._counts = _Counts()
@@ -235,7 +233,7 @@ class Service:
             key = b""
             if model is Hello:  # the rate limit first: every hello counts, refused ones too
                 key = client()
-                self._take_hello(key, now)
+                self._admission.take_hello(key, now)
                 if raw.get("version") not in SUPPORTED_VERSIONS or isinstance(raw.get("version"), bool):
                     raise Refused(Status.VERSION_MISMATCH, f"protocol version {PROTOCOL_VERSION} (or 1), "
                                                            f"got {raw.get('version')!r}")
@@ -295,26 +293,8 @@ class Service:
                                                   "(never opened, closed by bye, or timed out)")
         return s
 
-    def _take_hello(self, key: bytes, now: float) -> None:
-        """Spend one hello of client ``key``'s bucket (RATE_LIMITED when it is empty)."""
-        c = self._clients.get(key)
-        if c is None:
-            c = self._clients[key] = _Client(float(self.config.hello_burst), now)
-        cfg = self.config
-        c.bucket = min(float(cfg.hello_burst), c.bucket + (now - c.refilled) * cfg.hello_rate)
-        c.refilled = now
-        if c.bucket < 1.0:
-            wait = (1.0 - c.bucket) / cfg.hello_rate
-            raise Refused(Status.RATE_LIMITED, f"at most {cfg.hello_rate:g} hellos per second from one client "
-                                               f"(bursts of {cfg.hello_burst}); retry in {wait:.3g} s")
-        c.bucket -= 1.0
-
     def _hello(self, msg: Hello, now: float, key: bytes = b"") -> dict[str, Any]:
-        token = self.config.token
-        if token is not None and not (msg.token is not None and hmac.compare_digest(
-                msg.token.encode("utf-8", "surrogatepass"), token.encode("utf-8", "surrogatepass"))):
-            raise Refused(Status.UNAUTHORIZED, "the service's token in hello.token (serve --token-file); "
-                                               + ("it is missing" if msg.token is None else "it does not match"))
+        self._admission.check_token(msg.token)
         r = self.scenario.robot
         if msg.robot != r.name or tuple(msg.joint_names) != tuple(r.joint_names):
             raise Refused(Status.ROBOT_MISMATCH, f"robot {r.name!r} with joints [{', '.join(r.joint_names)}] "
@@ -326,18 +306,13 @@ class Service:
             raise Refused(Status.UNKNOWN_CONTROLLER, f"a controller of the spec: {', '.join(controllers)}; got {name!r}")
         if len(self.sessions) >= self.config.max_sessions:
             raise Refused(Status.SERVICE_FULL, f"at most {self.config.max_sessions} open sessions; close one first")
-        client = self._clients.get(key)
-        if client is None:  # a hello that did not pass _take_hello (in-process callers)
-            client = self._clients[key] = _Client(float(self.config.hello_burst), now)
-        if client.sessions >= self.config.max_sessions_per_client:
-            raise Refused(Status.CLIENT_LIMIT, f"at most {self.config.max_sessions_per_client} open sessions per "
-                                               "client (peer address); close one first")
+        self._admission.check_room(key, now)
         sid = secrets.token_hex(8)
         stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
         path = self.output / f"{self.scenario.name}-{name}-{sid}-{stamp}.rrd" if self.config.record else None
         s = Session(sid, self.scenario, name, path, self.config.segment_ticks, now, warm=self.config.warm_us > 0)
         s.client = key
-        client.sessions += 1
+        self._admission.opened(key, now)
         self.sessions[sid] = s
         self._counts.sessions += 1
         self._log(f"session {sid} opened: controller {name}" + (f", recording {path}" if path else ""))
@@ -351,9 +326,7 @@ class Service:
 
     def _close(self, s: Session, reason: str) -> None:
         del self.sessions[s.id]
-        c = self._clients.get(s.client)
-        if c is not None:
-            c.sessions -= 1
+        self._admission.closed(s.client)
         self._counts.closed[reason] = self._counts.closed.get(reason, 0) + 1
         self._counts.warm_ups += s.warm_ups
         self._write_all(s.close())
@@ -364,10 +337,7 @@ class Service:
         limit = now - self.config.timeout
         for s in [s for s in self.sessions.values() if s.last_seen < limit]:
             self._close(s, "timeout")
-        # a client with no session whose bucket has refilled is forgotten (its state would be the same)
-        full = self.config.hello_burst / self.config.hello_rate
-        for key in [k for k, c in self._clients.items() if c.sessions <= 0 and now - c.refilled >= full]:
-            del self._clients[key]
+        self._admission.forget_idle(now)
 
     def _write_all(self, logs: list[tuple[RunLog, Path]]) -> None:
         if self._writer is not None:
@@ -386,15 +356,6 @@ class Service:
         c = self._counts
         return ServiceReport(c.sessions, dict(c.closed), c.ticks, dict(c.errors),
                              done.written if done else [], done.failed if done else [], c.warm_ups)
-
-
-@dataclass
-class _Client:
-    """One client's open sessions and hello bucket (hellos it may still send now)."""
-
-    bucket: float
-    refilled: float  # [s] monotonic time the bucket was last brought up to date
-    sessions: int = 0
 
 
 def _validation_text(exc: ValidationError) -> str:

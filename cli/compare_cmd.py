@@ -10,6 +10,7 @@ from typing import Annotated, Iterator, Optional
 
 import typer
 from cdtsqp.cli.common import Spec, Wide, controller_names, jsonable, spec_path, user_errors, wide_console
+from cdtsqp.errors import InputError
 from rich.console import Console
 from rich.table import Table
 from rich.text import Text
@@ -125,8 +126,13 @@ def reproduce(
 
 
 def bench(
+    specs: Annotated[Optional[list[str]], typer.Argument(
+        help="task specs (YAML files, or shipped specs by name) whose own controllers to time instead of the "
+             "shipped cases", metavar="[SPEC]...", show_default=False)] = None,
     robot: Annotated[Optional[list[str]], typer.Option(
         "--robot", help="nao | panda (repeat; default both); the synthetic scaling runs unless a robot is given")] = None,
+    controller: Annotated[Optional[list[str]], typer.Option(
+        "--controller", "-c", help="with SPEC: time only these controllers of each spec (repeat, or a,b)")] = None,
     ticks: Annotated[int, typer.Option("--ticks", min=100, help="timed ticks per case (after warm-up)")] = 2000,
     warmup: Annotated[int, typer.Option("--warmup", min=0, help="untimed ticks before each case")] = 200,
     solver: Annotated[Optional[list[str]], typer.Option(
@@ -136,19 +142,30 @@ def bench(
     force: Force = False,
     wide: Wide = False,
 ) -> None:
-    """Per-tick timing breakdown (median, p99) for NAO and the dual Panda, and its growth with size."""
+    """Per-tick timing breakdown (median, p99) for NAO and the dual Panda, and its growth with size;
+    or, given SPEC files, for each of their controllers as the spec writes them."""
     from cdtsqp.analysis import bench as B
     from cdtsqp.analysis.bench_report import rich_tables, write_bench
     from cdtsqp.analysis.compare import prepare_output, stamp
 
     console = Console(stderr=True)
     with user_errors():
-        robots = B.resolve_robots(robot)
-        solvers = B.resolve_solvers(solver)
+        if specs and (robot or solver):
+            raise InputError("--robot/--solver", "", "no SPEC (they choose the shipped cases; a SPEC's "
+                             "controllers are timed as it writes them)", "SPEC given too")
+        if controller and not specs:
+            raise InputError("--controller", "", "a SPEC whose controllers it names", "no SPEC")
+        names = controller_names(controller)
+        paths = [spec_path(sp) for sp in specs or ()]
+        robots = B.resolve_robots(robot) if not specs else []
+        solvers = B.resolve_solvers(solver) if not specs else ()
         target = prepare_output(out, f"bench-{stamp()}", force) if out is not None else None
         with console.status("benchmarking…") as status:
-            result = B.run_bench(robots, ticks=ticks, warmup=warmup, scaling=not robot, solvers=solvers,
-                                 on_case=lambda label: status.update(f"benchmarking {label}…"))
+            def step(label: str) -> None:
+                status.update(f"benchmarking {label}…")
+
+            result = B.run_spec_bench(paths, names, ticks=ticks, warmup=warmup, on_case=step) if specs else \
+                B.run_bench(robots, ticks=ticks, warmup=warmup, scaling=not robot, solvers=solvers, on_case=step)
         files = write_bench(result, target) if target is not None else {}
     if json:
         typer.echo(_json.dumps(jsonable(result.to_dict() | {"files": {k: str(v) for k, v in files.items()}}),

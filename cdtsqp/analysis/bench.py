@@ -7,7 +7,8 @@ main level, secondary groups, the velocity box), ``inversion`` (the closed form'
 the QP's SVD, H / g and box checks), ``solver`` (inside the QP solver) and ``logging`` (RunLog.append). The loop is closed through the kinematic simulator on the robot's
 shipped spec, so configurations and active sets are those of a real run. Median and p99 [µs]
 over ``ticks`` ticks after ``warmup`` ticks. Sizes: NAO (10 joints, tasks/nao_tray.yaml), the
-dual Panda (14, tasks/panda_box.yaml) and synthetic dual chains of 2×5 … 2×25 joints.
+dual Panda (14, tasks/panda_box.yaml) and synthetic dual chains of 2×5 … 2×25 joints; or, with
+:func:`run_spec_bench` (``cdtsqp bench SPEC``), the controllers of any spec as it writes them.
 """
 
 from __future__ import annotations
@@ -72,12 +73,13 @@ class BenchResult:
     machine: dict[str, Any] = field(default_factory=dict)
     trajectory: list[dict[str, Any]] = field(default_factory=list)  # analysis/bench_moving.py
     constraints: dict[str, Any] = field(default_factory=dict)  # analysis/bench_constraints.py (dual Panda)
+    specs: list[str] = field(default_factory=list)  # run_spec_bench: the spec files timed (else the shipped cases)
 
     def to_dict(self) -> dict[str, Any]:
         return {"ticks": self.ticks, "warmup": self.warmup, "seconds": self.seconds, "stages": list(STAGES),
                 "cases": [asdict(c) for c in self.cases], "scaling": [asdict(c) for c in self.scaling],
                 "memory": self.memory, "machine": self.machine, "trajectory": self.trajectory,
-                "constraints": self.constraints}
+                "constraints": self.constraints, "specs": self.specs}
 
 
 def cpu_model() -> str:
@@ -160,15 +162,19 @@ def time_ticks(scenario: Scenario, name: str, ticks: int, warmup: int) -> tuple[
     return out[warmup:], fallbacks
 
 
-def bench_case(scenario: Scenario, label: str, config: dict, ticks: int, warmup: int, robot: str) -> Case:
-    """Time one controller config on a scenario (added to the spec's controllers as ``label``)."""
-    scenario.spec.controllers[label] = parse_config(config)
-    st, fb = time_ticks(scenario, label, ticks, warmup)
+def bench_case(scenario: Scenario, label: str, config: dict | None, ticks: int, warmup: int, robot: str,
+               name: str | None = None) -> Case:
+    """Time one controller config on a scenario (added to the spec's controllers as ``label``), or,
+    with ``config`` None, the spec's own controller ``name`` (reported as ``label``)."""
+    if config is not None:
+        scenario.spec.controllers[label] = parse_config(config)
+    name = label if config is not None else name
+    st, fb = time_ticks(scenario, name, ticks, warmup)
     stages = {s: _stat(st[:, i]) for i, s in enumerate(STAGES)}
     tick = st[:, :STAGES.index("logging")]  # Pinocchio … solver: the tick without logging
     share = float(st[:, STAGES.index("solver")].sum() / tick.sum())
     return Case(robot, scenario.robot.n, label, stages, _stat(st.sum(axis=1)), ticks, fb,
-                _stat(time_control_step(scenario, label, ticks, warmup)), share)
+                _stat(time_control_step(scenario, name, ticks, warmup)), share)
 
 
 def time_control_step(scenario: Scenario, name: str, ticks: int, warmup: int) -> np.ndarray:
@@ -260,6 +266,31 @@ def resolve_solvers(names: list[str] | None) -> tuple[str, ...]:
         if n not in known:
             raise InputError("--solver", "", f"one of {', '.join(known)}", repr(n))
     return tuple(dict.fromkeys(names))
+
+
+def run_spec_bench(specs: list[Path | str], controllers: list[str] | None = None, ticks: int = 2000,
+                   warmup: int = 200, on_case: Callable[[str], None] | None = None) -> BenchResult:
+    """The stage breakdown of each spec's controllers as the spec writes them (``controllers``:
+    these names only, each of which every spec must have), closed loop on the kinematic simulator
+    from the spec's start; cases are labelled ``SPEC · CONTROLLER``. InputError: a spec that does
+    not load, or a controller it does not have (naming the file and its controllers)."""
+    t0 = time.perf_counter()
+    scenarios = [load_scenario(Path(p)) for p in specs]  # (every spec checked before any is timed)
+    for sc in scenarios:
+        missing = [c for c in controllers or () if c not in sc.spec.controllers]
+        if missing:
+            raise InputError(str(sc.path), "controllers", f"one of its controllers: {', '.join(sc.spec.controllers)}",
+                             f"--controller {', '.join(map(repr, missing))}")
+    res = BenchResult(ticks, warmup, machine={"before": machine()}, specs=[str(sc.path) for sc in scenarios])
+    for sc in scenarios:
+        for name in controllers or list(sc.spec.controllers):
+            label = f"{sc.name} · {name}"
+            if on_case:
+                on_case(label)
+            res.cases.append(bench_case(sc, label, None, ticks, warmup, sc.robot.name, name=name))
+    res.seconds = time.perf_counter() - t0
+    res.machine["load_average_1min_after"] = os.getloadavg()[0]
+    return res
 
 
 def _memory(ticks: int) -> dict[str, float]:

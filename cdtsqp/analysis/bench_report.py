@@ -75,11 +75,12 @@ def rich_tables(res: BenchResult) -> Group:
         t.add_row(_cell(c["with"]), _cell(c["without"]), f"{c['ratio_median']:.2f}", _cell(c["rows"]))
         out.append(t)
     m = res.memory
-    mem = Table(title="memory")
-    mem.add_column("peak RSS of the process [MB]", justify="right")
-    mem.add_column(f"Python allocation peak of one {m.get('one_run_ticks', '?')}-tick QP run [MB]", justify="right")
-    mem.add_row(f"{m.get('max_rss_mb', float('nan')):.0f}", f"{m.get('python_peak_one_run_mb', float('nan')):.2f}")
-    out.append(mem)
+    if m:  # (the shipped cases only)
+        mem = Table(title="memory")
+        mem.add_column("peak RSS of the process [MB]", justify="right")
+        mem.add_column(f"Python allocation peak of one {m.get('one_run_ticks', '?')}-tick QP run [MB]", justify="right")
+        mem.add_row(f"{m.get('max_rss_mb', float('nan')):.0f}", f"{m.get('python_peak_one_run_mb', float('nan')):.2f}")
+        out.append(mem)
     out.append(_machine_note(res))
     return Group(*out)
 
@@ -131,9 +132,12 @@ def write_bench(res: BenchResult, out: Path) -> dict[str, Path]:
     blocks = [Heading("cdtsqp bench", 1), Para(
         f"Median / p99 [µs] over {res.ticks} closed-loop ticks after {res.warmup} warm-up ticks (kinematic "
         "simulator), per stage of ControlStep; 'assembly / solver' splits the tick without logging between "
-        "everything outside the QP solver and the solver itself. NAO: tasks/nao_tray.yaml (13 rows, 10 joints); dual Panda: "
-        "tasks/panda_box.yaml (relative + absolute pose, posture in the null space, 14 joints). QP cases use "
-        f"SRI damping on the solver named. Took {res.seconds:.0f} s."),
+        "everything outside the QP solver and the solver itself. " + (
+            f"The controllers of {', '.join(res.specs)} as the specs write them (kinematic simulator from each "
+            "spec's start). " if res.specs else
+            "NAO: tasks/nao_tray.yaml (13 rows, 10 joints); dual Panda: tasks/panda_box.yaml (relative + absolute "
+            "pose, posture in the null space, 14 joints). QP cases use SRI damping on the solver named. ")
+        + f"Took {res.seconds:.0f} s."),
         Para(_machine_note(res), "note")]
     head, rows = case_rows(res.cases)
     if rows:
@@ -155,9 +159,10 @@ def write_bench(res: BenchResult, out: Path) -> dict[str, Path]:
                                f"Dual Panda with collision constraints ({c['spec']}, {c['pairs']} capsule pairs, "
                                f"median {c['active_pairs_median']:g} active, ticks with ≥ {c['min_active']})."))
     m = res.memory
-    blocks.append(Bullets([f"peak resident memory of the process: {m.get('max_rss_mb', 0):.0f} MB",
-                           f"Python allocation peak of one {m.get('one_run_ticks')}-tick QP run on NAO "
-                           f"(RunLog included): {m.get('python_peak_one_run_mb', 0):.2f} MB"]))
+    if m:  # (the shipped cases only)
+        blocks.append(Bullets([f"peak resident memory of the process: {m.get('max_rss_mb', 0):.0f} MB",
+                               f"Python allocation peak of one {m.get('one_run_ticks')}-tick QP run on NAO "
+                               f"(RunLog included): {m.get('python_peak_one_run_mb', 0):.2f} MB"]))
     md, page = write_report(blocks, out, "cdtsqp bench")
     files.update({"report.md": md, "report.html": page})
     return files

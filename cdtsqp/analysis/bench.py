@@ -151,6 +151,7 @@ def time_ticks(scenario: Scenario, name: str, ticks: int, warmup: int) -> tuple[
         problem, err = step.problem(c, theta)
         t3 = clock()
         cmd = step.controller.compute(problem)
+        step.time += dt  # (as ControlStep.__call__ does: moving targets advance)
         t4 = clock()
         log.append(k * dt, theta, cmd.qdot, err, cmd.sigma_min, cmd.damping, problem.chi, 0.0,
                    cmd.solve_us, cmd.status, cmd.fallback, sim.at_stop, c.x1, c.x2, c.x_a, c.x_r)

@@ -1,61 +1,22 @@
-"""The QP path: the paper's damped laws as a QP with hard joint limits, soft or strict priorities.
+"""The QP path: the paper's damped laws as a QP with hard joint limits, soft or strict priorities
+(docs/design.md §5.3–5.6).
 
 One level's QP, on the weighted stack ``A = [√w_k N_k]``, ``b = [√w_k K_k e_k]``:
 
-    min ½‖A q̇ − b‖² + ½ q̇ᵀ D q̇   s.t.  lb ≤ q̇ ≤ ub,    i.e.  H = AᵀA + D,  g = −Aᵀb,
+    min ½‖A q̇ − b‖² + ½ q̇ᵀ D q̇   s.t.  lb ≤ q̇ ≤ ub,  cl ≤ C q̇ ≤ cu,    i.e.  H = AᵀA + D,  g = −Aᵀb,
 
-with D = λ²I (dls), λ_SRI² v_min v_minᵀ + β²I (sri: v_min and σ_min from the SVD of the level's
-A, λ_SRI by eq. (11)), or 0 (none). Unconstrained, its optimum is the closed-form DLS / SRI law
-(push-through identity; tests/test_qp.py checks it).
+with D = λ²I (dls), λ_SRI² v_min v_minᵀ + β²I (sri, λ_SRI by eq. (11)) or 0 (none); unconstrained,
+its optimum is the closed-form DLS / SRI law (§5.4). Soft: every level in one QP, level-1 weights
+times χ and 1 − χ (eq. (9)). Strict: levels in sequence, level ℓ > 0 as ``q̇ = q̇_prev + Z y`` in the
+null space of the levels above, its box and rows relaxed to contain y = 0 and widened by
+STRICT_SLACK, with the regulariser ``ε₁ I + ε₂ W Wᵀ`` where H would be singular (§5.3).
 
-Priorities:
-- soft: every level in one QP; level-1 weights are multiplied by χ and 1 − χ when it holds two
-  tasks (the QP form of eq. (9)); D comes from level 0 (the main task's singularities).
-- strict: levels in sequence. Level ℓ > 0 moves only in the null space of the levels above,
-  ``q̇ = q̇_prev + Z y`` with Z an orthonormal basis (right singular vectors past each level's
-  intrinsic rank), so the task residuals above stay at their optimum exactly; the box becomes
-  ``lb − q̇_prev ≤ Z y ≤ ub − q̇_prev``, relaxed to contain y = 0 so a level is never infeasible,
-  and widened by STRICT_SLACK: a joint pinned at a bound by the level above makes its row active
-  at y = 0, and with more pinned joints than free directions the active set is degenerate
-  (quadprog: "constraints are inconsistent", daqp: exitflag −1). The slack is clipped away.
-  The level's damping acts on y through the SVD of its projected matrix ``A_ℓ Z``.
-- Where H would be singular (damping none, or sri with β = 0, on a redundant level) a tiny
-  regulariser ``½ (q̇_prev + Z y)ᵀ Z R Zᵀ (q̇_prev + Z y)``, ``R = ε₁ I + ε₂ W Wᵀ``, makes the
-  redundant remainder minimum-norm, so strict + none reproduces law (8). ε₁ = EPS_REG·tr(AᵀA)/k
-  keeps H positive definite (bias ε₁/σ² on task directions); ε₂ = EPS_NULL·σ_1² acts only on
-  the level's own null directions W (no task there): without it the round-off of g along W,
-  ~1e-16‖g‖, would be amplified by 1/ε₁. With active bounds ε₂ is the (tiny) price of using W.
-  In soft mode with several levels W is unknown (no SVD of the merged stack) and only ε₁ acts.
-
-General rows (ControlProblem.constraints, cdtsqp/limits/constraint.py): ``lower ≤ C q̇ ≤ upper``
-go to the solver as its general rows ``cl ≤ C x ≤ cu`` at every level, next to the box (which
-stays bounds). On a strict lower level they become ``lower − C q̇_prev ≤ C Z y ≤ upper − C q̇_prev``,
-relaxed to contain y = 0 and widened by STRICT_SLACK·‖C_i‖₁ like the box rows (the slack in
-joint-velocity terms: the change of row i when q̇ moves by STRICT_SLACK per joint). Rows that
-fail validation (shape, NaN, lower > upper) give the fallback, with the reason as status. When
-the solve fails and some rows may give way (``LinearConstraint.relax``: the velocity dampers of
-docs/design.md §5.7), they are relaxed as little as the box allows (cdtsqp/control/relax.py)
-and the level is solved again: status "relaxed", never the fallback that ignores the rows.
-
-A failed, non-finite or infeasible solution (out of the box, or violating a row, by more than
-BOUND_TOL, rows measured as the per-joint change of q̇ that would remove the violation) is never
-returned: the configured fallback is (dls: closed-form DLS clipped to the box; zero), flagged
-with the solver status. The fallback ignores the general rows (it is the closed-form law).
-Box violations ≤ BOUND_TOL (iterative solvers' tolerance) are clipped into the box.
-
-Shortcut (QpConfig.shortcut, on by default; docs/design.md §5.4): H is positive definite, so when
-the unconstrained optimum −H⁻¹g satisfies the box and every row with a margin
-(``optimum.admissible``) it is the QP's solution and no solver runs (solve_us = 0, status "ok");
-cdtsqp/control/optimum.py computes it by one of three routes. Two strict levels without general
-rows, and one soft DLS / SRI level, are one compiled call (cdtsqp/control/strict_qp.py): each
-level's optimum, or where it leaves the box and the solver is an active-set one (daqp,
-quadprog), the level solved there by the compiled active set (cdtsqp/control/active_set.py).
-Otherwise, or if the kernel gives up, the solvers run as written above; ``reference=True``
-always takes that path (the reference the compiled one is tested against).
-
-Per tick, only what changes is computed: buffers are kept per level, and where H is level 0's
-own ``AᵀA + D`` its spectrum is known from the SVD (``damping.cond_bound``), so daqp may skip its refinement
-step (cdtsqp/control/solvers.py). Every other operation is the same as written above, bit for bit.
+Shortcut (``QpConfig.shortcut``, §5.4): when the unconstrained optimum satisfies the box and every
+row with a margin, no solver runs; two strict levels without rows, and one soft DLS / SRI level,
+are one compiled call (cdtsqp/control/strict_qp.py), with the compiled active set where a level
+leaves the box. ``reference=True`` always takes the solver path written here, the reference the
+compiled one is tested against. A failed, non-finite or infeasible solution is never returned: the
+configured fallback is (§5.6); rows that may give way are relaxed first (control/relax.py, §5.7).
 """
 
 from __future__ import annotations

@@ -47,6 +47,8 @@ _API: dict[str, str] = {  # public name -> module that defines it
     "make_simulator": "cdtsqp.sim", "run_scenario": "cdtsqp.run.runner", "RunResult": "cdtsqp.run.runner",
     "RunLog": "cdtsqp.run.runlog", "read_recording": "cdtsqp.recording.reader",
     "write_recording": "cdtsqp.recording.recorder",
+    # the controller as a service (cdtsqp serve, docs/protocol.md) and a robot's end of it
+    "Service": "cdtsqp.service.server", "ServiceConfig": "cdtsqp.service.server", "Client": "cdtsqp.service.client",
     # sweeps: many runs of one spec, locally or on Ray
     "run_sweep": "cdtsqp.sweep.sweep", "sweep_report": "cdtsqp.sweep.report",
     "check_reach": "cdtsqp.scenario.reach",
@@ -97,6 +99,8 @@ if TYPE_CHECKING:  # for type checkers and editors; not executed
     from cdtsqp.run.runner import RunResult  # noqa: F401
     from cdtsqp.run.runner import run as run_scenario  # noqa: F401
     from cdtsqp.scenario.scenario import Scenario, load_scenario  # noqa: F401
+    from cdtsqp.service.client import Client  # noqa: F401
+    from cdtsqp.service.server import Service, ServiceConfig  # noqa: F401
     from cdtsqp.sim import make_simulator  # noqa: F401
     from cdtsqp.sweep.report import sweep_report  # noqa: F401
     from cdtsqp.sweep.sweep import run_sweep  # noqa: F401

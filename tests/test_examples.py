@@ -43,5 +43,12 @@ def test_example_runs(path, tmp_path):
     elif path.stem == "compare_controllers":
         assert "cf-dls" in out and "qp-sri" in out and "converged" in out
         assert max(len(line) for line in out.splitlines()) <= 80
+    elif path.stem == "robot_bridge":  # every tick answered, none a fallback, the streamed target reached
+        assert out.startswith("2400 ticks;") and "tick " not in out
+        errs = {m[0]: float(m[1]) for m in re.findall(r"^(\w+)\s+final ‖e‖ = (\S+)", out, re.M)}
+        assert set(errs) == {"tray_pose", "hands_apart", "mirrored"}
+        assert errs["tray_pose"] < 1e-2 and errs["hands_apart"] < 1e-3 and errs["mirrored"] < 1e-2
+        height, target = map(float, re.search(r"tray height (\S+) m \(target (\S+) m\)", out).groups())
+        assert abs(height - target) < 0.006  # [m]: 2 cm up, followed to within a few mm (K = 0.4 1/s)
     else:
         raise AssertionError(f"add a check for {path.name}")

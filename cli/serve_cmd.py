@@ -85,7 +85,9 @@ def serve(
     closed = ", ".join(f"{n} {why}" for why, n in report.closed.items()) or "none"
     err.print(f"stopped: {report.sessions} sessions (closed: {closed}), {report.ticks} ticks, "
               f"{sum(report.errors.values())} error replies, {len(report.recordings)} recordings written"
-              + (f", {report.warm_ups} warm-up steps" if report.warm_ups else ""),
+              + (f", {report.warm_ups} warm-up steps" if report.warm_ups else "")
+              + (f"; control step p50 / p99 / max {report.compute_us['p50']:.0f} / {report.compute_us['p99']:.0f} / "
+                 f"{report.compute_us['max']:.0f} µs" if report.compute_us else ""),
               markup=False, soft_wrap=True)
     for f in report.failed_recordings:
         err.print(f"recording not written: {f}", markup=False, soft_wrap=True)

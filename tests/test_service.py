@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import re
 import selectors
 import signal
 import subprocess
@@ -441,6 +442,7 @@ def test_sigterm_during_load_exits_cleanly_with_complete_recordings(served, tray
         th.join(30)
     err = svc.stderr.read_text()
     assert "3 recordings written" in err, err
+    assert re.search(r"control step p50 / p99 / max \d+ / \d+ / \d+ µs", err), err  # (service/stats.py)
     for sid, mine in replies.items():
         (path,) = (tmp_path / "svc").glob(f"*-{sid}-*.rrd")
         log = read_recording(path)

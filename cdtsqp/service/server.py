@@ -55,6 +55,7 @@ from cdtsqp.service.protocol import (
 )
 from cdtsqp.service.fastpath import FastTick, fast_tick
 from cdtsqp.service.session import Refused, Session
+from cdtsqp.service.stats import StepTimes
 from cdtsqp.service.transport import Incoming, listen
 from cdtsqp.service.warmup import next_warm_up, warm_up
 
@@ -97,6 +98,7 @@ class ServiceReport(NamedTuple):
     recordings: list[Path]  # recordings written
     failed_recordings: list[str]  # "path: why" for recordings that could not be written
     warm_ups: int = 0  # warm-up steps run (serve --warm-us)
+    compute_us: dict[str, float] = {}  # the control step over every tick: ticks, p50, p99, max [µs] (service/stats.py)
 
 
 @dataclass
@@ -106,6 +108,7 @@ class _Counts:
     closed: dict[str, int] = field(default_factory=dict)
     errors: dict[str, int] = field(default_factory=dict)
     warm_ups: int = 0
+    step_times: StepTimes = field(default_factory=StepTimes)
 
 
 class Service:
@@ -330,7 +333,10 @@ class Service:
         self._counts.closed[reason] = self._counts.closed.get(reason, 0) + 1
         self._counts.warm_ups += s.warm_ups
         self._write_all(s.close())
+        self._counts.step_times.merge(s.step_times)
+        t = s.step_times.summary()
         self._log(f"session {s.id} closed ({reason}) after {s.ticks} ticks"
+                  + (f", control step p50 / p99 / max {t['p50']:.0f} / {t['p99']:.0f} / {t['max']:.0f} µs" if t else "")
                   + ("" if s.written or s.recording is None else ", no tick: no recording"))
 
     def _sweep(self, now: float) -> None:
@@ -355,7 +361,8 @@ class Service:
         done = self._writer.close() if self._writer is not None else None
         c = self._counts
         return ServiceReport(c.sessions, dict(c.closed), c.ticks, dict(c.errors),
-                             done.written if done else [], done.failed if done else [], c.warm_ups)
+                             done.written if done else [], done.failed if done else [], c.warm_ups,
+                             c.step_times.summary())
 
 
 def _validation_text(exc: ValidationError) -> str:

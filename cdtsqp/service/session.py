@@ -32,6 +32,7 @@ from cdtsqp.scenario.scenario import Scenario
 from cdtsqp.scenario.spec import Target
 from cdtsqp.service.fastpath import FastTick
 from cdtsqp.service.protocol import MAX_TARGET_VALUE, MAX_TIME_S, WORKSPACE_M, Status, Tick
+from cdtsqp.service.stats import StepTimes
 from cdtsqp.service.warmup import Pace, WarmStep
 from cdtsqp.tasks.base import Task
 from cdtsqp.tasks.primitive import PrimitiveTask, target_coefficients
@@ -100,6 +101,7 @@ class Session:
         self.ticks = 0
         self._no_stop = np.zeros(self.n, dtype=bool)
         self._dropped_events = 0  # events of the current segment not kept (beyond MAX_EVENTS)
+        self.step_times = StepTimes()  # compute times [µs] of the segments finished so far
         # warm-up steps (service/warmup.py): the tick period, and a ControlStep of their own
         self.pace, self.warm_step = (Pace(), WarmStep(self.scenario.control_step(controller))) if warm else (None, None)
         self._streamed: tuple[str, int, int] | None = None  # (tasks, first, last tick) of targets changed tick after tick
@@ -115,8 +117,10 @@ class Session:
             self._dropped_events += 1
 
     def _finished(self, log: RunLog) -> RunLog:
-        """The current segment's log, compact, with the count of events not kept."""
+        """The current segment's log, compact, with the count of events not kept (its step times
+        counted in ``step_times``)."""
         self._end_stream()
+        self.step_times.add(log.tick_us)
         if self._dropped_events:
             log.event(max(log.ticks - 1, 0), "warn", f"{self._dropped_events} more events not recorded "
                                                      f"(at most {MAX_EVENTS} per recording)")

@@ -20,6 +20,7 @@ from cdtsqp.control.base import Command, ControlProblem, Controller
 from cdtsqp.control.factory import make_controller
 from cdtsqp.control.moving import MovingTargets
 from cdtsqp.errors import InputError
+from cdtsqp.limits.proximity import ProximityChi
 from cdtsqp.limits.velocity_box import VelocityBox
 from cdtsqp.robot.kinematics import arm_poses
 from cdtsqp.robot.model import Robot
@@ -54,7 +55,8 @@ class ControlStep:
         controller: a controller object, or a config (:class:`~cdtsqp.control.config.ClosedFormConfig`,
             :class:`~cdtsqp.control.config.QpConfig`, or a mapping such as ``{"type": "qp"}``).
         dt: control period  # [s]
-        chi: χ of eq. (9), a number in [0, 1] or a function of Θ  # [1]
+        chi: χ of eq. (9), a number in [0, 1] or a function of Θ (a
+            :class:`~cdtsqp.limits.proximity.ProximityChi`: in the velocity box's compiled call)  # [1]
         groups: task name -> secondary group (priority-2 tasks of a group are stacked as one).
         constraints: linear inequalities on q̇ (cdtsqp/limits/), enforced by the QP path only.
         name: labels the controller's outputs when ``controller`` is a config.
@@ -77,6 +79,7 @@ class ControlStep:
         self.box = VelocityBox(robot.q_min, robot.q_max, robot.v_max, self.dt,
                                float(getattr(self.config, "limit_gain", 0.5)))
         self.constraints = tuple(constraints)
+        self._box_chi = chi if isinstance(chi, ProximityChi) else None  # (VelocityBox.with_chi)
         if callable(chi):
             self._chi, self._chi_of = None, chi
         else:
@@ -240,8 +243,11 @@ class ControlStep:
         lower levels split task by task for eq. (9) and the QP's χ weights); any other level, or
         one whose compiled values are not finite, is evaluated task by task in Python (which
         then reports the non-finite value)."""
-        chi = self._chi if self._chi_of is None else float(self._chi_of(theta))
-        lb, ub = self.box(theta) if self.controller.uses_bounds else (None, None)  # (the closed form ignores it)
+        if self._box_chi is not None and self.controller.uses_bounds:  # χ and the box in one compiled call
+            lb, ub, chi = self.box.with_chi(theta, self._box_chi)
+        else:
+            chi = self._chi if self._chi_of is None else float(self._chi_of(theta))
+            lb, ub = self.box(theta) if self.controller.uses_bounds else (None, None)  # (the closed form ignores it)
         rows = _nonempty(k.rows(c, theta) for k in self.constraints) if self.constraints else ()
         tasks = self.tasks
         moving = self._moving.scan(tasks)
@@ -254,8 +260,11 @@ class ControlStep:
                 return ControlProblem([[out.merged]], lb, ub, chi, rows), out.err
         elif kernels is not None:
             norms = np.empty(len(tasks)) if self._in_order else None  # (written by the kernels in turn)
-            outs = [k(c.tick, theta, self.time, lv == 0, norms, self._offsets[lv]) if k is not None else None
-                    for lv, k in enumerate(kernels)]
+            if len(kernels) == 2 and kernels[0] is not None and kernels[1] is not None:  # one compiled call
+                outs = kernels[0].pair(kernels[1], c.tick, theta, self.time, norms, self._offsets)
+            else:
+                outs = [k(c.tick, theta, self.time, lv == 0, norms, self._offsets[lv]) if k is not None else None
+                        for lv, k in enumerate(kernels)]
             if norms is not None and None not in outs:  # every level compiled, tasks in level order
                 levels = [[outs[0].merged]]
                 for lv in range(1, len(outs)):

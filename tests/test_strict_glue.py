@@ -166,8 +166,8 @@ def test_box_and_chi_in_one_call_are_the_two_calls(nao):
 
 @pytest.mark.parametrize("bad", ["crossed", "nan"])
 def test_invalid_box_reported_as_by_the_reference(nao, bad):
-    """The strict shortcut runs before the box check; its kernel declines lb ≰ ub, which the
-    controller then reports as the reference path does."""
+    """A crossed or NaN box is refused by QpController.compute before the strict shortcut, with
+    the reference path's fallback and status (q̇ the same)."""
     fast, ref = nao.control_step("qp-sri"), nao.control_step("qp-sri")
     ref.controller.reference = True
     theta = nao.theta0

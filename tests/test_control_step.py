@@ -118,6 +118,23 @@ def test_bad_arguments_name_the_field():
         PrimitiveTask("x", "absolute_posture", [1.0], gain=1.0)
 
 
+@pytest.mark.parametrize("controller", ["cf-sri", "qp-sri"])
+def test_a_step_takes_a_list_and_refuses_a_bad_theta_or_time_by_name(controller):
+    s = load_scenario(TASKS / "nao_tray_priority.yaml")
+    step, ref = s.control_step(controller), s.control_step(controller)
+    close(step(list(s.theta0)).command.qdot, ref(s.theta0).command.qdot, 0.0)  # a list is Θ as well
+    bad_theta = [s.theta0[:5], np.full(10, np.nan), np.r_[s.theta0[:9], np.inf], "abc", s.theta0.reshape(2, 5)]
+    for bad in bad_theta:
+        with pytest.raises(InputError, match=r"ControlStep, field 'theta': expected 10 (finite )?joint positions"):
+            step(bad)
+    for t in (float("nan"), float("inf"), "1.0"):
+        with pytest.raises(InputError, match=r"field 't': expected a finite time"):
+            step(s.theta0, t=t)
+    before = step.time
+    step(s.theta0, t=np.float64(2.5))  # numpy scalars are times too
+    assert step.time == pytest.approx(2.5 + s.dt) and before != step.time
+
+
 def test_a_level_without_a_plan_alone_goes_through_python():
     """Main level compiled, a manipulability secondary level in Python; same command as all-Python."""
     s = load_scenario(TASKS / "nao_tray.yaml")

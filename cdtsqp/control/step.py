@@ -294,8 +294,19 @@ class ControlStep:
 
     def __call__(self, theta: np.ndarray, t: float | None = None) -> StepResult:
         """Compute q̇ [rad/s] at measured Θ [rad], at time ``t`` [s] (default: the step's clock,
-        which advances by dt per call) for moving targets."""
+        which advances by dt per call) for moving targets. InputError: Θ is not n finite numbers
+        (a list or tuple is taken), or ``t`` not a finite number."""
+        if type(theta) is not np.ndarray or theta.dtype != np.float64:
+            try:
+                theta = np.asarray(theta, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise InputError(SOURCE, "theta", f"{self.robot.n} joint positions [rad]", repr(theta)[:80]) from None
+        if theta.shape != (self.robot.n,) or not isfinite(theta.sum()):
+            raise InputError(SOURCE, "theta", f"{self.robot.n} finite joint positions [rad] (shape ({self.robot.n},))",
+                             f"shape {theta.shape}" if theta.shape != (self.robot.n,) else repr(theta))
         if t is not None:
+            if not (isinstance(t, (int, float, np.floating, np.integer)) and isfinite(t)):
+                raise InputError(SOURCE, "t", "a finite time [s]", repr(t))
             self.time = float(t)
         c = self.tracker.track(self.robot, theta)
         self._last = theta

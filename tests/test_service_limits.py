@@ -31,11 +31,14 @@ served, threaded, tray = test_service.served, test_service.threaded, test_servic
 CYCLES, TICK_SESSIONS, TICKS_EACH = 3000, 40, 500  # 3000 hello/bye cycles, 40 × 500 = 20 000 ticks
 
 
-def rss_mb(pid: int) -> float:
-    """Resident set size of ``pid`` [MB] (VmRSS of /proc/PID/status); 0 if it has exited."""
+def anon_rss_mb(pid: int) -> float:
+    """Anonymous resident memory of ``pid`` [MB] (RssAnon of /proc/PID/status: the heap, Python's
+    objects, the Rerun SDK's buffers — where a leak shows); 0 if it has exited. Not VmRSS: that
+    also counts the pages of shared libraries mapped from the page cache, which depend on what the
+    machine read lately (the same process measured 256 MB in one venv and 308 MB in a fresh one)."""
     try:
         for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
+            if line.startswith("RssAnon:"):
                 return int(line.split()[1]) / 1024
     except (FileNotFoundError, ProcessLookupError):
         pass
@@ -53,8 +56,8 @@ def children(pid: int) -> list[int]:
 
 
 class Sampler(threading.Thread):
-    """Peak RSS of the service and the sum over its children (the recording worker(s) and the
-    multiprocessing resource tracker), sampled every 0.1 s."""
+    """Peak anonymous RSS (:func:`anon_rss_mb`) of the service and the sum over its children (the
+    recording worker(s) and the multiprocessing resource tracker), sampled every 0.1 s."""
 
     def __init__(self, pid: int):
         super().__init__(daemon=True)
@@ -62,7 +65,7 @@ class Sampler(threading.Thread):
         self.service = self.workers = 0.0
 
     def sample(self) -> tuple[float, float]:
-        return rss_mb(self.pid), sum(rss_mb(c) for c in children(self.pid))
+        return anon_rss_mb(self.pid), sum(anon_rss_mb(c) for c in children(self.pid))
 
     def run(self) -> None:
         while not self.done.wait(0.1):
@@ -137,14 +140,14 @@ def test_3000_hello_bye_cycles_and_20000_ticks_keep_memory_bounded(served, tray,
     assert not list(out.glob("*.part"))
     log = read_recording(Path(near_bound[1]))
     assert log.ticks == TICKS_EACH and log.t[-1] == pytest.approx(MAX_TIME_S - 10.0 + (TICKS_EACH - 1) * tray.dt)
-    figures = (f"service RSS {base_service:.0f} MB after warm-up, {after_cycles:.0f} MB after {CYCLES} "
+    figures = (f"service anonymous RSS {base_service:.0f} MB after warm-up, {after_cycles:.0f} MB after {CYCLES} "
                f"hello/bye cycles ({cycles_s:.1f} s), {end_service:.0f} MB after {TICK_SESSIONS * TICKS_EACH} ticks, "
                f"peak {sampler.service:.0f} MB; worker processes {base_workers:.0f} MB after warm-up, "
                f"{end_workers:.0f} MB at the end, peak {sampler.workers:.0f} MB")
     print(figures)
     # before: 3000 cycles took the service 0.33 → 2.5 GB and the worker to 6.1 GB (issue 12)
     assert sampler.service - base_service < 60, figures
-    assert end_workers < 450 and sampler.workers < 700, figures
+    assert end_workers < 200 and sampler.workers < 400, figures  # (≈ 115 MB, two of them ≈ 220 while handing over)
 
 
 def test_sessions_per_client_and_hello_rate_are_limited(threaded, tray):

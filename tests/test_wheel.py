@@ -59,26 +59,39 @@ def test_wheel_ships_the_cli_robots_and_tasks_inside_the_package(wheel):
     assert top == ["cdtsqp"]
 
 
-def _reuse_numba_cache(site: Path) -> int:
-    """Copy the checkout's numba caches beside the installed modules whose source is identical.
+def _reuse_numba_cache(site: Path) -> list[Path]:
+    """Copy the checkout's numba caches to where the installed modules whose source is identical
+    will look for them; returns the cache folders made (for the caller to remove).
 
-    Numba keys a cache on the source file's mtime and size, so each copy also gets its source's
-    mtime; a module that differs compiles afresh. Only saves time (a fresh install compiles every
-    kernel: about two minutes on a busy machine); returns the number of modules given a cache."""
-    reused = 0
+    cdtsqp/jit.py caches every kernel under one folder (``cache_dir()``: the same for both copies,
+    it is a digest of the kernel sources) in a subfolder per source folder, named after its
+    absolute path (numba's ``UserProvidedCacheLocator``); numba also keys a cache on the source
+    file's mtime and size, so each copy gets its source's mtime. A module that differs compiles
+    afresh. Only saves time: a fresh install compiles every kernel (over a minute here)."""
+    from numba.core.caching import UserProvidedCacheLocator
+
+    from cdtsqp.jit import CACHE_DIR
+
+    if not CACHE_DIR:  # (NUMBA_CACHE_DIR set, or no writable cache: nothing to reuse)
+        return []
+    made: set[Path] = set()
     for installed in (site / "cdtsqp").rglob("*.py"):
         rel = installed.relative_to(site / "cdtsqp")
         source = ROOT / ("cli" / rel.relative_to("cli") if rel.parts[0] == "cli" else "cdtsqp" / rel)
-        caches = sorted((source.parent / "__pycache__").glob(f"{source.stem}.*.nb[ic]"))
-        if not caches or not source.is_file() or source.read_bytes() != installed.read_bytes():
+        if not source.is_file() or source.read_bytes() != installed.read_bytes():
+            continue
+        src_dir = Path(CACHE_DIR, UserProvidedCacheLocator.get_suitable_cache_subpath(str(source)))
+        caches = sorted(src_dir.glob(f"{source.stem}.*.nb[ic]"))
+        if not caches:
             continue
         st = source.stat()
         os.utime(installed, ns=(st.st_atime_ns, st.st_mtime_ns))
-        (installed.parent / "__pycache__").mkdir(exist_ok=True)
+        dest = Path(CACHE_DIR, UserProvidedCacheLocator.get_suitable_cache_subpath(str(installed)))
+        dest.mkdir(parents=True, exist_ok=True)
+        made.add(dest)
         for c in caches:
-            shutil.copy2(c, installed.parent / "__pycache__" / c.name)
-        reused += 1
-    return reused
+            shutil.copy2(c, dest / c.name)
+    return sorted(made)
 
 
 def test_installed_wheel_runs_the_cli_by_spec_name_outside_the_checkout(wheel, tmp_path):
@@ -86,7 +99,15 @@ def test_installed_wheel_runs_the_cli_by_spec_name_outside_the_checkout(wheel, t
     p = subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-index", "--target",
                         str(site), str(wheel)], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stdout + p.stderr
-    _reuse_numba_cache(site)
+    made = _reuse_numba_cache(site)
+    try:
+        _run_installed(site, tmp_path)
+    finally:
+        for d in made:  # (the copies would stay in the user's cache, under a temporary path's name)
+            shutil.rmtree(d, ignore_errors=True)
+
+
+def _run_installed(site: Path, tmp_path: Path) -> None:
     work = tmp_path / "elsewhere"
     work.mkdir()
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"} | {"PYTHONPATH": str(site)}

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from cdtsqp.control.jacobi import abt
 from cdtsqp.jit import njit
 
 KEEP = 0.5  # shortest projection of a carried direction onto the new span that still seeds  [1]
@@ -26,16 +27,10 @@ def carried_seed(W: np.ndarray, count: np.ndarray, Zt: np.ndarray) -> np.ndarray
     """Level 1's Jacobi seed (k×k, rows orthonormal) from the carried directions ``W[:count[0]]``
     (joint space) and this tick's basis ``Zt`` (k×n); the identity when ``count[0] != k`` or a
     direction does not project onto the span by ``KEEP``."""
-    k, n = Zt.shape
+    k = Zt.shape[0]
     if count[0] != k or k == 0:
         return np.eye(k)
-    S = np.empty((k, k))
-    for i in range(k):
-        for c in range(k):
-            acc = 0.0
-            for j in range(n):
-                acc += W[i, j] * Zt[c, j]
-            S[i, c] = acc
+    S = abt(W[:k], Zt)  # W Ztᵀ: the carried directions in this tick's basis
     for rnd in range(2):  # Gram–Schmidt twice ("twice is enough")
         for i in range(k):
             for p in range(i):
@@ -59,13 +54,8 @@ def carried_seed(W: np.ndarray, count: np.ndarray, Zt: np.ndarray) -> np.ndarray
 def carry(W: np.ndarray, count: np.ndarray, V1: np.ndarray, Zt: np.ndarray) -> None:
     """Keep level 1's right singular vectors (rows of ``V1``, k×k) as joint-space directions
     ``W[:k] = V1 Zt`` for the next tick's :func:`carried_seed`; ``count[0] = k``."""
-    k, n = Zt.shape
-    for i in range(k):
-        for j in range(n):
-            acc = 0.0
-            for c in range(k):
-                acc += V1[i, c] * Zt[c, j]
-            W[i, j] = acc
+    k = Zt.shape[0]
+    W[:k] = abt(V1, Zt.T)  # V1 Zt
     count[0] = k
 
 

@@ -46,10 +46,15 @@ def damping_code(method: Dls | Sri | None) -> tuple[int, float, float, float, fl
     return NONE, 0.0, 0.0, 0.0, 0.0
 
 
+def _exact(config: Any) -> bool:
+    """Shortcut on and an active-set solver configured (its answer, to round-off)."""
+    return bool(config.shortcut and config.solver in EXACT)
+
+
 def compiled_levels(ctrl: Any) -> bool:
     """Whether ``ctrl`` (a QpController) solves levels with active bounds by the compiled active set:
-    shortcut on, not the reference, and an active-set solver configured (its answer, to round-off)."""
-    return ctrl.config.shortcut and not ctrl.reference and ctrl.config.solver in EXACT
+    :func:`_exact` of its config, and not the reference."""
+    return _exact(ctrl.config) and not ctrl.reference
 
 
 class _State:
@@ -67,7 +72,7 @@ class _State:
         self.par = np.array([*self.code[1:], EPS_REG, EPS_NULL, SHORTCUT_MARGIN, STRICT_SLACK, BOUND_TOL])
         self.W1, self.n1 = carried_state(n)
         self.scale = np.ones(0)
-        self.exact = bool(ctrl.config.shortcut and ctrl.config.solver in EXACT)
+        self.exact = _exact(ctrl.config)
 
     def scales(self, scale: list | None, K: int) -> np.ndarray:
         """``scale`` (None: all 1) in the array kept here (for :func:`strict_qp_stacked`)."""
